@@ -1,0 +1,31 @@
+<?xml version="1.0"?>
+<package format="3">
+  <name>torque_calib_ros</name>
+  <version>0.1.0</version>
+  <description>
+    Crosstalk calibration of joint and link torque sensors using their actual sensing frames
+    (Kim, Park, Song, JMST 2010), and estimation of the external wrench on the tool from the
+    calibrated sensors.
+  </description>
+
+  <maintainer email="dev@torque-calib.org">torque_calib_ros maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>pinocchio</exec_depend>
+
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

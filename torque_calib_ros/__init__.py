@@ -1,0 +1,1 @@
+"""Torque sensor crosstalk calibration with actual sensing frames, and wrench estimation."""
