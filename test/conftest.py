@@ -1,0 +1,33 @@
+"""Shared fixtures: the bundled robot and sensor layout, and a synthetic truth arm."""
+import pathlib
+
+import numpy as np
+import pytest
+
+from torque_calib_ros.core import truth
+from torque_calib_ros.core.layout import load_layout
+from torque_calib_ros.core.robot import Robot
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+ARM_URDF = ROOT / 'urdf' / 'arm6.urdf'
+MIXED_AXES_URDF = ROOT / 'test' / 'data' / 'arm6_mixed_axes.urdf'
+SENSORS = ROOT / 'config' / 'sensors.yaml'
+# 20 deg about base x: every joint axis, the base yaw included, sees gravity torque.
+TILT = np.deg2rad(20.0)
+TILTED_GRAVITY = (0.0, 9.80665 * np.sin(TILT), -9.80665 * np.cos(TILT))
+TWO_POINT_LOADS = [(0.0, (0.0, 0.0, 0.0)), (0.5, (0.0, 0.0, 0.05)), (0.5, (0.08, 0.0, 0.03))]
+
+
+@pytest.fixture(scope='session')
+def layout():
+    return load_layout(SENSORS)
+
+
+def make_truth_arm(urdf, layout, gravity, seed, axial=0.0, link_gravity=True):
+    """Random actual frames; sensors 2 and 7 reversed; axial sensitivity on 3 and 6."""
+    robot = Robot.from_file(urdf, gravity=gravity)
+    rng = np.random.default_rng(seed)
+    sensors = [truth.random_sensor(rng, reversed_gauge=k in (1, 6),
+                                   axial=axial if k in (2, 5) else 0.0)
+               for k in range(len(layout.sensors))]
+    return robot, truth.TruthArm(robot, layout, sensors, link_gravity=link_gravity)

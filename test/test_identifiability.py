@@ -1,0 +1,71 @@
+"""The two physical traps are reported in words and never written as numbers."""
+from conftest import ARM_URDF, make_truth_arm, TILTED_GRAVITY, TWO_POINT_LOADS
+import numpy as np
+import pytest
+
+from torque_calib_ros.core import truth
+from torque_calib_ros.core.calibration_file import read_calibration, write_calibration
+from torque_calib_ros.core.estimation import WrenchEstimator
+from torque_calib_ros.core.fit import fit_calibration
+from torque_calib_ros.core.robot import STANDARD_GRAVITY
+import yaml
+
+
+def fit(layout, gravity, loads, seed=21):
+    robot, arm = make_truth_arm(ARM_URDF, layout, gravity, seed)
+    rng = np.random.default_rng(seed)
+    samples = truth.calibration_samples(arm, truth.random_positions(robot, 80, rng), loads, rng)
+    return robot, fit_calibration(robot, layout, samples)
+
+
+def by_name(cal, name):
+    return [s for s in cal.sensors if s.spec.name == name][0]
+
+
+def test_base_yaw_on_an_upright_robot_asks_to_tilt_the_mount(layout, tmp_path):
+    robot, cal = fit(layout, STANDARD_GRAVITY, TWO_POINT_LOADS)
+    s1 = by_name(cal, 's1')
+    assert not s1.identifiable
+    assert 'tilt the mount' in s1.reason and 'gravity vector' in s1.reason
+    # Horizontal pitch axes never see axial force either; the 5-parameter constraint still
+    # fixes their frames, and the file says what was assumed.
+    for name in ('s2', 's3', 's4'):
+        assert by_name(cal, name).identifiable
+        assert 'axial sensitivity assumed zero' in by_name(cal, name).note
+        assert by_name(cal, name).axial_sensitivity is None
+    path = tmp_path / 'cal.yaml'
+    write_calibration(path, cal)
+    doc = [s for s in yaml.safe_load(path.read_text())['sensors'] if s['name'] == 's1'][0]
+    for key in ('gamma', 'alpha_x', 'alpha_y', 'l_x', 'l_y', 'compliance', 'bias'):
+        assert doc[key] is None, key
+    assert doc['identifiable'] is False and 'tilt' in doc['reason']
+    estimator = WrenchEstimator(robot, read_calibration(path), force_only=True)
+    assert 's1' in estimator.dropped and 's1' not in [estimator.sensor_names[k]
+                                                      for k in estimator.usable]
+
+
+def test_last_wrist_sensor_with_one_load_point_asks_for_a_second_point(layout):
+    _, cal = fit(layout, TILTED_GRAVITY, [(0.5, (0.03, 0.0, 0.05))])
+    s6 = by_name(cal, 's6')
+    assert not s6.identifiable
+    assert s6.rank < 7
+    assert 'two or more points' in s6.reason
+    assert by_name(cal, 's5').identifiable   # wrist_3 turns the weight around it
+
+
+def test_all_sensors_identifiable_with_tilt_and_two_points(layout):
+    _, cal = fit(layout, TILTED_GRAVITY, TWO_POINT_LOADS)
+    assert [s.spec.name for s in cal.sensors if not s.identifiable] == []
+
+
+@pytest.mark.parametrize('poses', [3])
+def test_too_few_poses_are_reported_not_fitted(layout, poses):
+    robot, arm = make_truth_arm(ARM_URDF, layout, TILTED_GRAVITY, 3)
+    rng = np.random.default_rng(3)
+    samples = truth.calibration_samples(arm, truth.random_positions(robot, poses, rng),
+                                        TWO_POINT_LOADS + [(1.0, (0.0, 0.05, 0.0))], rng)
+    cal = fit_calibration(robot, layout, samples)
+    assert any(not s.identifiable for s in cal.sensors)
+    for s in cal.sensors:
+        if not s.identifiable:
+            assert s.frame is None and s.compliance is None and s.reason

@@ -1,0 +1,191 @@
+"""
+Offline command line: fit a calibration, estimate wrenches, simulate samples.
+
+    python -m torque_calib_ros fit --urdf U --sensors S --samples CSV --out calibration.yaml
+    python -m torque_calib_ros estimate --urdf U --calibration C --samples CSV --out wrench.csv
+    python -m torque_calib_ros simulate --urdf U --sensors S --kind calibration --out CSV
+
+Exit codes: 0 done, 2 bad input (one line on stderr naming the problem).
+"""
+import argparse
+import csv
+from io import StringIO
+import math
+import sys
+
+import numpy as np
+
+from torque_calib_ros.core import truth
+from torque_calib_ros.core.atomic import write_atomic
+from torque_calib_ros.core.calibration_file import read_calibration, write_calibration
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.estimation import (DEFAULT_MAX_CONDITION, FRAMES, MODELS, NOMINAL,
+                                              WrenchEstimator)
+from torque_calib_ros.core.fit import fit_calibration
+from torque_calib_ros.core.layout import load_layout
+from torque_calib_ros.core.robot import Robot, STANDARD_GRAVITY
+from torque_calib_ros.core.samples import read_samples, Samples, write_samples
+
+EXIT_INPUT = 2
+WRENCH_COLUMNS = ('fx', 'fy', 'fz', 'tx', 'ty', 'tz')
+TRUTH_COLUMNS = tuple(f'true_{c}' for c in WRENCH_COLUMNS)
+
+
+def gravity_vector(text):
+    try:
+        values = [float(v) for v in text.split(',')]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'gravity must be gx,gy,gz in m/s^2, got {text!r}')
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f'gravity must be 3 finite numbers, got {text!r}')
+    return tuple(values)
+
+
+def print_fit_table(cal, out):
+    out.write(f'{"sensor":<16}{"gamma":>12}{"crosstalk %":>13}{"kappa mm":>10}'
+              f'{"residual":>11}  identifiable\n')
+    for s in cal.sensors:
+        if s.identifiable:
+            out.write(f'{s.spec.name:<16}{s.frame.gamma:>12.2f}{s.crosstalk_percent:>13.1f}'
+                      f'{1000 * s.axial_sensitivity:>10.2f}{s.residual_rms:>11.3g}  yes\n')
+        else:
+            out.write(f'{s.spec.name:<16}{"-":>12}{"-":>13}{"-":>10}{s.residual_rms:>11.3g}'
+                      f'  no: {s.reason}\n')
+    held = ', '.join(f'{m} {v:.4f} N' for m, v in cal.held_out_force_rms.items())
+    out.write(f'model: {cal.model} (held-out force RMS: {held or "n/a"})\n')
+
+
+def run_fit(args, out):
+    robot = Robot.from_file(args.urdf, gravity=args.gravity)
+    layout = load_layout(args.sensors)
+    samples = read_samples(args.samples, robot.joint_names, layout.names)
+    cal = fit_calibration(robot, layout, samples, link_gravity=not args.no_link_gravity,
+                          model=args.model)
+    write_calibration(args.out, cal)
+    print_fit_table(cal, out)
+    out.write(f'wrote {args.out} ({len(samples)} samples)\n')
+
+
+def _truth_columns(path):
+    """Read the optional true_* columns (ee axes) of simulated files, for an error report."""
+    with open(path, 'r', encoding='utf-8', newline='') as f:
+        rows = list(csv.DictReader(f))
+    if not rows or any(c not in rows[0] for c in TRUTH_COLUMNS):
+        return None
+    return np.array([[float(r[c]) for c in TRUTH_COLUMNS] for r in rows])
+
+
+def run_estimate(args, out):
+    cal = read_calibration(args.calibration)
+    robot = Robot.from_file(args.urdf, gravity=cal.gravity)
+    estimator = WrenchEstimator(robot, cal, model=args.model, frame=args.frame,
+                                force_only=args.force_only, max_condition=args.max_condition)
+    for name, reason in estimator.dropped.items():
+        sys.stderr.write(f'warning: sensor {name} not used: {reason}\n')
+    samples = read_samples(args.samples, robot.joint_names, estimator.sensor_names)
+    buf = StringIO()
+    w = csv.writer(buf, lineterminator='\n')
+    w.writerow(['stamp', *WRENCH_COLUMNS, 'cond', *(f'std_{c}' for c in WRENCH_COLUMNS)])
+    wrenches = np.zeros((len(samples), 6))
+    for m in range(len(samples)):
+        est = estimator.estimate(samples.positions[m], samples.readings[m])
+        wrenches[m] = est.wrench
+        std = np.sqrt(np.clip(np.diag(est.covariance), 0.0, None))
+        w.writerow([repr(float(samples.stamp[m])), *(f'{v:.6g}' for v in est.wrench),
+                    f'{est.condition:.4g}', *(f'{v:.3g}' for v in std)])
+    write_atomic(args.out, buf.getvalue())
+    out.write(f'wrote {args.out}: {len(samples)} wrenches ON the tool, model {estimator.model}, '
+              f'{args.frame} axes, moment about the {cal.ee_frame} origin\n')
+    reference = _truth_columns(args.samples)
+    if reference is not None and args.frame == 'ee':
+        error = wrenches[:, :3] - reference[:, :3]
+        out.write(f'force RMS error against the true_* columns: '
+                  f'{float(np.sqrt(np.mean(error**2))):.4f} N\n')
+
+
+def run_simulate(args, out):
+    """Write samples of the truth model (Table 1 sensors), for examples and experiments."""
+    robot = Robot.from_file(args.urdf, gravity=args.gravity)
+    layout = robot.resolve_sensors(load_layout(args.sensors))
+    # The sensors are the same in every file (fixed seed); poses and noise follow --seed.
+    arm = truth.TruthArm(robot, layout, truth.table1_sensors())
+    rng = np.random.default_rng(args.seed)
+    positions = truth.random_positions(robot, args.poses, rng)
+    if args.kind == 'calibration':
+        loads = [(0.0, (0.0, 0.0, 0.0)), (args.load_kg, (0.0, 0.0, 0.05)),
+                 (args.load_kg, (0.08, 0.0, 0.03))]
+        samples = truth.calibration_samples(arm, positions, loads, rng)
+        write_samples(args.out, samples, robot.joint_names, layout.names)
+        out.write(f'wrote {args.out}: {len(samples)} calibration samples\n')
+        return
+    wrenches = truth.random_wrenches(args.poses, rng, max_force=5.0)
+    readings = np.array([arm.readings(q, wrench_ee=w, rng=rng)
+                         for q, w in zip(positions, wrenches)])
+    samples = Samples(np.arange(args.poses, dtype=float), np.zeros(args.poses),
+                      np.zeros((args.poses, 3)), positions, readings)
+    write_samples(args.out, samples, robot.joint_names, layout.names,
+                  extra={c: wrenches[:, k] for k, c in enumerate(TRUTH_COLUMNS)})
+    out.write(f'wrote {args.out}: {args.poses} validation samples with true_* wrench columns\n')
+
+
+def _parser():
+    p = argparse.ArgumentParser(prog='torque_calib_ros', description=__doc__.split('\n')[0])
+    sub = p.add_subparsers(dest='command', required=True)
+    fit = sub.add_parser('fit', help='calibrate from static samples under a known weight')
+    fit.add_argument('--urdf', required=True, help='robot URDF file')
+    fit.add_argument('--sensors', required=True, help='sensor layout YAML')
+    fit.add_argument('--samples', required=True, help='samples CSV')
+    fit.add_argument('--out', required=True, help='calibration YAML to write')
+    fit.add_argument('--gravity', type=gravity_vector, default=STANDARD_GRAVITY,
+                     help='gravity in base coordinates, gx,gy,gz [m/s^2] (tilted mounts)')
+    fit.add_argument('--model', choices=('auto',) + MODELS, default='auto')
+    fit.add_argument('--no-link-gravity', action='store_true',
+                     help="ignore the links' own weight (URDF inertials)")
+    fit.set_defaults(run=run_fit)
+    est = sub.add_parser('estimate', help='estimate the wrench on the tool for each sample')
+    est.add_argument('--urdf', required=True)
+    est.add_argument('--calibration', required=True, help='calibration YAML from fit')
+    est.add_argument('--samples', required=True, help='samples CSV (load columns are ignored)')
+    est.add_argument('--out', required=True, help='wrench CSV to write')
+    est.add_argument('--frame', choices=FRAMES, default='ee',
+                     help='axes of the output; the moment is about the ee origin in both')
+    est.add_argument('--model', choices=MODELS + (NOMINAL,), default=None,
+                     help='override the model chosen at calibration (nominal: the naive '
+                     'baseline, each gauge as Ctz times the torque about its nominal axis)')
+    est.add_argument('--force-only', action='store_true',
+                     help='estimate the force only (moment at the ee origin assumed zero)')
+    est.add_argument('--max-condition', type=float, default=DEFAULT_MAX_CONDITION,
+                     help='damp the solution beyond this condition number')
+    est.set_defaults(run=run_estimate)
+    sim = sub.add_parser('simulate', help='samples from the simulated crosstalking arm')
+    sim.add_argument('--urdf', required=True)
+    sim.add_argument('--sensors', required=True)
+    sim.add_argument('--kind', choices=('calibration', 'validation'), required=True)
+    sim.add_argument('--out', required=True)
+    sim.add_argument('--poses', type=int, default=100)
+    sim.add_argument('--load-kg', type=float, default=0.5)
+    sim.add_argument('--gravity', type=gravity_vector, default=STANDARD_GRAVITY)
+    sim.add_argument('--seed', type=int, default=1)
+    sim.set_defaults(run=run_simulate)
+    return p
+
+
+def main(argv=None, out=None):
+    args = _parser().parse_args(argv)
+    try:
+        args.run(args, out or sys.stdout)
+    except InputError as e:
+        sys.stderr.write(f'error: {e}\n')
+        return EXIT_INPUT
+    return 0
+
+
+def _entry(command):
+    def run():
+        from rclpy.utilities import remove_ros_args
+        return main([command] + remove_ros_args(sys.argv)[1:])
+    return run
+
+
+fit_main = _entry('fit')
+estimate_main = _entry('estimate')

@@ -1,0 +1,84 @@
+"""
+The actual sensing frame {i'} of a torque sensor (paper section 3.2, eqs. 9-17).
+
+i'T_i = Trans(l_x, l_y, 0) Rot(y, alpha_y) Rot(x, alpha_x) is the pose of the nominal frame
+in the actual one. The sensor reads z = gamma * tau_z' + bias: torque about the actual z axis.
+Compliance order everywhere: C = [Cfx, Cfy, Cfz, Ctx, Cty, Ctz].
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ActualFrame:
+    gamma: float      # scale: gauge output per N m about the actual axis (> 0)
+    alpha_x: float    # rad
+    alpha_y: float    # rad
+    l_x: float        # m
+    l_y: float        # m
+
+    def as_vector(self):
+        return np.array([self.gamma, self.alpha_x, self.alpha_y, self.l_x, self.l_y])
+
+
+def nominal_in_actual_rotation(alpha_x, alpha_y):
+    """i'R_i = Rot(y, alpha_y) Rot(x, alpha_x) (eqs. 10-11)."""
+    cx, sx, cy, sy = np.cos(alpha_x), np.sin(alpha_x), np.cos(alpha_y), np.sin(alpha_y)
+    return np.array([[cy, sx * sy, cx * sy],
+                     [0.0, cx, -sx],
+                     [-sy, sx * cy, cx * cy]])
+
+
+def actual_frame_from_compliance(c):
+    """Eqs. 13-17, with eq. 17 corrected (sin ax sin ay, i.e. l_y = -C_f . R1 / gamma)."""
+    cfx, cfy, cfz, ctx, cty, ctz = np.asarray(c, dtype=float)
+    gamma = float(np.sqrt(ctx**2 + cty**2 + ctz**2))                    # (13)
+    ax = float(np.arctan2(cty, ctz))                                     # (14)
+    ay = float(np.arctan2(-ctx, np.hypot(cty, ctz)))                     # (15)
+    lx = (cfy * np.cos(ax) - cfz * np.sin(ax)) / gamma                   # (16)
+    ly = -(cfx * np.cos(ay) + cfy * np.sin(ax) * np.sin(ay)
+           + cfz * np.cos(ax) * np.sin(ay)) / gamma                      # (17), corrected
+    return ActualFrame(gamma, ax, ay, float(lx), float(ly))
+
+
+def compliance_from_actual_frame(frame):
+    """Map the 5-parameter model back to C: C_tau = gamma R3, C_f = gamma (l_x R2 - l_y R1)."""
+    r = nominal_in_actual_rotation(frame.alpha_x, frame.alpha_y)
+    c_tau = frame.gamma * r[2]
+    c_f = frame.gamma * (frame.l_x * r[1] - frame.l_y * r[0])
+    return np.concatenate([c_f, c_tau])
+
+
+def axial_sensitivity(c):
+    """Return kappa = C_f . R3 / gamma [m]: the part of C the 5-parameter model cannot hold."""
+    c = np.asarray(c, dtype=float)
+    gamma = np.linalg.norm(c[3:])
+    return float(np.dot(c[:3], c[3:]) / gamma**2)
+
+
+def axis_in_nominal(frame):
+    """Actual sensing axis in nominal coordinates: (unit direction R3, point on the axis)."""
+    r = nominal_in_actual_rotation(frame.alpha_x, frame.alpha_y)
+    return r[2].copy(), -(frame.l_x * r[0] + frame.l_y * r[1])
+
+
+def sensing_row(frame):
+    """Return e with tau_z' = e . L: the actual-frame torque as a function of the nominal load."""
+    return compliance_from_actual_frame(frame) / frame.gamma
+
+
+def actual_frame_covariance(c, cov_c, step=1e-7):
+    """First-order covariance of [gamma, ax, ay, lx, ly] from the covariance of C."""
+    c = np.asarray(c, dtype=float)
+    jac = np.zeros((5, 6))
+    scale = max(np.linalg.norm(c), 1e-300)
+    for k in range(6):
+        dc = np.zeros(6)
+        dc[k] = step * scale
+        plus = actual_frame_from_compliance(c + dc).as_vector()
+        minus = actual_frame_from_compliance(c - dc).as_vector()
+        diff = plus - minus
+        diff[1:3] = (diff[1:3] + np.pi) % (2 * np.pi) - np.pi
+        jac[:, k] = diff / (2 * dc[k])
+    return jac @ np.asarray(cov_c) @ jac.T

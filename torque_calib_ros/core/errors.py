@@ -1,0 +1,10 @@
+"""The one exception type the core raises for bad input."""
+
+
+class InputError(ValueError):
+    """
+    Bad user input: a file, a parameter or a message that cannot be used.
+
+    The message is one line that names the offending item; the command line prints it
+    and exits with code 2, the nodes log it and keep running or refuse to start.
+    """

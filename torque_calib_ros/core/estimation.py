@@ -1,0 +1,141 @@
+"""
+External wrench from the gauges: J' (eqs. 19-22), eq. 23, and the full-compliance model.
+
+Both models reduce to A F = y with one row per sensor, solved by noise-weighted least
+squares (best linear unbiased for independent sensor noise), damped near singularity.
+F is solved in base axes with the moment about the ee origin, then expressed as asked.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from torque_calib_ros.core.actual_frame import axis_in_nominal, sensing_row
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.robot import LoadModel, skew_stack
+
+MODELS = ('actual_frame', 'compliance')
+# Baseline without the paper: each gauge taken as Ctz times the torque about its nominal axis.
+NOMINAL = 'nominal'
+FRAMES = ('ee', 'base')
+DEFAULT_MAX_CONDITION = 1e3
+
+
+@dataclass
+class WrenchEstimate:
+    wrench: np.ndarray       # (6,) [f; m] ON the tool, requested axes, moment about ee origin
+    covariance: np.ndarray   # (6, 6) same axes
+    condition: float         # of the noise-weighted system, before damping
+    damped: bool
+
+
+def actual_frame_jacobian(axis_direction, axis_point, ee_position):
+    """J' (6, n): column i is the ee twist of a unit rotation about actual axis i (eq. 22)."""
+    lever = ee_position[None, :] - axis_point
+    moment_arm = np.einsum('nij,nj->ni', skew_stack(axis_direction), lever)
+    return np.vstack([moment_arm.T, axis_direction.T])
+
+
+def solve_weighted(a, y, sigma, max_condition=DEFAULT_MAX_CONDITION):
+    """Minimise sum ((a x - y) / sigma)^2, Tikhonov-damped when cond > max_condition (eq. 23)."""
+    w = 1.0 / sigma
+    aw = a * w[:, None]
+    yw = y * w
+    u, s, vt = np.linalg.svd(aw, full_matrices=False)
+    condition = float(s[0] / s[-1]) if s[-1] > 0 else float('inf')
+    damped = condition > max_condition
+    lam2 = (s[0] / max_condition) ** 2 if damped else 0.0
+    gain = s / (s**2 + lam2)
+    x = vt.T @ (gain * (u.T @ yw))
+    cov = (vt.T * gain**2) @ vt
+    return x, cov, condition, damped
+
+
+class WrenchEstimator:
+    """Calibration + robot -> wrench on the tool from one set of joint positions and gauges."""
+
+    def __init__(self, robot, calibration, model=None, frame='ee', force_only=False,
+                 link_gravity=None, max_condition=DEFAULT_MAX_CONDITION):
+        model = model or calibration.model
+        if model not in MODELS + (NOMINAL,):
+            raise InputError(f'model must be one of {", ".join(MODELS + (NOMINAL,))}, '
+                             f'got {model!r}')
+        if frame not in FRAMES:
+            raise InputError(f'frame must be ee or base, got {frame!r}')
+        calibration.check_robot(robot)
+        self.model = model
+        self.frame = frame
+        self.force_only = force_only
+        self.max_condition = max_condition
+        self.sensor_names = [s.spec.name for s in calibration.sensors]
+        self.usable = [k for k, s in enumerate(calibration.sensors) if s.identifiable]
+        self.dropped = {s.spec.name: s.reason for s in calibration.sensors if not s.identifiable}
+        unknowns = 3 if force_only else 6
+        if len(self.usable) < unknowns:
+            raise InputError(f'only {len(self.usable)} identifiable sensors; estimating '
+                             f'{"a force" if force_only else "a wrench"} needs {unknowns}')
+        used = [calibration.sensors[k] for k in self.usable]
+        if link_gravity is None:
+            link_gravity = calibration.link_gravity
+        self.loads = LoadModel(robot, calibration.layout_of(used), link_gravity)
+        self.robot = robot
+        self.bias = np.array([s.bias for s in used])
+        if model == 'actual_frame':
+            self.gamma = np.array([s.frame.gamma for s in used])
+            self.rows = np.stack([sensing_row(s.frame) for s in used])
+            axes = [axis_in_nominal(s.frame) for s in used]
+            self.axis_direction = np.stack([a for a, _ in axes])
+            self.axis_point = np.stack([p for _, p in axes])
+            self.sigma = np.array([s.residual_rms_actual_frame for s in used]) / self.gamma
+        elif model == NOMINAL:
+            self.rows = np.zeros((len(used), 6))
+            self.rows[:, 5] = [s.compliance[5] for s in used]
+            self.sigma = np.array([s.residual_rms for s in used])
+        else:
+            self.rows = np.stack([s.compliance for s in used])
+            self.sigma = np.array([s.residual_rms for s in used])
+        self.sigma = np.maximum(self.sigma, 1e-12 * np.max(np.abs(self.sigma)) + 1e-300)
+
+    def system(self, kin, readings):
+        """Build (A, y) of A F = y for one configuration; F at the ee in base axes."""
+        z = readings[self.usable] - self.bias
+        if self.model == 'actual_frame':
+            # tau' = (z - b) / gamma minus the links' own torque about the actual axis.
+            tau = z / self.gamma - np.einsum('ij,ij->i', self.rows, kin.gravity_load)
+            rot, pos = kin.sensor_rotation, kin.sensor_position
+            direction = np.einsum('nij,nj->ni', rot, self.axis_direction)
+            point = pos + np.einsum('nij,nj->ni', rot, self.axis_point)
+            return actual_frame_jacobian(direction, point, kin.ee_position).T, tau
+        y = z - np.einsum('ij,ij->i', self.rows, kin.gravity_load)
+        return np.einsum('ij,ijk->ik', self.rows, kin.wrench_maps()), y
+
+    def check_inputs(self, positions, readings):
+        positions = np.asarray(positions, dtype=float)
+        readings = np.asarray(readings, dtype=float)
+        if positions.shape != (len(self.robot.joint_names),):
+            raise InputError(f'expected {len(self.robot.joint_names)} joint positions, '
+                             f'got {positions.size}')
+        if readings.shape != (len(self.sensor_names),):
+            raise InputError(f'expected {len(self.sensor_names)} gauge readings, '
+                             f'got {readings.size}')
+        if not np.all(np.isfinite(positions)):
+            raise InputError('joint positions contain NaN or inf')
+        if not np.all(np.isfinite(readings[self.usable])):
+            raise InputError('gauge readings contain NaN or inf')
+        return positions, readings
+
+    def estimate(self, positions, readings):
+        positions, readings = self.check_inputs(positions, readings)
+        kin = self.loads.evaluate(self.robot.configuration(positions))
+        a, y = self.system(kin, readings)
+        if self.force_only:
+            f, cov3, cond, damped = solve_weighted(a[:, :3], y, self.sigma, self.max_condition)
+            wrench = np.concatenate([f, np.zeros(3)])
+            cov = np.zeros((6, 6))
+            cov[:3, :3] = cov3
+        else:
+            wrench, cov, cond, damped = solve_weighted(a, y, self.sigma, self.max_condition)
+        if self.frame == 'ee':
+            rot = np.zeros((6, 6))
+            rot[:3, :3] = rot[3:, 3:] = kin.ee_rotation.T
+            wrench, cov = rot @ wrench, rot @ cov @ rot.T
+        return WrenchEstimate(wrench, cov, cond, damped)

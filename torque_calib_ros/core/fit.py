@@ -1,0 +1,117 @@
+"""From samples to a Calibration: loads, per-sensor fits, identifiability, model choice."""
+import numpy as np
+
+from torque_calib_ros.core.actual_frame import (actual_frame_covariance,
+                                                actual_frame_from_compliance,
+                                                axial_sensitivity, compliance_from_actual_frame)
+from torque_calib_ros.core.calibration_file import Calibration, SensorCalibration
+from torque_calib_ros.core.compliance import crosstalk_percent, fit_compliance
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.estimation import MODELS, WrenchEstimator
+from torque_calib_ros.core.identifiability import (rank_deficiency_reason, uncertainty_reason,
+                                                   unexcited_force_axis)
+from torque_calib_ros.core.robot import LoadModel
+
+MIN_SAMPLES = 12
+FOLDS = 5
+# The full-compliance model must beat the paper's by this fraction of held-out force error
+# to be chosen by `auto`: on a tie the simpler model wins.
+TIE_MARGIN = 0.05
+# Cf_k can come from C_f . C_tau = 0 only when nominal axis k is near the sensing axis.
+AXIAL_CONSTRAINT_MIN = 0.5
+
+
+def theoretical_loads(load_model, samples):
+    """(M, n, 6): L_i,m for every sample m and sensor i (eqs. 3-6 plus the links' weight)."""
+    robot = load_model.robot
+    return np.stack([
+        load_model.theoretical_loads(robot.configuration(samples.positions[m]),
+                                     samples.load_kg[m], samples.load_com[m])
+        for m in range(len(samples))])
+
+
+def fit_sensor(spec, loads, readings):
+    """Eq. 8 for one sensor, then eqs. 13-17 when the data determine it."""
+    fit = fit_compliance(loads, readings)
+    common = {'spec': spec, 'residual_rms': fit.residual_rms, 'rank': fit.rank}
+    compliance, note = fit.compliance.copy(), None
+    k = unexcited_force_axis(fit) if fit.rank < 7 else None
+    if k is not None and abs(compliance[3 + k]) > AXIAL_CONSTRAINT_MIN * np.linalg.norm(
+            compliance[3:]):
+        # The 5-parameter model's C_f . C_tau = 0 fixes the one force term never excited.
+        compliance[k] = 0.0
+        compliance[k] = -(compliance[:3] @ compliance[3:]) / compliance[3 + k]
+        note = (f'force along nominal {"xyz"[k]} never excited: axial sensitivity assumed zero '
+                '(tilt the mount to measure it)')
+    elif fit.rank < 7:
+        return SensorCalibration(identifiable=False,
+                                 reason=rank_deficiency_reason(loads, fit), **common)
+    frame = actual_frame_from_compliance(compliance)
+    frame_std = np.sqrt(np.clip(np.diag(
+        actual_frame_covariance(compliance, fit.covariance[:6, :6])), 0.0, None))
+    reason = uncertainty_reason(frame_std, frame.gamma)
+    if reason is not None:
+        return SensorCalibration(identifiable=False, reason=reason, **common)
+    projected = compliance_from_actual_frame(frame)
+    residual_af = readings - fit.bias - loads @ projected
+    return SensorCalibration(
+        identifiable=True, reason=None, note=note, compliance=compliance, bias=fit.bias,
+        crosstalk_percent=crosstalk_percent(compliance), frame=frame, frame_std=frame_std,
+        axial_sensitivity=None if note else axial_sensitivity(compliance),
+        residual_rms_actual_frame=float(np.sqrt(np.mean(residual_af**2))), **common)
+
+
+def _calibration(robot, load_model, loads, samples, link_gravity, model):
+    sensors = [fit_sensor(spec, loads[:, k], samples.readings[:, k])
+               for k, spec in enumerate(load_model.layout.sensors)]
+    return Calibration(model=model, robot_fingerprint=robot.fingerprint,
+                       base_frame=robot.base_frame, ee_frame=load_model.layout.ee_frame,
+                       gravity=robot.gravity.copy(), link_gravity=link_gravity,
+                       samples=len(samples), sensors=sensors)
+
+
+def held_out_force_rms(robot, load_model, loads, samples, link_gravity, folds=FOLDS):
+    """Force RMS [N] of each model on held-out calibration samples, against the known weight."""
+    errors = {m: [] for m in MODELS}
+    index = np.arange(len(samples))
+    for k in range(folds):
+        train, test = index % folds != k, index % folds == k
+        cal = _calibration(robot, load_model, loads[train], samples.subset(train), link_gravity,
+                           MODELS[0])
+        for model in MODELS:
+            try:
+                estimator = WrenchEstimator(robot, cal, model=model, frame='base')
+            except InputError:
+                continue   # this fold leaves too few identifiable sensors
+            for m in np.flatnonzero(test):
+                est = estimator.estimate(samples.positions[m], samples.readings[m])
+                kin = estimator.loads.evaluate(robot.configuration(samples.positions[m]))
+                truth = kin.weight_wrench(samples.load_kg[m], samples.load_com[m], robot.gravity)
+                errors[model].append(est.wrench[:3] - truth[:3])
+    return {m: float(np.sqrt(np.mean(np.square(e)))) for m, e in errors.items() if e}
+
+
+def choose_model(held_out):
+    if len(held_out) < 2:
+        return MODELS[0]
+    if held_out['compliance'] < (1.0 - TIE_MARGIN) * held_out['actual_frame']:
+        return 'compliance'
+    return 'actual_frame'
+
+
+def fit_calibration(robot, layout, samples, link_gravity=True, model='auto'):
+    """Run the whole calibration process of the paper (Fig. 7), generalised."""
+    if model not in MODELS + ('auto',):
+        raise InputError(f'model must be auto, actual_frame or compliance, got {model!r}')
+    if len(samples) < MIN_SAMPLES:
+        raise InputError(f'too few samples: {len(samples)} (need at least {MIN_SAMPLES}, '
+                         'in varied poses)')
+    load_model = LoadModel(robot, layout, link_gravity)
+    loads = theoretical_loads(load_model, samples)
+    cal = _calibration(robot, load_model, loads, samples, link_gravity, MODELS[0])
+    if not any(s.identifiable for s in cal.sensors):
+        reasons = '; '.join(f'{s.spec.name}: {s.reason}' for s in cal.sensors)
+        raise InputError(f'no sensor could be calibrated ({reasons})')
+    cal.held_out_force_rms = held_out_force_rms(robot, load_model, loads, samples, link_gravity)
+    cal.model = choose_model(cal.held_out_force_rms) if model == 'auto' else model
+    return cal

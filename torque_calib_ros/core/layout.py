@@ -1,0 +1,110 @@
+"""
+Sensor layout: which torque sensors exist and where their nominal frames are.
+
+Two forms per sensor, as in config/sensors.yaml:
+  {name, joint}            nominal frame = the joint frame, z along the (signed) joint axis
+  {name, link, xyz, rpy}   nominal frame fixed in a link; z is the sensing axis
+The robot model resolves joint sensors to the link form (robot.Robot.resolve_sensors), and
+the calibration file stores only the resolved, explicit form.
+"""
+from dataclasses import dataclass
+import math
+from typing import Optional, Tuple
+
+from torque_calib_ros.core.errors import InputError
+import yaml
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    name: str
+    link: Optional[str] = None          # parent link of the nominal frame (None until resolved)
+    xyz: Tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy: Tuple[float, float, float] = (0.0, 0.0, 0.0)
+    joint: Optional[str] = None         # set for joint sensors
+
+
+@dataclass(frozen=True)
+class SensorLayout:
+    ee_frame: str
+    sensors: Tuple[SensorSpec, ...]
+
+    @property
+    def names(self):
+        return [s.name for s in self.sensors]
+
+
+def _vector3(value, what):
+    if not isinstance(value, (list, tuple)) or len(value) != 3:
+        raise InputError(f'{what} must be a list of 3 numbers, got {value!r}')
+    try:
+        out = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        raise InputError(f'{what} must be a list of 3 numbers, got {value!r}') from None
+    if not all(math.isfinite(v) for v in out):
+        raise InputError(f'{what} must be finite, got {value!r}')
+    return out
+
+
+def parse_sensor(entry, where):
+    """One sensor entry (a dict from YAML) -> SensorSpec."""
+    if not isinstance(entry, dict):
+        raise InputError(f'{where}: a sensor must be a mapping, got {entry!r}')
+    name = entry.get('name')
+    if not isinstance(name, str) or not name.strip():
+        raise InputError(f'{where}: sensor without a name')
+    unknown = set(entry) - {'name', 'joint', 'link', 'xyz', 'rpy'}
+    if unknown:
+        raise InputError(f'{where}: sensor {name!r} has unknown keys {sorted(unknown)}')
+    if ('joint' in entry) == ('link' in entry):
+        raise InputError(f'{where}: sensor {name!r} needs exactly one of "joint" or "link"')
+    if 'joint' in entry:
+        if 'xyz' in entry or 'rpy' in entry:
+            raise InputError(f'{where}: joint sensor {name!r} takes no xyz/rpy '
+                             '(its frame is the joint frame)')
+        joint = entry['joint']
+        if not isinstance(joint, str):
+            raise InputError(f'{where}: sensor {name!r}: joint must be a name')
+        return SensorSpec(name=name, joint=joint)
+    link = entry['link']
+    if not isinstance(link, str):
+        raise InputError(f'{where}: sensor {name!r}: link must be a name')
+    return SensorSpec(name=name, link=link,
+                      xyz=_vector3(entry.get('xyz', [0, 0, 0]), f'{where}: sensor {name!r} xyz'),
+                      rpy=_vector3(entry.get('rpy', [0, 0, 0]), f'{where}: sensor {name!r} rpy'))
+
+
+def parse_layout(data, where):
+    """Validate the sensors YAML document (already parsed) into a SensorLayout."""
+    if not isinstance(data, dict):
+        raise InputError(f'{where}: expected a mapping with ee_frame and sensors')
+    ee_frame = data.get('ee_frame')
+    if not isinstance(ee_frame, str) or not ee_frame:
+        raise InputError(f'{where}: missing ee_frame (the frame whose wrench is estimated)')
+    entries = data.get('sensors')
+    if not isinstance(entries, list) or not entries:
+        raise InputError(f'{where}: "sensors" must be a non-empty list')
+    sensors = tuple(parse_sensor(e, f'{where}: sensors[{k}]') for k, e in enumerate(entries))
+    seen = set()
+    for s in sensors:
+        if s.name in seen:
+            raise InputError(f'{where}: duplicate sensor name {s.name!r}')
+        seen.add(s.name)
+    return SensorLayout(ee_frame=ee_frame, sensors=sensors)
+
+
+def load_yaml(path):
+    """Read a YAML file; any failure becomes one InputError line naming the file."""
+    try:
+        with open(path, 'r', encoding='utf-8') as f:
+            return yaml.safe_load(f)
+    except OSError as e:
+        raise InputError(f'cannot read {path}: {e.strerror}') from None
+    except yaml.YAMLError as e:
+        mark = getattr(e, 'problem_mark', None)
+        at = f' at line {mark.line + 1}' if mark is not None else ''
+        raise InputError(f'{path}: malformed YAML{at}') from None
+
+
+def load_layout(path):
+    return parse_layout(load_yaml(path), str(path))

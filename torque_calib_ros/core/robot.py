@@ -1,0 +1,269 @@
+"""
+URDF -> Pinocchio model, sensor frames, and the theoretical loads L_i (eqs. 3-6).
+
+Conventions: base = the URDF root link (Pinocchio's world). A wrench vector is [f; m]
+(N, N m). The load L_i on sensor i is what the distal side exerts on the sensor, in its
+nominal frame, moment about the frame origin. An external wrench F at the end effector is
+given in base axes with its moment about the end-effector origin p_E.
+"""
+from dataclasses import dataclass
+import hashlib
+
+import numpy as np
+import pinocchio as pin
+
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.layout import SensorLayout, SensorSpec
+
+STANDARD_GRAVITY = (0.0, 0.0, -9.80665)
+_AXIS_TOL = 1e-9
+
+
+def skew_stack(v):
+    """(n, 3) -> (n, 3, 3) cross-product matrices."""
+    s = np.zeros((len(v), 3, 3))
+    s[:, 0, 1], s[:, 0, 2], s[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    s[:, 1, 0], s[:, 2, 0], s[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    return s
+
+
+def rotation_z_to(axis):
+    """Return the smallest rotation that takes +z onto the unit vector `axis`."""
+    z = np.array([0.0, 0.0, 1.0])
+    c = float(np.dot(z, axis))
+    if c > 1.0 - _AXIS_TOL:
+        return np.eye(3)
+    if c < -1.0 + _AXIS_TOL:
+        return pin.rpy.rpyToMatrix(np.pi, 0.0, 0.0)
+    k = np.cross(z, axis)
+    k /= np.linalg.norm(k)
+    return pin.AngleAxis(float(np.arccos(np.clip(c, -1.0, 1.0))), k).matrix()
+
+
+def model_fingerprint(model):
+    """
+    SHA-256 of what the calculation depends on: joints, placements, axes, inertias, frames.
+
+    Parsed values rather than URDF bytes, so comments, formatting and xacro timestamps do
+    not change it while a changed length, axis or mass does.
+    """
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    parts = []
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        parts.append(f'J {model.names[j]} {joint.shortname()} {model.parents[j]}')
+        parts.append(np.array2string(model.jointPlacements[j].homogeneous, precision=9))
+        parts.append(np.array2string(np.asarray(data.joints[j].S), precision=9))
+        inertia = model.inertias[j]
+        parts.append(f'{inertia.mass:.9g} ' + np.array2string(inertia.lever, precision=9)
+                     + np.array2string(inertia.inertia, precision=9))
+    for frame in model.frames:
+        parts.append(f'F {frame.name} {frame.parentJoint} '
+                     + np.array2string(frame.placement.homogeneous, precision=9))
+    return hashlib.sha256('\n'.join(parts).encode()).hexdigest()
+
+
+class Robot:
+    """A serial or tree robot with revolute/prismatic joints, from URDF text."""
+
+    def __init__(self, urdf_xml, gravity=STANDARD_GRAVITY):
+        if not isinstance(urdf_xml, str) or '<robot' not in urdf_xml:
+            raise InputError('robot description is not URDF (no <robot> element)')
+        try:
+            self.model = pin.buildModelFromXML(urdf_xml)
+        except (RuntimeError, ValueError) as e:
+            first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            raise InputError(f'URDF cannot be parsed: {first}') from None
+        self.gravity = np.asarray(gravity, dtype=float).reshape(3)
+        if not np.all(np.isfinite(self.gravity)):
+            raise InputError(f'gravity must be finite, got {list(gravity)}')
+        self.model.gravity = pin.Motion(self.gravity, np.zeros(3))
+        self.joint_names = []
+        for j in range(1, self.model.njoints):
+            joint = self.model.joints[j]
+            if joint.nv != 1 or joint.nq not in (1, 2):
+                raise InputError(f'joint {self.model.names[j]!r} is a {joint.shortname()}: '
+                                 'only revolute, continuous and prismatic joints are supported')
+            self.joint_names.append(self.model.names[j])
+        roots = [f.name for f in self.model.frames
+                 if f.type == pin.FrameType.BODY and f.parentJoint == 0]
+        self.base_frame = roots[0] if roots else 'universe'
+        self.fingerprint = model_fingerprint(self.model)
+        self._neutral = pin.neutral(self.model)
+        joints = [self.model.joints[j] for j in range(1, self.model.njoints)]
+        self._single = np.array([k for k, j in enumerate(joints) if j.nq == 1], dtype=int)
+        self._index_q = np.array([joints[k].idx_q for k in self._single], dtype=int)
+        self._unbounded = np.array([k for k, j in enumerate(joints) if j.nq == 2], dtype=int)
+        self._index_cos = np.array([joints[k].idx_q for k in self._unbounded], dtype=int)
+
+    @classmethod
+    def from_file(cls, path, gravity=STANDARD_GRAVITY):
+        try:
+            with open(path, 'r', encoding='utf-8') as f:
+                text = f.read()
+        except OSError as e:
+            raise InputError(f'cannot read URDF {path}: {e.strerror}') from None
+        return cls(text, gravity)
+
+    def configuration(self, positions):
+        """Joint positions (rad or m, in joint_names order) -> Pinocchio configuration."""
+        positions = np.asarray(positions, dtype=float)
+        q = self._neutral.copy()
+        q[self._index_q] = positions[self._single]
+        q[self._index_cos] = np.cos(positions[self._unbounded])
+        q[self._index_cos + 1] = np.sin(positions[self._unbounded])
+        return q
+
+    def _joint_id(self, name, sensor):
+        jid = self.model.getJointId(name)
+        if jid >= self.model.njoints:
+            raise InputError(f'sensor {sensor!r}: unknown joint {name!r} '
+                             f'(the URDF has {", ".join(self.joint_names)})')
+        return jid
+
+    def _body_frame_id(self, link, sensor):
+        fid = self.model.getFrameId(link, pin.FrameType.BODY)
+        if fid >= self.model.nframes:
+            raise InputError(f'sensor {sensor!r}: unknown link {link!r}')
+        if self.model.frames[fid].parentJoint == 0:
+            raise InputError(f'sensor {sensor!r}: link {link!r} does not move with any joint, '
+                             'so it carries no joint-distal load')
+        return fid
+
+    def resolve_sensor(self, spec):
+        """Joint sensor -> explicit nominal frame in the joint's child link; checks names."""
+        if spec.joint is None or spec.link is not None:
+            self._body_frame_id(spec.link, spec.name)
+            if spec.joint is not None:
+                self._joint_id(spec.joint, spec.name)
+            return spec
+        jid = self._joint_id(spec.joint, spec.name)
+        data = self.model.createData()
+        pin.forwardKinematics(self.model, data, pin.neutral(self.model))
+        motion = np.asarray(data.joints[jid].S).reshape(6)
+        if np.linalg.norm(motion[3:]) < 0.5:
+            raise InputError(f'sensor {spec.name!r}: joint {spec.joint!r} is not revolute; '
+                             'a torque sensor needs a rotation axis')
+        axis = motion[3:] / np.linalg.norm(motion[3:])
+        child = [f for f in self.model.frames
+                 if f.type == pin.FrameType.BODY and f.parentJoint == jid
+                 and np.allclose(f.placement.homogeneous, np.eye(4))]
+        if not child:
+            raise InputError(f'sensor {spec.name!r}: joint {spec.joint!r} has no child link')
+        rpy = pin.rpy.matrixToRpy(rotation_z_to(axis))
+        return SensorSpec(name=spec.name, link=child[0].name, xyz=(0.0, 0.0, 0.0),
+                          rpy=tuple(float(a) for a in rpy), joint=spec.joint)
+
+    def resolve_sensors(self, layout):
+        return SensorLayout(ee_frame=layout.ee_frame,
+                            sensors=tuple(self.resolve_sensor(s) for s in layout.sensors))
+
+
+@dataclass
+class Kinematics:
+    """Everything one configuration gives the estimator and the fit."""
+
+    sensor_rotation: np.ndarray   # (n, 3, 3) base <- nominal frame i
+    sensor_position: np.ndarray   # (n, 3) nominal origin in base [m]
+    ee_rotation: np.ndarray       # (3, 3) base <- ee frame
+    ee_position: np.ndarray       # (3,)
+    gravity_load: np.ndarray      # (n, 6) links' own weight on each sensor (zeros when off)
+
+    def wrench_maps(self):
+        """X_i with L_i = X_i F for F at the ee (base axes, moment about p_E): eqs. 3-6."""
+        n = len(self.sensor_position)
+        rt = np.transpose(self.sensor_rotation, (0, 2, 1))
+        lever = self.ee_position[None, :] - self.sensor_position
+        x = np.zeros((n, 6, 6))
+        x[:, :3, :3] = rt
+        x[:, 3:, 3:] = rt
+        x[:, 3:, :3] = rt @ skew_stack(lever)
+        return x
+
+    def weight_wrench(self, mass, com_ee, gravity):
+        """Wrench at the ee (base axes, about p_E) of a point weight at com_ee (ee frame)."""
+        force = mass * np.asarray(gravity, dtype=float)
+        arm = self.ee_rotation @ np.asarray(com_ee, dtype=float)
+        return np.concatenate([force, np.cross(arm, force)])
+
+    def ee_from_base(self, wrench):
+        """Express the same wrench (same reference point) in ee axes."""
+        rt = self.ee_rotation.T
+        return np.concatenate([rt @ wrench[:3], rt @ wrench[3:]])
+
+    def base_from_ee(self, wrench):
+        r = self.ee_rotation
+        return np.concatenate([r @ wrench[:3], r @ wrench[3:]])
+
+
+class LoadModel:
+    """
+    Sensor frames on a robot and the loads they carry.
+
+    A sensor on link k carries everything distal to joint k, all of link k included
+    (the wrench Pinocchio's rnea transmits through joint k), plus the external load.
+    """
+
+    def __init__(self, robot, layout, link_gravity=True):
+        self.robot = robot
+        self.layout = robot.resolve_sensors(layout)
+        self.link_gravity = link_gravity
+        self.model = pin.Model(robot.model)
+        self.model.gravity = pin.Motion(robot.gravity, np.zeros(3))
+        ee = layout.ee_frame
+        if not self.model.existFrame(ee):
+            raise InputError(f'unknown ee_frame {ee!r} (not a link or frame of the URDF)')
+        self.ee_frame_id = self.model.getFrameId(ee)
+        ee_joint = self.model.frames[self.ee_frame_id].parentJoint
+        support = set(self.model.supports[ee_joint])
+        self.sensor_joint = []
+        self.sensor_placement = []   # nominal frame in its parent joint frame
+        self.sensor_frame_id = []
+        for spec in self.layout.sensors:
+            body = self.model.frames[self.model.getFrameId(spec.link, pin.FrameType.BODY)]
+            if body.parentJoint not in support:
+                raise InputError(f'sensor {spec.name!r} on link {spec.link!r} is not between the '
+                                 f'base and ee_frame {ee!r}: it does not carry the tool load')
+            local = pin.SE3(pin.rpy.rpyToMatrix(*spec.rpy), np.asarray(spec.xyz, dtype=float))
+            placement = body.placement * local
+            self.sensor_joint.append(body.parentJoint)
+            self.sensor_placement.append(placement)
+            self.sensor_frame_id.append(self.model.addFrame(
+                pin.Frame(f'torque_calib_sensor/{spec.name}', body.parentJoint, placement,
+                          pin.FrameType.OP_FRAME)))
+        self.data = self.model.createData()
+        self._zero_v = np.zeros(self.model.nv)
+        # Force in the joint frame -> the same force in the sensor frame.
+        self._to_sensor = np.stack([p.inverse().toDualActionMatrix()
+                                    for p in self.sensor_placement])
+
+    @property
+    def sensor_names(self):
+        return self.layout.names
+
+    def evaluate(self, q):
+        """Kinematics and link-gravity loads at Pinocchio configuration q."""
+        model, data = self.model, self.data
+        n = len(self.sensor_frame_id)
+        # rnea fills only the local placements, not data.oMi: run the kinematics first.
+        pin.forwardKinematics(model, data, q)
+        if self.link_gravity:
+            # data.f[j] is what the parent transmits into joint j's subtree, so the distal
+            # side exerts -data.f[j] on the sensor.
+            pin.rnea(model, data, q, self._zero_v, self._zero_v)
+            transmitted = np.stack([data.f[j].vector for j in self.sensor_joint])
+            gravity_load = -np.einsum('nij,nj->ni', self._to_sensor, transmitted)
+        else:
+            gravity_load = np.zeros((n, 6))
+        poses = [pin.updateFramePlacement(model, data, f) for f in self.sensor_frame_id]
+        ee = pin.updateFramePlacement(model, data, self.ee_frame_id)
+        rot = np.stack([p.rotation for p in poses])
+        pos = np.stack([p.translation for p in poses])
+        return Kinematics(rot, pos, ee.rotation.copy(), ee.translation.copy(), gravity_load)
+
+    def theoretical_loads(self, q, mass, com_ee):
+        """L_i (n, 6) under a point weight `mass` at `com_ee` plus the links' own weight."""
+        kin = self.evaluate(q)
+        wrench = kin.weight_wrench(mass, com_ee, self.robot.gravity)
+        return kin.wrench_maps() @ wrench + kin.gravity_load

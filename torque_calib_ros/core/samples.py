@@ -1,0 +1,136 @@
+"""
+Samples CSV: the calibration data, and the calibrate node's crash-safe journal.
+
+Header: stamp,load_kg,load_com_x,load_com_y,load_com_z,q:<joint>...,z:<sensor>...
+One row per averaged static sample. load_kg is the known weight at the tool (0 = unloaded),
+load_com_* its centre of mass in ee_frame [m] (optional columns, default 0). Extra columns
+are ignored; missing joints or sensors are an error that names them.
+"""
+import csv
+from dataclasses import dataclass
+from io import StringIO
+import math
+import os
+
+import numpy as np
+
+from torque_calib_ros.core.atomic import write_atomic
+from torque_calib_ros.core.errors import InputError
+
+LOAD_COLUMNS = ('stamp', 'load_kg', 'load_com_x', 'load_com_y', 'load_com_z')
+
+
+@dataclass
+class Samples:
+    stamp: np.ndarray      # (M,) s
+    load_kg: np.ndarray    # (M,)
+    load_com: np.ndarray   # (M, 3) in ee frame [m]
+    positions: np.ndarray  # (M, joints) in the order asked for
+    readings: np.ndarray   # (M, sensors) in the order asked for
+
+    def __len__(self):
+        return len(self.stamp)
+
+    def subset(self, index):
+        return Samples(self.stamp[index], self.load_kg[index], self.load_com[index],
+                       self.positions[index], self.readings[index])
+
+
+def header(joint_names, sensor_names):
+    return list(LOAD_COLUMNS) + [f'q:{j}' for j in joint_names] + [f'z:{s}' for s in sensor_names]
+
+
+def _number(text, row, column, path):
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        raise InputError(f'{path}: row {row}, column {column}: not a number: {text!r}') from None
+    if not math.isfinite(value):
+        raise InputError(f'{path}: row {row}, column {column}: {text} is not finite')
+    return value
+
+
+def read_samples(path, joint_names, sensor_names):
+    """Read the rows; joint and sensor columns come back in the given orders."""
+    try:
+        with open(path, 'r', encoding='utf-8', newline='') as f:
+            rows = list(csv.reader(f))
+    except OSError as e:
+        raise InputError(f'cannot read samples {path}: {e.strerror}') from None
+    except (csv.Error, UnicodeDecodeError) as e:
+        raise InputError(f'{path}: not a CSV file ({e})') from None
+    if not rows:
+        raise InputError(f'{path}: empty file (expected a header line)')
+    head = [h.strip() for h in rows[0]]
+    where = {h: k for k, h in enumerate(head)}
+    wanted_q = [f'q:{j}' for j in joint_names]
+    wanted_z = [f'z:{s}' for s in sensor_names]
+    missing = [c for c in ['stamp', 'load_kg'] + wanted_q + wanted_z if c not in where]
+    if missing:
+        raise InputError(f'{path}: missing columns {", ".join(missing)}')
+    columns = list(LOAD_COLUMNS) + wanted_q + wanted_z
+    table = np.zeros((len(rows) - 1, len(columns)))
+    for r, row in enumerate(rows[1:], start=2):
+        if len(row) != len(head):
+            raise InputError(f'{path}: row {r} has {len(row)} fields, the header has {len(head)}')
+        for c, name in enumerate(columns):
+            if name not in where:
+                continue   # optional load_com_* default to 0
+            table[r - 2, c] = _number(row[where[name]], r, name, path)
+    nq = len(joint_names)
+    return Samples(table[:, 0], table[:, 1], table[:, 2:5], table[:, 5:5 + nq], table[:, 5 + nq:])
+
+
+def format_row(stamp, load_kg, load_com, positions, readings):
+    values = [stamp, load_kg, *load_com, *positions, *readings]
+    return [repr(float(v)) for v in values]
+
+
+def write_samples(path, samples, joint_names, sensor_names, extra=None):
+    """Write a whole samples file (atomically); `extra` maps more column names to values."""
+    extra = extra or {}
+    out = StringIO()
+    w = csv.writer(out, lineterminator='\n')
+    w.writerow(header(joint_names, sensor_names) + list(extra))
+    for k in range(len(samples)):
+        w.writerow(format_row(samples.stamp[k], samples.load_kg[k], samples.load_com[k],
+                              samples.positions[k], samples.readings[k])
+                   + [repr(float(v[k])) for v in extra.values()])
+    write_atomic(path, out.getvalue())
+
+
+class SampleJournal:
+    """Append-only samples file: each row is flushed and fsynced before append() returns."""
+
+    def __init__(self, path, joint_names, sensor_names):
+        self.path = os.fspath(path)
+        self.columns = header(joint_names, sensor_names)
+        self.joint_names, self.sensor_names = list(joint_names), list(sensor_names)
+        if os.path.exists(self.path) and os.path.getsize(self.path) > 0:
+            with open(self.path, 'r', encoding='utf-8', newline='') as f:
+                first = next(csv.reader(f), [])
+            if [h.strip() for h in first] != self.columns:
+                raise InputError(f'journal {self.path} was written for other joints or sensors')
+            self._repair_tail()
+        else:
+            with open(self.path, 'w', encoding='utf-8', newline='') as f:
+                csv.writer(f, lineterminator='\n').writerow(self.columns)
+                f.flush()
+                os.fsync(f.fileno())
+
+    def _repair_tail(self):
+        """Drop a half-written last line left by a crash during append."""
+        with open(self.path, 'rb+') as f:
+            data = f.read()
+            if data and not data.endswith(b'\n'):
+                f.truncate(data.rfind(b'\n') + 1)
+
+    def append(self, stamp, load_kg, load_com, positions, readings):
+        with open(self.path, 'a', encoding='utf-8', newline='') as f:
+            csv.writer(f, lineterminator='\n').writerow(
+                format_row(stamp, load_kg, load_com, positions, readings))
+            f.flush()
+            os.fsync(f.fileno())
+
+    def read(self):
+        return read_samples(self.path, self.joint_names, self.sensor_names)

@@ -1,0 +1,137 @@
+"""
+A simulated arm whose torque sensors crosstalk: the ground truth for the sim and tests.
+
+Each true sensor reads z = C X F + C L_grav + bias + noise with a full 6-coefficient C,
+axial sensitivity included. The default sensors are the paper's Table 1 rows.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from torque_calib_ros.core.actual_frame import (actual_frame_from_compliance, ActualFrame,
+                                                compliance_from_actual_frame,
+                                                nominal_in_actual_rotation)
+from torque_calib_ros.core.calibration_file import Calibration, SensorCalibration
+from torque_calib_ros.core.compliance import crosstalk_percent
+from torque_calib_ros.core.robot import LoadModel
+from torque_calib_ros.core.samples import Samples
+
+# Table 1 of Kim, Park, Song (2010): compliance of the nominal sensing elements
+# [Cfx, Cfy, Cfz, Ctx, Cty, Ctz] and the crosstalk ratio in percent (last column).
+TABLE1 = np.array([
+    [29, -13, 0, -50, 4, 368],
+    [-3, 43, -9, 780, -112, 438],
+    [17, -79, 8, 39, 46, 2019],
+    [40, 15, -22, 177, 100, 1523],
+    [19, 13, 2, -104, 1, 3402],
+    [3, -33, -417, 1251, 222, -459],
+    [28, 876, -45, 2640, 146, 10768],
+    [4, -6, 2, -35, 12, -537],
+], dtype=float)
+TABLE1_CROSSTALK_PERCENT = np.array([14, 178, 4, 12, 3, 273, 25, 7], dtype=float)
+
+
+@dataclass
+class TruthSensor:
+    compliance: np.ndarray   # (6,) gauge units per N, per N m
+    bias: float
+    noise: float             # one sigma, gauge units
+
+
+def table1_sensors(noise_torque=0.005, rng=None):
+    """Table 1's rows as true sensors; noise given in N m about the sensing axis."""
+    rng = np.random.default_rng(0) if rng is None else rng
+    return [TruthSensor(c.copy(), float(rng.uniform(-200, 200)),
+                        noise_torque * float(np.linalg.norm(c[3:])))
+            for c in TABLE1]
+
+
+def random_sensor(rng, tilt_deg=8.0, offset=0.03, axial=0.0, reversed_gauge=False,
+                  noise_torque=0.005):
+    """Draw a sensor with a random actual frame and optional axial sensitivity kappa [m]."""
+    gamma = float(rng.uniform(300.0, 3000.0))
+    ax, ay = np.deg2rad(rng.uniform(-tilt_deg, tilt_deg, 2))
+    if reversed_gauge:
+        ax = ax + np.pi
+    frame = ActualFrame(gamma, float(ax), float(ay), *rng.uniform(-offset, offset, 2))
+    c = compliance_from_actual_frame(frame)
+    c[:3] += gamma * axial * nominal_in_actual_rotation(frame.alpha_x, frame.alpha_y)[2]
+    return TruthSensor(c, float(rng.uniform(-100, 100)), noise_torque * gamma)
+
+
+class TruthArm:
+    """Gauge readings of the true sensors for joint positions and loads."""
+
+    def __init__(self, robot, layout, sensors, link_gravity=True):
+        self.robot = robot
+        self.loads = LoadModel(robot, layout, link_gravity)
+        self.sensors = list(sensors)
+        if len(self.sensors) != len(self.loads.sensor_names):
+            raise ValueError('one truth sensor per layout sensor')
+        self.compliance = np.stack([s.compliance for s in self.sensors])
+        self.bias = np.array([s.bias for s in self.sensors])
+        self.noise = np.array([s.noise for s in self.sensors])
+
+    def readings(self, positions, wrench_ee=None, load_kg=0.0, load_com=(0.0, 0.0, 0.0),
+                 rng=None):
+        """
+        Return z for an external wrench ON the tool and a point weight.
+
+        The wrench is in ee axes with the moment about the ee origin; the links' own
+        weight, bias and noise (when rng is given) are added.
+        """
+        kin = self.loads.evaluate(self.robot.configuration(positions))
+        wrench = kin.weight_wrench(load_kg, load_com, self.robot.gravity)
+        if wrench_ee is not None:
+            wrench = wrench + kin.base_from_ee(np.asarray(wrench_ee, dtype=float))
+        loads = kin.wrench_maps() @ wrench + kin.gravity_load
+        z = np.einsum('ij,ij->i', self.compliance, loads) + self.bias
+        if rng is not None:
+            z = z + rng.normal(0.0, self.noise)
+        return z
+
+    def oracle_calibration(self):
+        """Return a Calibration holding the true sensor model: what a perfect fit would give."""
+        sensors = []
+        for spec, s in zip(self.loads.layout.sensors, self.sensors):
+            frame = actual_frame_from_compliance(s.compliance)
+            sensors.append(SensorCalibration(
+                spec=spec, identifiable=True, reason=None, residual_rms=s.noise, rank=7,
+                compliance=s.compliance.copy(), bias=s.bias,
+                crosstalk_percent=crosstalk_percent(s.compliance), frame=frame,
+                residual_rms_actual_frame=s.noise))
+        return Calibration(model='compliance', robot_fingerprint=self.robot.fingerprint,
+                           base_frame=self.robot.base_frame,
+                           ee_frame=self.loads.layout.ee_frame, gravity=self.robot.gravity,
+                           link_gravity=self.loads.link_gravity, samples=0, sensors=sensors)
+
+
+def random_positions(robot, count, rng, span=np.pi):
+    """Joint positions uniform in [-span, span] (within the URDF limits where they are tighter)."""
+    lower = np.maximum(robot.model.lowerPositionLimit[:len(robot.joint_names)], -span)
+    upper = np.minimum(robot.model.upperPositionLimit[:len(robot.joint_names)], span)
+    lower = np.where(np.isfinite(lower), lower, -span)
+    upper = np.where(np.isfinite(upper), upper, span)
+    return rng.uniform(lower, upper, size=(count, len(robot.joint_names)))
+
+
+def calibration_samples(arm, positions, loads, rng):
+    """Simulate static samples: every pose once per (mass, com) in `loads` (0 = unloaded)."""
+    rows = []
+    for mass, com in loads:
+        for q in positions:
+            rows.append((q, mass, com, arm.readings(q, load_kg=mass, load_com=com, rng=rng)))
+    m = len(rows)
+    return Samples(stamp=np.arange(m, dtype=float), load_kg=np.array([r[1] for r in rows]),
+                   load_com=np.array([r[2] for r in rows], dtype=float),
+                   positions=np.array([r[0] for r in rows]),
+                   readings=np.array([r[3] for r in rows]))
+
+
+def random_wrenches(count, rng, max_force=5.0, max_moment=0.0):
+    """External wrenches ON the tool in ee axes: force up to max_force in a random direction."""
+    direction = rng.normal(size=(count, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    force = direction * rng.uniform(0.0, max_force, size=(count, 1))
+    moment = rng.uniform(-max_moment, max_moment, size=(count, 3))
+    return np.hstack([force, moment])
