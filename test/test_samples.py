@@ -1,0 +1,74 @@
+"""Samples CSV and the journal: crash safety, and errors that name the column."""
+import os
+
+import numpy as np
+import pytest
+
+from torque_calib_ros.core.atomic import write_atomic
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.samples import read_samples, SampleJournal
+
+JOINTS = ['a', 'b']
+SENSORS = ['s1', 's2', 's3']
+
+
+def test_journal_rows_survive_a_crash_mid_append(tmp_path):
+    path = tmp_path / 'journal.csv'
+    journal = SampleJournal(path, JOINTS, SENSORS)
+    for k in range(3):
+        journal.append(float(k), 0.5, (0.0, 0.0, 0.05), [0.1 * k, 0.2], [1.0, 2.0, 3.0 + k])
+    with open(path, 'a') as f:
+        f.write('3.0,0.5,0.0,0.0')          # the process died inside a write
+    again = SampleJournal(path, JOINTS, SENSORS)   # a restart resumes from the journal
+    samples = again.read()
+    assert len(samples) == 3
+    np.testing.assert_allclose(samples.readings[:, 2], [3.0, 4.0, 5.0])
+    np.testing.assert_allclose(samples.load_com[1], [0.0, 0.0, 0.05])
+    again.append(3.0, 0.0, (0, 0, 0), [0, 0], [0, 0, 0])
+    assert len(again.read()) == 4
+
+
+def test_journal_for_other_sensors_is_refused_not_overwritten(tmp_path):
+    path = tmp_path / 'journal.csv'
+    SampleJournal(path, JOINTS, SENSORS).append(0.0, 0.0, (0, 0, 0), [0, 0], [1, 2, 3])
+    before = path.read_text()
+    with pytest.raises(InputError, match='written for other joints or sensors'):
+        SampleJournal(path, JOINTS, ['s1', 's2'])
+    assert path.read_text() == before
+
+
+def test_columns_are_read_by_name_in_the_order_asked(tmp_path):
+    path = tmp_path / 's.csv'
+    path.write_text('z:s2,q:b,stamp,extra,q:a,load_kg,z:s1,z:s3\n'
+                    '2,0.2,7,x,0.1,0.5,1,3\n')
+    s = read_samples(path, JOINTS, SENSORS)
+    np.testing.assert_allclose(s.positions, [[0.1, 0.2]])
+    np.testing.assert_allclose(s.readings, [[1, 2, 3]])
+    np.testing.assert_allclose(s.load_com, [[0, 0, 0]])      # optional columns default to 0
+
+
+@pytest.mark.parametrize('text, message', [
+    ('stamp,load_kg,q:a,z:s1,z:s2,z:s3\n', 'missing columns q:b'),
+    ('stamp,load_kg,q:a,q:b,z:s1,z:s2,z:s3\n0,0,0,0,1,oops,3\n',
+     "row 2, column z:s2: not a number: 'oops'"),
+    ('stamp,load_kg,q:a,q:b,z:s1,z:s2,z:s3\n0,0,0,0,1,2\n', 'row 2 has 6 fields'),
+    ('', 'empty file'),
+])
+def test_bad_samples_name_the_problem(tmp_path, text, message):
+    path = tmp_path / 'bad.csv'
+    path.write_text(text)
+    with pytest.raises(InputError, match=message):
+        read_samples(path, JOINTS, SENSORS)
+
+
+def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path, monkeypatch):
+    path = tmp_path / 'calibration.yaml'
+    write_atomic(path, 'old\n')
+
+    def broken_fsync(fd):
+        raise OSError('disk full')
+    monkeypatch.setattr(os, 'fsync', broken_fsync)
+    with pytest.raises(OSError):
+        write_atomic(path, 'new\n')
+    assert path.read_text() == 'old\n'
+    assert os.listdir(tmp_path) == ['calibration.yaml']
