@@ -15,7 +15,8 @@ SENSORS = ROOT / 'config' / 'sensors.yaml'
 # 20 deg about base x: every joint axis, the base yaw included, sees gravity torque.
 TILT = np.deg2rad(20.0)
 TILTED_GRAVITY = (0.0, 9.80665 * np.sin(TILT), -9.80665 * np.cos(TILT))
-TWO_POINT_LOADS = [(0.0, (0.0, 0.0, 0.0)), (0.5, (0.0, 0.0, 0.05)), (0.5, (0.08, 0.0, 0.03))]
+# Unloaded, then 0.5 kg at the two ends of an L-shaped bar on the tool (tool0 coordinates).
+TWO_POINT_LOADS = [(0.0, (0.0, 0.0, 0.0)), (0.5, (0.1, 0.0, 0.03)), (0.5, (0.0, 0.1, 0.03))]
 
 
 @pytest.fixture(scope='session')

@@ -11,8 +11,9 @@ import pytest
 from torque_calib_ros.core import truth
 from torque_calib_ros.core.actual_frame import actual_frame_from_compliance, axis_in_nominal
 from torque_calib_ros.core.estimation import WrenchEstimator
-from torque_calib_ros.core.fit import fit_calibration
+from torque_calib_ros.core.fit import fit_calibration, fit_sensor, theoretical_loads
 from torque_calib_ros.core.layout import load_layout
+from torque_calib_ros.core.robot import LoadModel
 
 POSES = 200
 VALIDATION = 300
@@ -67,12 +68,26 @@ def test_actual_frames_are_recovered(case, request):
         assert line < 0.002, s.spec.name
 
 
-def test_reported_uncertainty_is_honest(without_axial):
-    """Standardised errors of gamma scatter like a unit normal across sensors."""
-    _, arm, cal = without_axial
-    z = [(s.frame.gamma - actual_frame_from_compliance(t.compliance).gamma) / s.frame_std[0]
-         for s, t in zip(cal.sensors, arm.sensors)]
-    assert np.sqrt(np.mean(np.square(z))) < 3.0
+def test_reported_uncertainty_is_honest():
+    """Errors of every actual-frame parameter, over noise re-runs, scale as the std written."""
+    layout = load_layout(SENSORS)
+    robot, arm = make_truth_arm(MIXED_AXES_URDF, layout, TILTED_GRAVITY, seed=13)
+    rng = np.random.default_rng(14)
+    clean = truth.calibration_samples(arm, truth.random_positions(robot, 60, rng),
+                                      TWO_POINT_LOADS, rng=None)
+    load_model = LoadModel(robot, layout)
+    loads = theoretical_loads(load_model, clean)
+    true = np.stack([actual_frame_from_compliance(s.compliance).as_vector() for s in arm.sensors])
+    standardised = []
+    for _ in range(60):
+        noisy = clean.readings + rng.normal(0.0, arm.noise, clean.readings.shape)
+        fits = [fit_sensor(spec, loads[:, k], noisy[:, k])
+                for k, spec in enumerate(load_model.layout.sensors)]
+        error = np.stack([f.frame.as_vector() for f in fits]) - true
+        error[:, 1:3] = (error[:, 1:3] + np.pi) % (2 * np.pi) - np.pi
+        standardised.append(error / np.stack([f.frame_std for f in fits]))
+    rms = np.sqrt(np.mean(np.square(standardised), axis=0))
+    assert np.all((rms > 0.6) & (rms < 1.5)), rms
 
 
 def test_compliance_and_auto_models_match_the_oracle_with_axial_sensitivity(with_axial):
@@ -89,6 +104,7 @@ def test_compliance_and_auto_models_match_the_oracle_with_axial_sensitivity(with
 
 def test_actual_frame_model_matches_the_oracle_without_axial_sensitivity(without_axial):
     robot, arm, cal = without_axial
+    assert cal.model == 'actual_frame'   # a tie: auto keeps the simpler model
     oracle = force_rms(robot, arm, WrenchEstimator(robot, arm.oracle_calibration()), 6)
     got = force_rms(robot, arm, WrenchEstimator(robot, cal, model='actual_frame'), 6)
     assert got < 1.25 * oracle

@@ -1,6 +1,4 @@
 """The offline command line: a full run, and one clear line with exit code 2 for bad input."""
-from contextlib import nullcontext
-
 from conftest import ARM_URDF, SENSORS, TILTED_GRAVITY
 import numpy as np
 import pytest
@@ -52,7 +50,7 @@ def test_fit_then_estimate_recovers_the_simulated_wrenches(data, capsys):
     code, out, _ = run(estimate_argv(data), capsys)
     assert code == 0
     rms = float(out.split('force RMS error against the true_* columns: ')[1].split()[0])
-    assert rms < 0.3
+    assert rms < 0.08   # achieved about 0.03 N on 0-5 N pushes
     table = np.genfromtxt(data / 'w.csv', delimiter=',', names=True)
     assert len(table) == 40 and np.all(table['cond'] > 1)
 
@@ -99,6 +97,9 @@ def bad_csv(data, name, edit):
     ('missing_column', 'missing columns z:s3'),
     ('too_few', 'too few samples: 5'),
     ('bad_gravity', None),
+    ('not_utf8', 'not UTF-8 text'),
+    ('repeated_column', 'repeated columns z:s1'),
+    ('negative_load', 'load_kg -0.5 is negative'),
 ])
 def test_fit_bad_input_is_one_line_and_exit_2(data, capsys, case, expected):
     over = {}
@@ -122,13 +123,28 @@ def test_fit_bad_input_is_one_line_and_exit_2(data, capsys, case, expected):
         over['--samples'] = bad_csv(data, 'few.csv', lambda ls: ls[:6])
     elif case == 'bad_gravity':
         over['--gravity'] = '0,0'
+    elif case == 'not_utf8':
+        latin1 = '# Gr\xf6\xdfe\n'.encode('latin-1')
+        (data / 'latin1.yaml').write_bytes(SENSORS.read_bytes() + latin1)
+        over['--sensors'] = data / 'latin1.yaml'
+    elif case == 'repeated_column':
+        over['--samples'] = bad_csv(data, 'repeated.csv', lambda ls: [
+            ls[0] + ',z:s1'] + [line + ',0' for line in ls[1:]])
+    elif case == 'negative_load':
+        def negative(ls):
+            row = ls[150].split(',')
+            row[1] = '-0.5'
+            return ls[:150] + [','.join(row)] + ls[151:]
+        over['--samples'] = bad_csv(data, 'negative.csv', negative)
     out_file = data / f'{case}.out.yaml'
     over['--out'] = out_file
-    with pytest.raises(SystemExit) if case == 'bad_gravity' else nullcontext():
-        code, out, err = run(fit_argv(data, **over), capsys)
     if case == 'bad_gravity':
-        assert 'gravity must be 3 finite numbers' in capsys.readouterr().err
-        return
+        with pytest.raises(SystemExit) as stop:
+            run(fit_argv(data, **over), capsys)
+        code, err = stop.value.code, capsys.readouterr().err
+        expected = 'gravity must be 3 finite numbers'
+    else:
+        code, out, err = run(fit_argv(data, **over), capsys)
     assert code == 2
     assert err.count('\n') == 1 and err.startswith('error: ') and expected in err, err
     assert 'Traceback' not in err
@@ -149,6 +165,10 @@ def test_estimate_refuses_a_calibration_for_another_robot(data, capsys, tmp_path
     (lambda d: d['sensors'][2].update(compliance=[1, 2, 3]), 'compliance must be a list of 6'),
     (lambda d: d['sensors'][1].update(gamma=float('nan')), 'gamma must be a finite number'),
     (lambda d: d['sensors'][4].pop('bias'), "missing key 'bias'"),
+    (lambda d: d['sensors'][3].update(residual_rms=0.0), 'residual_rms must be positive'),
+    (lambda d: d.update(held_out_force_rms={'compliance': 'x'}), 'must be a finite number'),
+    (lambda d: d.update(sensors='none'), 'sensors has the wrong type'),
+    (lambda d: d['sensors'][0]['nominal_frame'].update(xyz=[0, 0]), 'xyz must be a list of 3'),
 ])
 def test_estimate_rejects_a_damaged_calibration(data, capsys, tmp_path, edit, expected):
     doc = yaml.safe_load((data / 'cal.yaml').read_text())
@@ -168,3 +188,37 @@ def test_estimate_rejects_nan_readings(data, capsys):
     path.write_text('\n'.join(lines[:5] + [','.join(row)] + lines[6:]) + '\n')
     code, _, err = run(estimate_argv(data, **{'--samples': path}), capsys)
     assert code == 2 and 'row 6, column z:s4: inf is not finite' in err
+
+
+def test_excel_style_csv_and_estimation_without_load_columns(data, capsys):
+    """A byte-order mark, a trailing blank line and no load columns are all fine."""
+    lines = (data / 'val.csv').read_text().splitlines()
+    head = lines[0].split(',')
+    keep = [k for k, h in enumerate(head) if not h.startswith('load_')]
+    rows = [','.join(line.split(',')[k] for k in keep) for line in lines]
+    path = data / 'excel.csv'
+    path.write_text('\ufeff' + '\n'.join(rows) + '\n\n')
+    code, out, err = run(estimate_argv(data, **{'--samples': path}), capsys)
+    assert code == 0, err
+    assert 'wrote' in out and '40 wrenches' in out
+
+
+@pytest.mark.parametrize('value', ['0', '-1', 'x'])
+def test_max_condition_below_one_is_refused(data, capsys, value):
+    with pytest.raises(SystemExit) as stop:
+        run(estimate_argv(data, **{'--max-condition': value}), capsys)
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and err.count('\n') == 1 and '--max-condition' in err
+
+
+def test_upright_robot_fit_reports_instead_of_crashing(tmp_path, capsys):
+    common = ['--urdf', ARM_URDF, '--sensors', SENSORS]
+    assert main([str(a) for a in ['simulate', *common, '--kind', 'calibration',
+                                  '--out', tmp_path / 's.csv']]) == 0
+    capsys.readouterr()
+    code, out, err = run(['fit', *common, '--samples', tmp_path / 's.csv',
+                          '--out', tmp_path / 'c.yaml'], capsys)
+    assert code == 0, err
+    assert 's1' in out and 'tilt the mount' in out
+    assert 'axial sensitivity assumed zero' in out
+    assert 'warning:' in out and 'estimate --force-only needs 3' in out

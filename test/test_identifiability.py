@@ -58,14 +58,22 @@ def test_all_sensors_identifiable_with_tilt_and_two_points(layout):
     assert [s.spec.name for s in cal.sensors if not s.identifiable] == []
 
 
-@pytest.mark.parametrize('poses', [3])
-def test_too_few_poses_are_reported_not_fitted(layout, poses):
+def test_a_dead_gauge_is_refused_with_a_wiring_hint(layout):
     robot, arm = make_truth_arm(ARM_URDF, layout, TILTED_GRAVITY, 3)
     rng = np.random.default_rng(3)
-    samples = truth.calibration_samples(arm, truth.random_positions(robot, poses, rng),
-                                        TWO_POINT_LOADS + [(1.0, (0.0, 0.05, 0.0))], rng)
+    samples = truth.calibration_samples(arm, truth.random_positions(robot, 60, rng),
+                                        TWO_POINT_LOADS, rng)
+    samples.readings[:, 3] = rng.normal(100.0, 5.0, len(samples))   # s4 reads only noise
     cal = fit_calibration(robot, layout, samples)
-    assert any(not s.identifiable for s in cal.sensors)
-    for s in cal.sensors:
-        if not s.identifiable:
-            assert s.frame is None and s.compliance is None and s.reason
+    s4 = by_name(cal, 's4')
+    assert not s4.identifiable and 'readings do not follow the load' in s4.reason
+    assert s4.frame is None and s4.compliance is None
+
+
+@pytest.mark.parametrize('tilt_deg', [1e-6, 0.01])
+def test_a_mount_tilted_too_little_still_asks_to_tilt(layout, tilt_deg):
+    tilt = np.deg2rad(tilt_deg)
+    gravity = (0.0, 9.80665 * np.sin(tilt), -9.80665 * np.cos(tilt))
+    _, cal = fit(layout, gravity, TWO_POINT_LOADS)
+    s1 = by_name(cal, 's1')
+    assert not s1.identifiable and 'tilt the mount' in s1.reason, s1.reason

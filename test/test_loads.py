@@ -96,3 +96,39 @@ def test_unknown_ee_frame_is_named():
     layout = parse_layout({'ee_frame': 'gripper', 'sensors': sensors}, 'test')
     with pytest.raises(InputError, match="unknown ee_frame 'gripper'"):
         LoadModel(robot, layout)
+
+
+def test_link_gravity_is_the_weight_of_everything_distal(layout):
+    """Hand-summed m g at each distal centre of mass, moment about the sensor origin."""
+    robot = Robot.from_file(MIXED_AXES_URDF, gravity=TILTED_GRAVITY)
+    loads = LoadModel(robot, layout)
+    model, data = robot.model, robot.model.createData()
+    gravity = np.asarray(TILTED_GRAVITY)
+    for q_values in np.random.default_rng(8).uniform(-3, 3, (10, 6)):
+        q = robot.configuration(q_values)
+        pin.forwardKinematics(model, data, q)
+        pin.updateFramePlacements(model, data)
+        kin = loads.evaluate(q)
+        for k, spec in enumerate(loads.layout.sensors):
+            # The sensor pose from the link frame and the layout's xyz/rpy, not LoadModel's.
+            link = data.oMf[model.getFrameId(spec.link, pin.FrameType.BODY)]
+            pose = link * pin.SE3(pin.rpy.rpyToMatrix(*spec.rpy), np.asarray(spec.xyz))
+            np.testing.assert_allclose(kin.sensor_position[k], pose.translation, atol=1e-12)
+            np.testing.assert_allclose(kin.sensor_rotation[k], pose.rotation, atol=1e-12)
+            joint = model.frames[model.getFrameId(spec.link, pin.FrameType.BODY)].parentJoint
+            force, moment = np.zeros(3), np.zeros(3)
+            for body in model.subtrees[joint]:
+                inertia = model.inertias[body]
+                weight = inertia.mass * gravity
+                com = data.oMi[body].act(inertia.lever)
+                force += weight
+                moment += np.cross(com - pose.translation, weight)
+            expected = np.r_[pose.rotation.T @ force, pose.rotation.T @ moment]
+            np.testing.assert_allclose(kin.gravity_load[k], expected, atol=1e-9)
+
+
+def test_fingerprint_ignores_last_bit_differences():
+    text = ARM_URDF.read_text()
+    assert 'rpy="0 1.570796327 0"' in text
+    nudged = text.replace('rpy="0 1.570796327 0"', 'rpy="0 1.570796327000003 0"')
+    assert nudged != text and Robot(nudged).fingerprint == Robot(text).fingerprint

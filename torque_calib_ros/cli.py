@@ -27,8 +27,11 @@ from torque_calib_ros.core.robot import Robot, STANDARD_GRAVITY
 from torque_calib_ros.core.samples import read_samples, Samples, write_samples
 
 EXIT_INPUT = 2
+FULL_WRENCH, FORCE_ONLY = 6, 3
 WRENCH_COLUMNS = ('fx', 'fy', 'fz', 'tx', 'ty', 'tz')
 TRUTH_COLUMNS = tuple(f'true_{c}' for c in WRENCH_COLUMNS)
+# Where `simulate` hangs the weight: the ends of an L-shaped bar on the tool (ee frame, m).
+BAR_POINTS = ((0.1, 0.0, 0.03), (0.0, 0.1, 0.03))
 
 
 def gravity_vector(text):
@@ -41,18 +44,34 @@ def gravity_vector(text):
     return tuple(values)
 
 
+def condition_limit(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}')
+    if not value >= 1.0:
+        raise argparse.ArgumentTypeError(f'must be at least 1, got {text}')
+    return value
+
+
 def print_fit_table(cal, out):
     out.write(f'{"sensor":<16}{"gamma":>12}{"crosstalk %":>13}{"kappa mm":>10}'
               f'{"residual":>11}  identifiable\n')
     for s in cal.sensors:
         if s.identifiable:
+            kappa = '-' if s.axial_sensitivity is None else f'{1000 * s.axial_sensitivity:.2f}'
+            note = f' ({s.note})' if s.note else ''
             out.write(f'{s.spec.name:<16}{s.frame.gamma:>12.2f}{s.crosstalk_percent:>13.1f}'
-                      f'{1000 * s.axial_sensitivity:>10.2f}{s.residual_rms:>11.3g}  yes\n')
+                      f'{kappa:>10}{s.residual_rms:>11.3g}  yes{note}\n')
         else:
             out.write(f'{s.spec.name:<16}{"-":>12}{"-":>13}{"-":>10}{s.residual_rms:>11.3g}'
                       f'  no: {s.reason}\n')
     held = ', '.join(f'{m} {v:.4f} N' for m, v in cal.held_out_force_rms.items())
     out.write(f'model: {cal.model} (held-out force RMS: {held or "n/a"})\n')
+    usable = sum(s.identifiable for s in cal.sensors)
+    if usable < FULL_WRENCH:
+        out.write(f'warning: {usable} identifiable sensors: a full wrench needs {FULL_WRENCH}; '
+                  f'estimate --force-only needs {FORCE_ONLY}\n')
 
 
 def run_fit(args, out):
@@ -68,11 +87,14 @@ def run_fit(args, out):
 
 def _truth_columns(path):
     """Read the optional true_* columns (ee axes) of simulated files, for an error report."""
-    with open(path, 'r', encoding='utf-8', newline='') as f:
-        rows = list(csv.DictReader(f))
+    with open(path, 'r', encoding='utf-8-sig', newline='') as f:
+        rows = [r for r in csv.DictReader(f) if any(v for v in r.values())]
     if not rows or any(c not in rows[0] for c in TRUTH_COLUMNS):
         return None
-    return np.array([[float(r[c]) for c in TRUTH_COLUMNS] for r in rows])
+    try:
+        return np.array([[float(r[c]) for c in TRUTH_COLUMNS] for r in rows])
+    except (TypeError, ValueError):
+        raise InputError(f'{path}: the true_* columns are not all numbers') from None
 
 
 def run_estimate(args, out):
@@ -82,7 +104,9 @@ def run_estimate(args, out):
                                 force_only=args.force_only, max_condition=args.max_condition)
     for name, reason in estimator.dropped.items():
         sys.stderr.write(f'warning: sensor {name} not used: {reason}\n')
-    samples = read_samples(args.samples, robot.joint_names, estimator.sensor_names)
+    samples = read_samples(args.samples, robot.joint_names, estimator.sensor_names,
+                           loads=False)
+    reference = _truth_columns(args.samples)
     buf = StringIO()
     w = csv.writer(buf, lineterminator='\n')
     w.writerow(['stamp', *WRENCH_COLUMNS, 'cond', *(f'std_{c}' for c in WRENCH_COLUMNS)])
@@ -96,7 +120,6 @@ def run_estimate(args, out):
     write_atomic(args.out, buf.getvalue())
     out.write(f'wrote {args.out}: {len(samples)} wrenches ON the tool, model {estimator.model}, '
               f'{args.frame} axes, moment about the {cal.ee_frame} origin\n')
-    reference = _truth_columns(args.samples)
     if reference is not None and args.frame == 'ee':
         error = wrenches[:, :3] - reference[:, :3]
         out.write(f'force RMS error against the true_* columns: '
@@ -112,8 +135,7 @@ def run_simulate(args, out):
     rng = np.random.default_rng(args.seed)
     positions = truth.random_positions(robot, args.poses, rng)
     if args.kind == 'calibration':
-        loads = [(0.0, (0.0, 0.0, 0.0)), (args.load_kg, (0.0, 0.0, 0.05)),
-                 (args.load_kg, (0.08, 0.0, 0.03))]
+        loads = [(0.0, (0.0, 0.0, 0.0))] + [(args.load_kg, com) for com in BAR_POINTS]
         samples = truth.calibration_samples(arm, positions, loads, rng)
         write_samples(args.out, samples, robot.joint_names, layout.names)
         out.write(f'wrote {args.out}: {len(samples)} calibration samples\n')
@@ -128,9 +150,16 @@ def run_simulate(args, out):
     out.write(f'wrote {args.out}: {args.poses} validation samples with true_* wrench columns\n')
 
 
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as one line, like every other bad input."""
+
+    def error(self, message):
+        self.exit(EXIT_INPUT, f'error: {message} (see --help)\n')
+
+
 def _parser():
-    p = argparse.ArgumentParser(prog='torque_calib_ros', description=__doc__.split('\n')[0])
-    sub = p.add_subparsers(dest='command', required=True)
+    p = _Parser(prog='torque_calib_ros', description=__doc__.split('\n')[0])
+    sub = p.add_subparsers(dest='command', required=True, parser_class=_Parser)
     fit = sub.add_parser('fit', help='calibrate from static samples under a known weight')
     fit.add_argument('--urdf', required=True, help='robot URDF file')
     fit.add_argument('--sensors', required=True, help='sensor layout YAML')
@@ -154,7 +183,7 @@ def _parser():
                      'baseline, each gauge as Ctz times the torque about its nominal axis)')
     est.add_argument('--force-only', action='store_true',
                      help='estimate the force only (moment at the ee origin assumed zero)')
-    est.add_argument('--max-condition', type=float, default=DEFAULT_MAX_CONDITION,
+    est.add_argument('--max-condition', type=condition_limit, default=DEFAULT_MAX_CONDITION,
                      help='damp the solution beyond this condition number')
     est.set_defaults(run=run_estimate)
     sim = sub.add_parser('simulate', help='samples from the simulated crosstalking arm')

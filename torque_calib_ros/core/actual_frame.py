@@ -68,17 +68,68 @@ def sensing_row(frame):
     return compliance_from_actual_frame(frame) / frame.gamma
 
 
-def actual_frame_covariance(c, cov_c, step=1e-7):
-    """First-order covariance of [gamma, ax, ay, lx, ly] from the covariance of C."""
+def propagate_covariance(function, c, cov_c, step=1e-7):
+    """First-order covariance of function(C) (a vector; angles wrapped) from that of C."""
     c = np.asarray(c, dtype=float)
-    jac = np.zeros((5, 6))
+    columns = []
     scale = max(np.linalg.norm(c), 1e-300)
     for k in range(6):
         dc = np.zeros(6)
         dc[k] = step * scale
-        plus = actual_frame_from_compliance(c + dc).as_vector()
-        minus = actual_frame_from_compliance(c - dc).as_vector()
-        diff = plus - minus
-        diff[1:3] = (diff[1:3] + np.pi) % (2 * np.pi) - np.pi
-        jac[:, k] = diff / (2 * dc[k])
+        diff = np.atleast_1d(function(c + dc) - function(c - dc))
+        columns.append(diff / (2 * dc[k]))
+    jac = np.stack(columns, axis=1)
     return jac @ np.asarray(cov_c) @ jac.T
+
+
+def actual_frame_covariance(c, cov_c):
+    """First-order covariance of [gamma, ax, ay, lx, ly] from the covariance of C."""
+    def frame_vector(x):
+        return actual_frame_from_compliance(x).as_vector()
+    base = frame_vector(c)
+    return propagate_covariance(lambda x: _wrap_angles(frame_vector(x) - base), c, cov_c)
+
+
+def _wrap_angles(difference):
+    difference = np.array(difference)
+    difference[1:3] = (difference[1:3] + np.pi) % (2 * np.pi) - np.pi
+    return difference
+
+
+def fit_actual_frame(loads, readings, initial, bias, noise_variance, iterations=20,
+                     tolerance=1e-10):
+    """
+    Fit the 5-parameter model z = gamma tau_z'(L) + b to the samples (Gauss-Newton).
+
+    Eqs. 13-17 applied to a free fit drop the part of C_f along R3 without regard to how well
+    each coefficient is known; refitting the constrained model to the data does not.
+    Start from `initial` (eqs. 13-17). The covariance of [gamma, ax, ay, lx, ly, b] comes
+    from the sensor noise (`noise_variance`, from the full fit), not from this model's own
+    residual: an axial sensitivity the model cannot hold is misfit, not uncertainty.
+    Returns (frame, bias, covariance (6, 6), residual RMS of this model).
+    """
+    loads = np.asarray(loads, dtype=float)
+    z = np.asarray(readings, dtype=float)
+    p = np.append(initial.as_vector(), bias)
+    scale = np.maximum(np.abs(p), [1e-9, 0.1, 0.1, 0.01, 0.01, 1.0])
+
+    def predict(params):
+        return loads @ compliance_from_actual_frame(ActualFrame(*params[:5])) + params[5]
+
+    for _ in range(iterations):
+        residual = z - predict(p)
+        jac = np.empty((len(z), 6))
+        for k in range(6):
+            step = np.zeros(6)
+            step[k] = 1e-6 * scale[k]
+            jac[:, k] = (predict(p + step) - predict(p - step)) / (2 * step[k])
+        delta = np.linalg.lstsq(jac * scale, residual, rcond=None)[0] * scale
+        p = p + delta
+        if np.all(np.abs(delta) <= tolerance * scale):
+            break
+    residual = z - predict(p)
+    cov = noise_variance * np.linalg.pinv((jac * scale).T @ (jac * scale)) * np.outer(scale, scale)
+    frame = ActualFrame(*(float(v) for v in p[:5]))
+    if frame.gamma < 0:   # the same model with the axis reversed: keep gamma > 0
+        frame = actual_frame_from_compliance(compliance_from_actual_frame(frame))
+    return frame, float(p[5]), cov, float(np.sqrt(np.mean(residual**2)))

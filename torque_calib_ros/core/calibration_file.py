@@ -36,6 +36,7 @@ class SensorCalibration:
     axial_sensitivity: Optional[float] = None  # kappa [m]
     residual_rms_actual_frame: Optional[float] = None
     note: Optional[str] = None                 # a limit of an identifiable sensor's fit
+    bias_actual_frame: Optional[float] = None  # bias of the 5-parameter fit
 
 
 @dataclass
@@ -83,6 +84,8 @@ def _sensor_document(s):
     doc['note'] = s.note
     doc['compliance'] = None if s.compliance is None else _floats(s.compliance)
     doc['bias'] = None if s.bias is None else float(s.bias)
+    doc['bias_actual_frame'] = (None if s.bias_actual_frame is None
+                                else float(s.bias_actual_frame))
     doc['crosstalk_percent'] = None if s.crosstalk_percent is None else float(s.crosstalk_percent)
     values = s.frame.as_vector() if s.frame is not None else [None] * 5
     for key, value in zip(_FRAME_KEYS, values):
@@ -169,6 +172,14 @@ class _Reader:
         return self.vector(key, value, length)
 
 
+def _positive(reader, key):
+    value = reader.get(key, 'number')
+    if value <= 0:
+        raise InputError(f'{reader.where}: {key} must be positive (it weights the sensor), '
+                         f'got {value}')
+    return value
+
+
 def _read_sensor(doc, where):
     r = _Reader(doc, where)
     name = r.get('name', str)
@@ -181,13 +192,14 @@ def _read_sensor(doc, where):
     identifiable = r.get('identifiable', bool)
     s = SensorCalibration(spec=spec, identifiable=identifiable,
                           reason=r.get('reason', str, optional=True),
-                          residual_rms=r.get('residual_rms', 'number'),
+                          residual_rms=_positive(r, 'residual_rms'),
                           rank=int(r.get('rank', 'number')))
     if not identifiable:
         return s
     s.note = r.get('note', str, optional=True)
     s.compliance = r.vector_n('compliance', 6)
     s.bias = r.get('bias', 'number')
+    s.bias_actual_frame = r.get('bias_actual_frame', 'number')
     s.crosstalk_percent = r.get('crosstalk_percent', 'number')
     values = [r.get(k, 'number') for k in _FRAME_KEYS]
     if values[0] <= 0:
@@ -198,7 +210,7 @@ def _read_sensor(doc, where):
         std_r = _Reader(std, f'{r.where}: std')
         s.frame_std = np.array([std_r.get(k, 'number') for k in _FRAME_KEYS])
     s.axial_sensitivity = r.get('axial_sensitivity', 'number', optional=True)
-    s.residual_rms_actual_frame = r.get('residual_rms_actual_frame', 'number')
+    s.residual_rms_actual_frame = _positive(r, 'residual_rms_actual_frame')
     return s
 
 
@@ -223,11 +235,12 @@ def read_calibration(path):
     model = r.get('model', str)
     if model not in ('actual_frame', 'compliance'):
         raise InputError(f'{where}: model must be actual_frame or compliance, got {model!r}')
-    held_out = r.get('held_out_force_rms', dict, optional=True) or {}
+    held_out = _Reader(r.get('held_out_force_rms', dict, optional=True) or {},
+                       f'{where}: held_out_force_rms')
     return Calibration(
         model=model, robot_fingerprint=robot.get('urdf_sha256', str),
         base_frame=robot.get('base_frame', str), ee_frame=robot.get('ee_frame', str),
         gravity=r.vector_n('gravity', 3), link_gravity=r.get('link_gravity', bool),
         samples=int(r.get('samples', 'number')), sensors=sensors,
         created=str(r.get('created', str, optional=True) or ''),
-        held_out_force_rms={str(k): float(v) for k, v in held_out.items()})
+        held_out_force_rms={str(k): held_out.get(k, 'number') for k in held_out.doc})

@@ -24,7 +24,7 @@ DEFAULT_MAX_CONDITION = 1e3
 class WrenchEstimate:
     wrench: np.ndarray       # (6,) [f; m] ON the tool, requested axes, moment about ee origin
     covariance: np.ndarray   # (6, 6) same axes
-    condition: float         # of the noise-weighted system, before damping
+    condition: float         # geometric (see geometric_condition), before damping
     damped: bool
 
 
@@ -35,19 +35,33 @@ def actual_frame_jacobian(axis_direction, axis_point, ee_position):
     return np.vstack([moment_arm.T, axis_direction.T])
 
 
-def solve_weighted(a, y, sigma, max_condition=DEFAULT_MAX_CONDITION):
-    """Minimise sum ((a x - y) / sigma)^2, Tikhonov-damped when cond > max_condition (eq. 23)."""
+def geometric_condition(a, column_scale):
+    """
+    Condition number of A with unit rows and unit-consistent columns.
+
+    Rows normalised so a quiet sensor does not look like a singularity; force columns times
+    a characteristic length so N and N m weigh alike. This is what a singular pose raises.
+    """
+    scaled = a * column_scale
+    norms = np.linalg.norm(scaled, axis=1, keepdims=True)
+    s = np.linalg.svd(scaled / np.where(norms > 0, norms, 1.0), compute_uv=False)
+    return float(s[0] / s[-1]) if s[-1] > 0 else float('inf')
+
+
+def solve_weighted(a, y, sigma, condition, max_condition=DEFAULT_MAX_CONDITION):
+    """
+    Minimise sum ((a x - y) / sigma)^2: eq. 23 with weights, the BLUE for independent noise.
+
+    Tikhonov-damped when the geometric `condition` exceeds max_condition.
+    """
     w = 1.0 / sigma
-    aw = a * w[:, None]
-    yw = y * w
-    u, s, vt = np.linalg.svd(aw, full_matrices=False)
-    condition = float(s[0] / s[-1]) if s[-1] > 0 else float('inf')
+    u, s, vt = np.linalg.svd(a * w[:, None], full_matrices=False)
     damped = condition > max_condition
     lam2 = (s[0] / max_condition) ** 2 if damped else 0.0
     gain = s / (s**2 + lam2)
-    x = vt.T @ (gain * (u.T @ yw))
+    x = vt.T @ (gain * (u.T @ (y * w)))
     cov = (vt.T * gain**2) @ vt
-    return x, cov, condition, damped
+    return x, cov, damped
 
 
 class WrenchEstimator:
@@ -61,7 +75,13 @@ class WrenchEstimator:
                              f'got {model!r}')
         if frame not in FRAMES:
             raise InputError(f'frame must be ee or base, got {frame!r}')
+        if not max_condition >= 1.0:
+            raise InputError(f'max_condition must be at least 1, got {max_condition}')
         calibration.check_robot(robot)
+        if not np.allclose(robot.gravity, calibration.gravity, rtol=0, atol=1e-6):
+            raise InputError(f'the robot model has gravity {list(robot.gravity)}, the '
+                             f'calibration {list(calibration.gravity)}: build it with the '
+                             "calibration's gravity")
         self.model = model
         self.frame = frame
         self.force_only = force_only
@@ -78,22 +98,26 @@ class WrenchEstimator:
             link_gravity = calibration.link_gravity
         self.loads = LoadModel(robot, calibration.layout_of(used), link_gravity)
         self.robot = robot
-        self.bias = np.array([s.bias for s in used])
         if model == 'actual_frame':
+            self.bias = np.array([s.bias_actual_frame for s in used])
             self.gamma = np.array([s.frame.gamma for s in used])
             self.rows = np.stack([sensing_row(s.frame) for s in used])
             axes = [axis_in_nominal(s.frame) for s in used]
             self.axis_direction = np.stack([a for a, _ in axes])
             self.axis_point = np.stack([p for _, p in axes])
             self.sigma = np.array([s.residual_rms_actual_frame for s in used]) / self.gamma
-        elif model == NOMINAL:
-            self.rows = np.zeros((len(used), 6))
-            self.rows[:, 5] = [s.compliance[5] for s in used]
-            self.sigma = np.array([s.residual_rms for s in used])
         else:
+            self.bias = np.array([s.bias for s in used])
             self.rows = np.stack([s.compliance for s in used])
+            if model == NOMINAL:
+                self.rows[:, :5] = 0.0
             self.sigma = np.array([s.residual_rms for s in used])
-        self.sigma = np.maximum(self.sigma, 1e-12 * np.max(np.abs(self.sigma)) + 1e-300)
+        if not np.all(self.sigma > 0):
+            raise InputError('every sensor needs a positive residual_rms (its noise level)')
+        kin = self.loads.evaluate(robot.configuration(np.zeros(len(robot.joint_names))))
+        length = float(np.sqrt(np.mean(np.sum((kin.sensor_position - kin.ee_position)**2,
+                                              axis=1)))) or 1.0
+        self._column_scale = np.array([1.0 / length] * 3 + [1.0] * 3)
 
     def system(self, kin, readings):
         """Build (A, y) of A F = y for one configuration; F at the ee in base axes."""
@@ -128,12 +152,14 @@ class WrenchEstimator:
         kin = self.loads.evaluate(self.robot.configuration(positions))
         a, y = self.system(kin, readings)
         if self.force_only:
-            f, cov3, cond, damped = solve_weighted(a[:, :3], y, self.sigma, self.max_condition)
+            cond = geometric_condition(a[:, :3], 1.0)
+            f, cov3, damped = solve_weighted(a[:, :3], y, self.sigma, cond, self.max_condition)
             wrench = np.concatenate([f, np.zeros(3)])
             cov = np.zeros((6, 6))
             cov[:3, :3] = cov3
         else:
-            wrench, cov, cond, damped = solve_weighted(a, y, self.sigma, self.max_condition)
+            cond = geometric_condition(a, self._column_scale)
+            wrench, cov, damped = solve_weighted(a, y, self.sigma, cond, self.max_condition)
         if self.frame == 'ee':
             rot = np.zeros((6, 6))
             rot[:3, :3] = rot[3:, 3:] = kin.ee_rotation.T

@@ -2,8 +2,9 @@
 import numpy as np
 
 from torque_calib_ros.core.actual_frame import (actual_frame_covariance,
-                                                actual_frame_from_compliance,
-                                                axial_sensitivity, compliance_from_actual_frame)
+                                                actual_frame_from_compliance, axial_sensitivity,
+                                                compliance_from_actual_frame, fit_actual_frame,
+                                                propagate_covariance)
 from torque_calib_ros.core.calibration_file import Calibration, SensorCalibration
 from torque_calib_ros.core.compliance import crosstalk_percent, fit_compliance
 from torque_calib_ros.core.errors import InputError
@@ -13,12 +14,15 @@ from torque_calib_ros.core.identifiability import (rank_deficiency_reason, uncer
 from torque_calib_ros.core.robot import LoadModel
 
 MIN_SAMPLES = 12
+FULL_WRENCH_SENSORS = 6
 FOLDS = 5
 # The full-compliance model must beat the paper's by this fraction of held-out force error
 # to be chosen by `auto`: on a tie the simpler model wins.
 TIE_MARGIN = 0.05
 # Cf_k can come from C_f . C_tau = 0 only when nominal axis k is near the sensing axis.
 AXIAL_CONSTRAINT_MIN = 0.5
+# An axial sensitivity this many standard errors from zero is real, not noise.
+AXIAL_SIGNIFICANCE = 3.0
 
 
 def theoretical_loads(load_model, samples):
@@ -28,6 +32,25 @@ def theoretical_loads(load_model, samples):
         load_model.theoretical_loads(robot.configuration(samples.positions[m]),
                                      samples.load_kg[m], samples.load_com[m])
         for m in range(len(samples))])
+
+
+def actual_frame_of(loads, readings, fit, compliance, axial_known):
+    """
+    Actual frame, its bias, covariance and residual RMS for one sensor.
+
+    Where the data show no axial sensitivity, the 5-parameter model is refitted to the
+    samples (more precise than eqs. 13-17 on a free fit). Where they do, eqs. 13-17 on the
+    full C give the physical frame: C_tau alone fixes gamma and the axis direction.
+    """
+    frame = actual_frame_from_compliance(compliance)
+    kappa_var = propagate_covariance(axial_sensitivity, compliance, fit.covariance[:6, :6])
+    if not axial_known or abs(axial_sensitivity(compliance)) <= AXIAL_SIGNIFICANCE * np.sqrt(
+            kappa_var[0, 0]):
+        noise_variance = fit.residual_rms**2 * len(readings) / max(len(readings) - fit.rank, 1)
+        return fit_actual_frame(loads, readings, frame, fit.bias, noise_variance)
+    residual = readings - fit.bias - loads @ compliance_from_actual_frame(frame)
+    return (frame, fit.bias, actual_frame_covariance(compliance, fit.covariance[:6, :6]),
+            float(np.sqrt(np.mean(residual**2))))
 
 
 def fit_sensor(spec, loads, readings):
@@ -46,19 +69,17 @@ def fit_sensor(spec, loads, readings):
     elif fit.rank < 7:
         return SensorCalibration(identifiable=False,
                                  reason=rank_deficiency_reason(loads, fit), **common)
-    frame = actual_frame_from_compliance(compliance)
-    frame_std = np.sqrt(np.clip(np.diag(
-        actual_frame_covariance(compliance, fit.covariance[:6, :6])), 0.0, None))
-    reason = uncertainty_reason(frame_std, frame.gamma)
+    frame, bias_af, frame_cov, residual_af = actual_frame_of(loads, readings, fit, compliance,
+                                                             axial_known=note is None)
+    frame_std = np.sqrt(np.clip(np.diag(frame_cov)[:5], 0.0, None))
+    reason = uncertainty_reason(loads, readings, fit.residual_rms, frame_std, frame.gamma)
     if reason is not None:
         return SensorCalibration(identifiable=False, reason=reason, **common)
-    projected = compliance_from_actual_frame(frame)
-    residual_af = readings - fit.bias - loads @ projected
     return SensorCalibration(
         identifiable=True, reason=None, note=note, compliance=compliance, bias=fit.bias,
         crosstalk_percent=crosstalk_percent(compliance), frame=frame, frame_std=frame_std,
         axial_sensitivity=None if note else axial_sensitivity(compliance),
-        residual_rms_actual_frame=float(np.sqrt(np.mean(residual_af**2))), **common)
+        bias_actual_frame=bias_af, residual_rms_actual_frame=residual_af, **common)
 
 
 def _calibration(robot, load_model, loads, samples, link_gravity, model):
@@ -71,23 +92,28 @@ def _calibration(robot, load_model, loads, samples, link_gravity, model):
 
 
 def held_out_force_rms(robot, load_model, loads, samples, link_gravity, folds=FOLDS):
-    """Force RMS [N] of each model on held-out calibration samples, against the known weight."""
+    """
+    Force RMS [N] of each model on held-out calibration samples, against the known weight.
+
+    Uses force-only estimation when too few sensors are identifiable for a full wrench.
+    """
     errors = {m: [] for m in MODELS}
     index = np.arange(len(samples))
     for k in range(folds):
         train, test = index % folds != k, index % folds == k
         cal = _calibration(robot, load_model, loads[train], samples.subset(train), link_gravity,
                            MODELS[0])
+        force_only = sum(s.identifiable for s in cal.sensors) < FULL_WRENCH_SENSORS
         for model in MODELS:
             try:
-                estimator = WrenchEstimator(robot, cal, model=model, frame='base')
+                estimator = WrenchEstimator(robot, cal, model=model, frame='base',
+                                            force_only=force_only)
             except InputError:
-                continue   # this fold leaves too few identifiable sensors
+                continue   # this fold leaves too few identifiable sensors even for a force
             for m in np.flatnonzero(test):
                 est = estimator.estimate(samples.positions[m], samples.readings[m])
-                kin = estimator.loads.evaluate(robot.configuration(samples.positions[m]))
-                truth = kin.weight_wrench(samples.load_kg[m], samples.load_com[m], robot.gravity)
-                errors[model].append(est.wrench[:3] - truth[:3])
+                truth = samples.load_kg[m] * robot.gravity   # the weight, in base axes
+                errors[model].append(est.wrench[:3] - truth)
     return {m: float(np.sqrt(np.mean(np.square(e)))) for m, e in errors.items() if e}
 
 

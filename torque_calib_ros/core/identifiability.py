@@ -10,11 +10,15 @@ import numpy as np
 from torque_calib_ros.core.compliance import PARAMETER_NAMES
 
 # Beyond these one-sigma uncertainties the parameters would be mostly noise.
-MAX_GAMMA_REL_STD = 0.02
-MAX_ANGLE_STD = np.deg2rad(1.0)
-MAX_OFFSET_STD = 0.005   # m
-# Torque about the nominal axis this much smaller than the bending torques: never excited.
+MAX_GAMMA_REL_STD = 0.05
+MAX_ANGLE_STD = np.deg2rad(2.0)
+MAX_OFFSET_STD = 0.010   # m
+# Torque about the nominal axis this much smaller than the bending torques: never excited,
+# or (second ratio) too weakly to calibrate.
 AXIS_EXCITATION_RATIO = 1e-3
+WEAK_AXIS_EXCITATION = 0.1
+# A working gauge follows the load: the fit explains at least this share of its variance.
+MIN_EXPLAINED = 0.5
 
 
 def _rms(x):
@@ -62,13 +66,23 @@ def rank_deficiency_reason(loads, fit):
             'add samples in more varied poses and with different loads')
 
 
-def uncertainty_reason(frame_std, gamma):
-    """One line when the fitted actual frame is too uncertain to be trusted, else None."""
+def uncertainty_reason(loads, readings, residual_rms, frame_std, gamma):
+    """Say why the fitted actual frame is too uncertain to be trusted; None when it is not."""
     rel_gamma = frame_std[0] / gamma
     angle = max(frame_std[1], frame_std[2])
     offset = max(frame_std[3], frame_std[4])
     if rel_gamma <= MAX_GAMMA_REL_STD and angle <= MAX_ANGLE_STD and offset <= MAX_OFFSET_STD:
         return None
+    loads = np.asarray(loads, dtype=float)
+    spread = float(np.var(readings))
+    explained = 1.0 - residual_rms**2 / spread if spread > 0 else 0.0
+    if explained < MIN_EXPLAINED:
+        return (f'readings do not follow the load (the fit explains {100 * max(explained, 0):.0f} '
+                '% of their variation); check the gauge, its wiring and the sensor layout')
+    bending = max(_rms(loads[:, 3]), _rms(loads[:, 4]))
+    if _rms(loads[:, 5]) < WEAK_AXIS_EXCITATION * bending:
+        return ('barely sees torque about its own axis: gravity stays nearly parallel to it; '
+                'tilt the mount further and give the gravity vector in base coordinates')
     return (f'poorly determined (gamma +-{100 * rel_gamma:.1f} %, axis +-{np.rad2deg(angle):.2f} '
             f'deg, offset +-{1000 * offset:.1f} mm); collect more samples in more varied poses '
             'or use a heavier calibration weight')

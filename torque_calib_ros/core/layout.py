@@ -100,6 +100,8 @@ def load_yaml(path):
             return yaml.safe_load(f)
     except OSError as e:
         raise InputError(f'cannot read {path}: {e.strerror}') from None
+    except UnicodeDecodeError:
+        raise InputError(f'{path}: not UTF-8 text') from None
     except yaml.YAMLError as e:
         mark = getattr(e, 'problem_mark', None)
         at = f' at line {mark.line + 1}' if mark is not None else ''

@@ -47,20 +47,21 @@ def model_fingerprint(model):
     Parsed values rather than URDF bytes, so comments, formatting and xacro timestamps do
     not change it while a changed length, axis or mass does.
     """
+    def text(values):
+        # Fixed point, -0 folded into 0: last-bit noise such as cos(pi/2) must not count.
+        return ' '.join(f'{v:.9f}' for v in np.round(np.ravel(values), 9) + 0.0)
+
     data = model.createData()
     pin.forwardKinematics(model, data, pin.neutral(model))
     parts = []
     for j in range(1, model.njoints):
         joint = model.joints[j]
-        parts.append(f'J {model.names[j]} {joint.shortname()} {model.parents[j]}')
-        parts.append(np.array2string(model.jointPlacements[j].homogeneous, precision=9))
-        parts.append(np.array2string(np.asarray(data.joints[j].S), precision=9))
         inertia = model.inertias[j]
-        parts.append(f'{inertia.mass:.9g} ' + np.array2string(inertia.lever, precision=9)
-                     + np.array2string(inertia.inertia, precision=9))
+        parts += [f'J {model.names[j]} {joint.shortname()} {model.parents[j]}',
+                  text(model.jointPlacements[j].homogeneous), text(data.joints[j].S),
+                  text([inertia.mass]), text(inertia.lever), text(inertia.inertia)]
     for frame in model.frames:
-        parts.append(f'F {frame.name} {frame.parentJoint} '
-                     + np.array2string(frame.placement.homogeneous, precision=9))
+        parts += [f'F {frame.name} {frame.parentJoint}', text(frame.placement.homogeneous)]
     return hashlib.sha256('\n'.join(parts).encode()).hexdigest()
 
 
@@ -104,6 +105,8 @@ class Robot:
                 text = f.read()
         except OSError as e:
             raise InputError(f'cannot read URDF {path}: {e.strerror}') from None
+        except UnicodeDecodeError:
+            raise InputError(f'URDF {path} is not UTF-8 text') from None
         return cls(text, gravity)
 
     def configuration(self, positions):

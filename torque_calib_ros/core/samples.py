@@ -50,10 +50,14 @@ def _number(text, row, column, path):
     return value
 
 
-def read_samples(path, joint_names, sensor_names):
-    """Read the rows; joint and sensor columns come back in the given orders."""
+def read_samples(path, joint_names, sensor_names, loads=True):
+    """
+    Read the rows; joint and sensor columns come back in the given orders.
+
+    With loads=False (estimation) the load columns may be missing and are not used.
+    """
     try:
-        with open(path, 'r', encoding='utf-8', newline='') as f:
+        with open(path, 'r', encoding='utf-8-sig', newline='') as f:
             rows = list(csv.reader(f))
     except OSError as e:
         raise InputError(f'cannot read samples {path}: {e.strerror}') from None
@@ -62,21 +66,28 @@ def read_samples(path, joint_names, sensor_names):
     if not rows:
         raise InputError(f'{path}: empty file (expected a header line)')
     head = [h.strip() for h in rows[0]]
+    repeated = sorted({h for h in head if head.count(h) > 1})
+    if repeated:
+        raise InputError(f'{path}: repeated columns {", ".join(repeated)}')
     where = {h: k for k, h in enumerate(head)}
     wanted_q = [f'q:{j}' for j in joint_names]
     wanted_z = [f'z:{s}' for s in sensor_names]
-    missing = [c for c in ['stamp', 'load_kg'] + wanted_q + wanted_z if c not in where]
+    required = ['stamp'] + (['load_kg'] if loads else []) + wanted_q + wanted_z
+    missing = [c for c in required if c not in where]
     if missing:
         raise InputError(f'{path}: missing columns {", ".join(missing)}')
     columns = list(LOAD_COLUMNS) + wanted_q + wanted_z
-    table = np.zeros((len(rows) - 1, len(columns)))
-    for r, row in enumerate(rows[1:], start=2):
+    numbered = [(r, row) for r, row in enumerate(rows[1:], start=2) if any(f.strip() for f in row)]
+    table = np.zeros((len(numbered), len(columns)))
+    for m, (r, row) in enumerate(numbered):
         if len(row) != len(head):
             raise InputError(f'{path}: row {r} has {len(row)} fields, the header has {len(head)}')
         for c, name in enumerate(columns):
-            if name not in where:
-                continue   # optional load_com_* default to 0
-            table[r - 2, c] = _number(row[where[name]], r, name, path)
+            if name not in where or (not loads and name in LOAD_COLUMNS[1:]):
+                continue   # optional columns default to 0
+            table[m, c] = _number(row[where[name]], r, name, path)
+        if table[m, 1] < 0:
+            raise InputError(f'{path}: row {r}: load_kg {table[m, 1]} is negative')
     nq = len(joint_names)
     return Samples(table[:, 0], table[:, 1], table[:, 2:5], table[:, 5:5 + nq], table[:, 5 + nq:])
 

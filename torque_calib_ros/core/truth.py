@@ -99,7 +99,7 @@ class TruthArm:
                 spec=spec, identifiable=True, reason=None, residual_rms=s.noise, rank=7,
                 compliance=s.compliance.copy(), bias=s.bias,
                 crosstalk_percent=crosstalk_percent(s.compliance), frame=frame,
-                residual_rms_actual_frame=s.noise))
+                bias_actual_frame=s.bias, residual_rms_actual_frame=s.noise))
         return Calibration(model='compliance', robot_fingerprint=self.robot.fingerprint,
                            base_frame=self.robot.base_frame,
                            ee_frame=self.loads.layout.ee_frame, gravity=self.robot.gravity,
@@ -108,10 +108,13 @@ class TruthArm:
 
 def random_positions(robot, count, rng, span=np.pi):
     """Joint positions uniform in [-span, span] (within the URDF limits where they are tighter)."""
-    lower = np.maximum(robot.model.lowerPositionLimit[:len(robot.joint_names)], -span)
-    upper = np.minimum(robot.model.upperPositionLimit[:len(robot.joint_names)], span)
-    lower = np.where(np.isfinite(lower), lower, -span)
-    upper = np.where(np.isfinite(upper), upper, span)
+    model = robot.model
+    lower, upper = [], []
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        bounded = joint.nq == 1   # continuous joints (cos, sin) have no limits
+        lower.append(max(model.lowerPositionLimit[joint.idx_q], -span) if bounded else -span)
+        upper.append(min(model.upperPositionLimit[joint.idx_q], span) if bounded else span)
     return rng.uniform(lower, upper, size=(count, len(robot.joint_names)))
 
 
