@@ -5,6 +5,7 @@ import pytest
 
 from torque_calib_ros.core import truth
 from torque_calib_ros.core.calibration_file import read_calibration, write_calibration
+from torque_calib_ros.core.compliance import fit_compliance
 from torque_calib_ros.core.estimation import WrenchEstimator
 from torque_calib_ros.core.fit import fit_calibration
 from torque_calib_ros.core.robot import STANDARD_GRAVITY
@@ -77,3 +78,9 @@ def test_a_mount_tilted_too_little_still_asks_to_tilt(layout, tilt_deg):
     _, cal = fit(layout, gravity, TWO_POINT_LOADS)
     s1 = by_name(cal, 's1')
     assert not s1.identifiable and 'tilt the mount' in s1.reason, s1.reason
+
+
+def test_fewer_samples_than_parameters_is_rank_deficient():
+    rng = np.random.default_rng(0)
+    fit = fit_compliance(rng.normal(size=(5, 6)), rng.normal(size=5))
+    assert fit.rank == 5 and fit.null_space.shape == (7, 2)

@@ -30,8 +30,6 @@ EXIT_INPUT = 2
 FULL_WRENCH, FORCE_ONLY = 6, 3
 WRENCH_COLUMNS = ('fx', 'fy', 'fz', 'tx', 'ty', 'tz')
 TRUTH_COLUMNS = tuple(f'true_{c}' for c in WRENCH_COLUMNS)
-# Where `simulate` hangs the weight: the ends of an L-shaped bar on the tool (ee frame, m).
-BAR_POINTS = ((0.1, 0.0, 0.03), (0.0, 0.1, 0.03))
 
 
 def gravity_vector(text):
@@ -135,7 +133,7 @@ def run_simulate(args, out):
     rng = np.random.default_rng(args.seed)
     positions = truth.random_positions(robot, args.poses, rng)
     if args.kind == 'calibration':
-        loads = [(0.0, (0.0, 0.0, 0.0))] + [(args.load_kg, com) for com in BAR_POINTS]
+        loads = [(0.0, (0.0, 0.0, 0.0))] + [(args.load_kg, com) for com in truth.CALIBRATION_BAR]
         samples = truth.calibration_samples(arm, positions, loads, rng)
         write_samples(args.out, samples, robot.joint_names, layout.names)
         out.write(f'wrote {args.out}: {len(samples)} calibration samples\n')

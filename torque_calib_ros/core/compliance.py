@@ -53,7 +53,10 @@ def fit_compliance(loads, readings):
     # is reported separately and such a sensor is not used.
     cov_s = (vt[keep].T / s[keep]**2) @ vt[keep]
     cov = sigma2 * cov_s / np.outer(scale, scale)
-    null = vt[~keep].T / scale[:, None]
+    # The complement of the determined directions (also when there are fewer samples than
+    # parameters, where the SVD has fewer than 7 rows).
+    basis = np.linalg.qr(vt[keep].T, mode='complete')[0]
+    null = basis[:, int(keep.sum()):] / scale[:, None]
     if null.size:
         null = null / np.linalg.norm(null, axis=0)
     return ComplianceFit(beta[:6], float(beta[6]), float(np.sqrt(np.mean(residual**2))),

@@ -11,7 +11,7 @@ import numpy as np
 
 from torque_calib_ros.core.actual_frame import axis_in_nominal, sensing_row
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.robot import LoadModel, skew_stack
+from torque_calib_ros.core.robot import cross_rows, LoadModel, rotate_rows
 
 MODELS = ('actual_frame', 'compliance')
 # Baseline without the paper: each gauge taken as Ctz times the torque about its nominal axis.
@@ -30,38 +30,40 @@ class WrenchEstimate:
 
 def actual_frame_jacobian(axis_direction, axis_point, ee_position):
     """J' (6, n): column i is the ee twist of a unit rotation about actual axis i (eq. 22)."""
-    lever = ee_position[None, :] - axis_point
-    moment_arm = np.einsum('nij,nj->ni', skew_stack(axis_direction), lever)
-    return np.vstack([moment_arm.T, axis_direction.T])
+    return np.vstack([cross_rows(axis_direction, ee_position - axis_point).T, axis_direction.T])
 
 
 def geometric_condition(a, column_scale):
     """
     Condition number of A with unit rows and unit-consistent columns.
 
-    Rows normalised so a quiet sensor does not look like a singularity; force columns times
+    Rows normalised so a quiet sensor does not look like a singularity; force columns over
     a characteristic length so N and N m weigh alike. This is what a singular pose raises.
     """
     scaled = a * column_scale
-    norms = np.linalg.norm(scaled, axis=1, keepdims=True)
-    s = np.linalg.svd(scaled / np.where(norms > 0, norms, 1.0), compute_uv=False)
-    return float(s[0] / s[-1]) if s[-1] > 0 else float('inf')
+    scaled /= np.linalg.norm(scaled, axis=1, keepdims=True) + np.finfo(float).tiny
+    eig = np.linalg.eigvalsh(scaled.T @ scaled)
+    return float(np.sqrt(eig[-1] / eig[0])) if eig[0] > 0 else float('inf')
 
 
 def solve_weighted(a, y, sigma, condition, max_condition=DEFAULT_MAX_CONDITION):
     """
     Minimise sum ((a x - y) / sigma)^2: eq. 23 with weights, the BLUE for independent noise.
 
-    Tikhonov-damped when the geometric `condition` exceeds max_condition.
+    Normal equations (a handful of unknowns); Tikhonov-damped when the geometric
+    `condition` exceeds max_condition.
     """
-    w = 1.0 / sigma
-    u, s, vt = np.linalg.svd(a * w[:, None], full_matrices=False)
+    aw = a / sigma[:, None]
+    normal = aw.T @ aw
     damped = condition > max_condition
-    lam2 = (s[0] / max_condition) ** 2 if damped else 0.0
-    gain = s / (s**2 + lam2)
-    x = vt.T @ (gain * (u.T @ (y * w)))
-    cov = (vt.T * gain**2) @ vt
-    return x, cov, damped
+    if damped:
+        normal_damped = normal + np.eye(len(normal)) * (np.trace(normal) / len(normal)
+                                                        / max_condition)
+        inverse = np.linalg.inv(normal_damped)
+        cov = inverse @ normal @ inverse
+    else:
+        inverse = cov = np.linalg.inv(normal)
+    return inverse @ (aw.T @ (y / sigma)), cov, damped
 
 
 class WrenchEstimator:
@@ -122,15 +124,20 @@ class WrenchEstimator:
     def system(self, kin, readings):
         """Build (A, y) of A F = y for one configuration; F at the ee in base axes."""
         z = readings[self.usable] - self.bias
+        rot = kin.sensor_rotation
+        weight, moment = kin.gravity_world[:, :3], kin.gravity_world[:, 3:]
         if self.model == 'actual_frame':
+            direction = rotate_rows(rot, self.axis_direction)
+            point = kin.sensor_position + rotate_rows(rot, self.axis_point)
             # tau' = (z - b) / gamma minus the links' own torque about the actual axis.
-            tau = z / self.gamma - np.einsum('ij,ij->i', self.rows, kin.gravity_load)
-            rot, pos = kin.sensor_rotation, kin.sensor_position
-            direction = np.einsum('nij,nj->ni', rot, self.axis_direction)
-            point = pos + np.einsum('nij,nj->ni', rot, self.axis_point)
-            return actual_frame_jacobian(direction, point, kin.ee_position).T, tau
-        y = z - np.einsum('ij,ij->i', self.rows, kin.gravity_load)
-        return np.einsum('ij,ijk->ik', self.rows, kin.wrench_maps()), y
+            own = np.sum(rotate_rows(rot, self.rows[:, :3]) * weight + direction * moment, axis=1)
+            return actual_frame_jacobian(direction, point, kin.ee_position).T, z / self.gamma - own
+        # C_i X_i F with the map written out: C_f . R^T f + C_t . R^T (m + r x f).
+        force_row = rotate_rows(rot, self.rows[:, :3])
+        moment_row = rotate_rows(rot, self.rows[:, 3:])
+        lever = kin.ee_position - kin.sensor_position
+        a = np.concatenate([force_row + cross_rows(moment_row, lever), moment_row], axis=1)
+        return a, z - np.sum(force_row * weight + moment_row * moment, axis=1)
 
     def check_inputs(self, positions, readings):
         positions = np.asarray(positions, dtype=float)
@@ -141,9 +148,9 @@ class WrenchEstimator:
         if readings.shape != (len(self.sensor_names),):
             raise InputError(f'expected {len(self.sensor_names)} gauge readings, '
                              f'got {readings.size}')
-        if not np.all(np.isfinite(positions)):
+        if not np.isfinite(positions).all():
             raise InputError('joint positions contain NaN or inf')
-        if not np.all(np.isfinite(readings[self.usable])):
+        if not np.isfinite(readings[self.usable]).all():
             raise InputError('gauge readings contain NaN or inf')
         return positions, readings
 

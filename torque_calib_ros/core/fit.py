@@ -38,25 +38,30 @@ def actual_frame_of(loads, readings, fit, compliance, axial_known):
     """
     Actual frame, its bias, covariance and residual RMS for one sensor.
 
-    Where the data show no axial sensitivity, the 5-parameter model is refitted to the
-    samples (more precise than eqs. 13-17 on a free fit). Where they do, eqs. 13-17 on the
-    full C give the physical frame: C_tau alone fixes gamma and the axis direction.
+    Eqs. 13-17 on the full C give the physical frame (C_tau alone fixes gamma and the axis
+    direction). Where the data show no axial sensitivity, the 5-parameter model is then
+    refitted to the samples, which is more precise, and kept if it fits at least as well.
     """
     frame = actual_frame_from_compliance(compliance)
+    projected = (frame, fit.bias, actual_frame_covariance(compliance, fit.covariance[:6, :6]),
+                 float(np.sqrt(np.mean((readings - fit.bias
+                                        - loads @ compliance_from_actual_frame(frame))**2))))
     kappa_var = propagate_covariance(axial_sensitivity, compliance, fit.covariance[:6, :6])
-    if not axial_known or abs(axial_sensitivity(compliance)) <= AXIAL_SIGNIFICANCE * np.sqrt(
+    if axial_known and abs(axial_sensitivity(compliance)) > AXIAL_SIGNIFICANCE * np.sqrt(
             kappa_var[0, 0]):
-        noise_variance = fit.residual_rms**2 * len(readings) / max(len(readings) - fit.rank, 1)
-        return fit_actual_frame(loads, readings, frame, fit.bias, noise_variance)
-    residual = readings - fit.bias - loads @ compliance_from_actual_frame(frame)
-    return (frame, fit.bias, actual_frame_covariance(compliance, fit.covariance[:6, :6]),
-            float(np.sqrt(np.mean(residual**2))))
+        return projected
+    noise_variance = fit.residual_rms**2 * len(readings) / max(len(readings) - fit.rank, 1)
+    refit = fit_actual_frame(loads, readings, frame, fit.bias, noise_variance)
+    return refit if refit[3] <= projected[3] else projected
 
 
 def fit_sensor(spec, loads, readings):
     """Eq. 8 for one sensor, then eqs. 13-17 when the data determine it."""
     fit = fit_compliance(loads, readings)
     common = {'spec': spec, 'residual_rms': fit.residual_rms, 'rank': fit.rank}
+    if len(readings) < MIN_SAMPLES:
+        return SensorCalibration(identifiable=False, reason=f'only {len(readings)} samples '
+                                 f'(need at least {MIN_SAMPLES}, in varied poses)', **common)
     compliance, note = fit.compliance.copy(), None
     k = unexcited_force_axis(fit) if fit.rank < 7 else None
     if k is not None and abs(compliance[3 + k]) > AXIAL_CONSTRAINT_MIN * np.linalg.norm(
@@ -69,15 +74,20 @@ def fit_sensor(spec, loads, readings):
     elif fit.rank < 7:
         return SensorCalibration(identifiable=False,
                                  reason=rank_deficiency_reason(loads, fit), **common)
-    frame, bias_af, frame_cov, residual_af = actual_frame_of(loads, readings, fit, compliance,
-                                                             axial_known=note is None)
-    frame_std = np.sqrt(np.clip(np.diag(frame_cov)[:5], 0.0, None))
-    reason = uncertainty_reason(loads, readings, fit.residual_rms, frame_std, frame.gamma)
+    # Whether the data determine the frame is judged on the free fit, before any model
+    # assumption; the refit below only sharpens a frame that is already determined.
+    free_std = np.sqrt(np.clip(np.diag(
+        actual_frame_covariance(compliance, fit.covariance[:6, :6])), 0.0, None))
+    reason = uncertainty_reason(loads, readings, fit.residual_rms, free_std,
+                                np.linalg.norm(compliance[3:]))
     if reason is not None:
         return SensorCalibration(identifiable=False, reason=reason, **common)
+    frame, bias_af, frame_cov, residual_af = actual_frame_of(loads, readings, fit, compliance,
+                                                             axial_known=note is None)
     return SensorCalibration(
         identifiable=True, reason=None, note=note, compliance=compliance, bias=fit.bias,
-        crosstalk_percent=crosstalk_percent(compliance), frame=frame, frame_std=frame_std,
+        crosstalk_percent=crosstalk_percent(compliance), frame=frame,
+        frame_std=np.sqrt(np.clip(np.diag(frame_cov)[:5], 0.0, None)),
         axial_sensitivity=None if note else axial_sensitivity(compliance),
         bias_actual_frame=bias_af, residual_rms_actual_frame=residual_af, **common)
 

@@ -19,6 +19,20 @@ STANDARD_GRAVITY = (0.0, 0.0, -9.80665)
 _AXIS_TOL = 1e-9
 
 
+def cross_rows(a, b):
+    """Row-wise a x b for (n, 3) arrays (np.cross is slow on small arrays)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
+def rotate_rows(rotation, vectors):
+    """(n, 3, 3) @ (n, 3) row by row."""
+    return (rotation @ vectors[..., None])[..., 0]
+
+
 def skew_stack(v):
     """(n, 3) -> (n, 3, 3) cross-product matrices."""
     s = np.zeros((len(v), 3, 3))
@@ -171,7 +185,15 @@ class Kinematics:
     sensor_position: np.ndarray   # (n, 3) nominal origin in base [m]
     ee_rotation: np.ndarray       # (3, 3) base <- ee frame
     ee_position: np.ndarray       # (3,)
-    gravity_load: np.ndarray      # (n, 6) links' own weight on each sensor (zeros when off)
+    gravity_world: np.ndarray     # (n, 6) links' own weight on each sensor: base axes,
+    #                               moment about the sensor origin (zeros when off)
+
+    @property
+    def gravity_load(self):
+        """Give the links' own weight on each sensor in its nominal frame: part of L_i."""
+        rt = np.transpose(self.sensor_rotation, (0, 2, 1))
+        return np.concatenate([rotate_rows(rt, self.gravity_world[:, :3]),
+                               rotate_rows(rt, self.gravity_world[:, 3:])], axis=1)
 
     def wrench_maps(self):
         """X_i with L_i = X_i F for F at the ee (base axes, moment about p_E): eqs. 3-6."""
@@ -188,7 +210,7 @@ class Kinematics:
         """Wrench at the ee (base axes, about p_E) of a point weight at com_ee (ee frame)."""
         force = mass * np.asarray(gravity, dtype=float)
         arm = self.ee_rotation @ np.asarray(com_ee, dtype=float)
-        return np.concatenate([force, np.cross(arm, force)])
+        return np.concatenate([force, cross_rows(arm, force)])
 
     def ee_from_base(self, wrench):
         """Express the same wrench (same reference point) in ee axes."""
@@ -204,42 +226,46 @@ class LoadModel:
     """
     Sensor frames on a robot and the loads they carry.
 
-    A sensor on link k carries everything distal to joint k, all of link k included
-    (the wrench Pinocchio's rnea transmits through joint k), plus the external load.
+    A sensor on link k carries everything distal to joint k, all of link k included, plus
+    the external load: its gravity load is the weight of joint k's subtree at the subtree's
+    centre of mass.
     """
 
     def __init__(self, robot, layout, link_gravity=True):
         self.robot = robot
         self.layout = robot.resolve_sensors(layout)
         self.link_gravity = link_gravity
-        self.model = pin.Model(robot.model)
-        self.model.gravity = pin.Motion(robot.gravity, np.zeros(3))
+        self.model = robot.model
+        model = self.model
         ee = layout.ee_frame
-        if not self.model.existFrame(ee):
+        if not model.existFrame(ee):
             raise InputError(f'unknown ee_frame {ee!r} (not a link or frame of the URDF)')
-        self.ee_frame_id = self.model.getFrameId(ee)
-        ee_joint = self.model.frames[self.ee_frame_id].parentJoint
-        support = set(self.model.supports[ee_joint])
+        self.ee_frame_id = model.getFrameId(ee)
+        ee_frame = model.frames[self.ee_frame_id]
+        support = set(model.supports[ee_frame.parentJoint])
         self.sensor_joint = []
         self.sensor_placement = []   # nominal frame in its parent joint frame
-        self.sensor_frame_id = []
         for spec in self.layout.sensors:
-            body = self.model.frames[self.model.getFrameId(spec.link, pin.FrameType.BODY)]
+            body = model.frames[model.getFrameId(spec.link, pin.FrameType.BODY)]
             if body.parentJoint not in support:
                 raise InputError(f'sensor {spec.name!r} on link {spec.link!r} is not between the '
                                  f'base and ee_frame {ee!r}: it does not carry the tool load')
             local = pin.SE3(pin.rpy.rpyToMatrix(*spec.rpy), np.asarray(spec.xyz, dtype=float))
-            placement = body.placement * local
             self.sensor_joint.append(body.parentJoint)
-            self.sensor_placement.append(placement)
-            self.sensor_frame_id.append(self.model.addFrame(
-                pin.Frame(f'torque_calib_sensor/{spec.name}', body.parentJoint, placement,
-                          pin.FrameType.OP_FRAME)))
-        self.data = self.model.createData()
-        self._zero_v = np.zeros(self.model.nv)
-        # Force in the joint frame -> the same force in the sensor frame.
-        self._to_sensor = np.stack([p.inverse().toDualActionMatrix()
-                                    for p in self.sensor_placement])
+            self.sensor_placement.append(body.placement * local)
+        self.data = model.createData()
+        # Joint placements are read once per call for the joints that matter (Python access
+        # to Pinocchio's containers dominates the cost), then everything is vectorised.
+        self._joints = sorted(set(self.sensor_joint) | {ee_frame.parentJoint})
+        slot = {j: k for k, j in enumerate(self._joints)}
+        self._sensor_slot = np.array([slot[j] for j in self.sensor_joint])
+        self._ee_slot = slot[ee_frame.parentJoint]
+        self._sensor_local = np.stack([p.homogeneous for p in self.sensor_placement])
+        self._ee_local = ee_frame.placement.homogeneous
+        pin.centerOfMass(model, self.data, pin.neutral(model), True)
+        self._subtree_weight = np.array(
+            [self.data.mass[j] * robot.gravity for j in self.sensor_joint])
+        self._weight_cross = skew_stack(self._subtree_weight)
 
     @property
     def sensor_names(self):
@@ -248,22 +274,25 @@ class LoadModel:
     def evaluate(self, q):
         """Kinematics and link-gravity loads at Pinocchio configuration q."""
         model, data = self.model, self.data
-        n = len(self.sensor_frame_id)
-        # rnea fills only the local placements, not data.oMi: run the kinematics first.
-        pin.forwardKinematics(model, data, q)
         if self.link_gravity:
-            # data.f[j] is what the parent transmits into joint j's subtree, so the distal
-            # side exerts -data.f[j] on the sensor.
-            pin.rnea(model, data, q, self._zero_v, self._zero_v)
-            transmitted = np.stack([data.f[j].vector for j in self.sensor_joint])
-            gravity_load = -np.einsum('nij,nj->ni', self._to_sensor, transmitted)
+            pin.centerOfMass(model, data, q, True)   # kinematics and subtree centres of mass
         else:
-            gravity_load = np.zeros((n, 6))
-        poses = [pin.updateFramePlacement(model, data, f) for f in self.sensor_frame_id]
-        ee = pin.updateFramePlacement(model, data, self.ee_frame_id)
-        rot = np.stack([p.rotation for p in poses])
-        pos = np.stack([p.translation for p in poses])
-        return Kinematics(rot, pos, ee.rotation.copy(), ee.translation.copy(), gravity_load)
+            pin.forwardKinematics(model, data, q)
+        joint_pose = np.array([data.oMi[j].homogeneous for j in self._joints])
+        sensor = joint_pose[self._sensor_slot] @ self._sensor_local
+        ee = joint_pose[self._ee_slot] @ self._ee_local
+        rot, pos = sensor[:, :3, :3], sensor[:, :3, 3]
+        if self.link_gravity:
+            # data.com[j] is the subtree's centre of mass in joint j's own frame.
+            local = np.array([data.com[j] for j in self._joints])[self._sensor_slot]
+            joint = joint_pose[self._sensor_slot]
+            lever = rotate_rows(joint[:, :3, :3], local) + joint[:, :3, 3] - pos
+            # lever x weight = -[weight]x lever, with [weight]x fixed per sensor.
+            moment = -rotate_rows(self._weight_cross, lever)
+            gravity = np.concatenate([self._subtree_weight, moment], axis=1)
+        else:
+            gravity = np.zeros((len(pos), 6))
+        return Kinematics(rot, pos, ee[:3, :3], ee[:3, 3], gravity)
 
     def theoretical_loads(self, q, mass, com_ee):
         """L_i (n, 6) under a point weight `mass` at `com_ee` plus the links' own weight."""

@@ -29,6 +29,10 @@ TABLE1 = np.array([
     [4, -6, 2, -35, 12, -537],
 ], dtype=float)
 TABLE1_CROSSTALK_PERCENT = np.array([14, 178, 4, 12, 3, 273, 25, 7], dtype=float)
+# Where the simulated operator hangs the calibration weight: the two ends of an L-shaped bar
+# on the tool (ee frame, m). Off the tool axis in two directions, so that with the unloaded
+# samples the last wrist sensor sees three centres of mass that are not in line.
+CALIBRATION_BAR = ((0.1, 0.0, 0.03), (0.0, 0.1, 0.03))
 
 
 @dataclass
