@@ -1,0 +1,65 @@
+"""Still periods and averaged samples (the calibrate node's capture logic), without ROS."""
+import numpy as np
+import pytest
+
+from torque_calib_ros.capture import AutoCapture, MIN_AVERAGED, StillDetector
+
+RATE = 100.0   # Hz of the synthetic streams
+STILL_VELOCITY = 0.01
+
+
+def feed(capture, t0, seconds, q, speed=0.0, readings=(1.0, 2.0), use_velocity=True):
+    """Joint states and paired gauges at RATE from t0; q moves at `speed` along joint 0."""
+    samples = []
+    for k in range(int(seconds * RATE)):
+        t = t0 + k / RATE
+        positions = np.array(q, dtype=float) + [speed * (t - t0), 0.0]
+        capture.joint_state(t, positions, [speed, 0.0] if use_velocity else None)
+        capture.gauge(t, t, positions, np.asarray(readings, dtype=float))
+        sample = capture.poll(t)
+        if sample is not None:
+            samples.append(sample)
+    return samples
+
+
+def test_one_sample_per_still_period_averaged_over_the_window():
+    capture = AutoCapture(STILL_VELOCITY, still_time=0.5, average_window=0.2)
+    assert feed(capture, 0.0, 0.3, [0, 0], speed=1.0) == []     # moving
+    samples = feed(capture, 0.3, 2.0, [0.3, 0.0])                 # still for 2 s
+    assert len(samples) == 1
+    s = samples[0]
+    assert s.count == pytest.approx(0.2 * RATE, abs=1)
+    assert s.readings == pytest.approx([1.0, 2.0])
+    assert s.positions == pytest.approx([0.3, 0.0])
+    assert 0.3 + 0.3 <= s.stamp <= 0.3 + 0.5
+    feed(capture, 2.3, 0.2, [0.3, 0.0], speed=1.0)               # moves again
+    assert len(feed(capture, 2.5, 1.0, [0.5, 0.0])) == 1           # next still period
+
+
+def test_speed_from_position_differences_when_no_velocities():
+    detector = StillDetector(STILL_VELOCITY)
+    detector.update(0.0, [0.0, 0.0])
+    detector.update(0.1, [0.01, 0.0])
+    assert detector.speed == pytest.approx(0.1) and detector.still_since is None
+    detector.update(0.2, [0.01, 0.0])
+    assert detector.still_since == 0.2
+    capture = AutoCapture(STILL_VELOCITY, still_time=0.3, average_window=0.2)
+    assert len(feed(capture, 0.0, 1.0, [0, 0], use_velocity=False)) == 1
+
+
+def test_a_load_change_restarts_the_still_period_and_the_window():
+    capture = AutoCapture(STILL_VELOCITY, still_time=0.5, average_window=0.4)
+    assert len(feed(capture, 0.0, 1.0, [0, 0], readings=(1.0, 1.0))) == 1
+    capture.load_changed(1.0)
+    assert feed(capture, 1.0, 0.45, [0, 0], readings=(5.0, 5.0)) == []   # not still long enough
+    samples = feed(capture, 1.45, 0.2, [0, 0], readings=(5.0, 5.0))
+    assert len(samples) == 1
+    assert samples[0].readings == pytest.approx([5.0, 5.0])   # nothing from before the change
+
+
+def test_capture_now_takes_the_last_window_even_when_moving():
+    capture = AutoCapture(STILL_VELOCITY, still_time=0.5, average_window=0.1)
+    assert capture.capture_now(0.0) is None
+    feed(capture, 0.0, 0.5, [0, 0], speed=0.5)
+    sample = capture.capture_now(0.5)
+    assert sample.count >= MIN_AVERAGED and sample.speed == pytest.approx(0.5)

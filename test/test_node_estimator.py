@@ -1,0 +1,270 @@
+"""The estimator node over DDS: signs and frames, bad messages, stale inputs, diagnostics."""
+import math
+
+from conftest import ARM_URDF, MIXED_AXES_URDF, SENSORS
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+import numpy as np
+import pytest
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from torque_calib_ros import ros_io
+from torque_calib_ros.core.calibration_file import write_calibration
+from torque_calib_ros.core.layout import load_layout
+from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.core.truth import table1_sensors, TruthArm
+from torque_calib_ros.orchestrate import NodeProcess, Session
+
+pytestmark = pytest.mark.ros
+
+STARTUP = 30.0          # s for a node process to come up
+WAIT = 10.0             # s for anything that should happen promptly
+QUIET = 0.5             # s of listening to be sure nothing comes
+STALE_TIMEOUT = 0.2     # s, the estimator's setting in these tests
+POSE = np.array([0.3, -1.2, 1.4, -0.9, 1.1, 0.4])
+TOLERANCE = 1e-6        # N: the oracle calibration and noiseless gauges are exact
+
+
+class Arm:
+    """The true arm, the oracle calibration of it, and the gauges it produces."""
+
+    def __init__(self, folder):
+        self.robot = Robot.from_file(ARM_URDF)
+        self.layout = load_layout(SENSORS)
+        self.truth = TruthArm(self.robot, self.layout,
+                              table1_sensors(0.01, np.random.default_rng(3)))
+        self.calibration = str(folder / 'oracle.yaml')
+        write_calibration(self.calibration, self.truth.oracle_calibration())
+
+    def gauges(self, wrench_ee, q=POSE):
+        return self.truth.readings(q, wrench_ee=np.asarray(wrench_ee, dtype=float)).tolist()
+
+    def ee_rotation(self, q=POSE):
+        return self.truth.loads.evaluate(self.robot.configuration(q)).ee_rotation
+
+
+class Feed:
+    """The probe's side: publishes joint states and gauges, collects ee_wrench by stamp."""
+
+    def __init__(self, session, arm, gauge_type):
+        node = session.node
+        self.session, self.arm, self.gauge_type = session, arm, gauge_type
+        self.js = node.create_publisher(JointState, 'joint_states', qos_profile_sensor_data)
+        self.gauge_pub = node.create_publisher(ros_io.GAUGE_MESSAGE[gauge_type], 'gauges',
+                                               qos_profile_sensor_data)
+        self.out = []
+        self.diagnostics = []
+        node.create_subscription(WrenchStamped, 'ee_wrench', self.out.append,
+                                 qos_profile_sensor_data)
+        node.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append, 10)
+        self.clock = node.get_clock()
+        session.spin_until(lambda: self.js.get_subscription_count() > 0
+                           and self.gauge_pub.get_subscription_count() > 0
+                           and node.count_publishers('ee_wrench') > 0, WAIT, 'discovery')
+
+    def now(self):
+        return ros_io.clock_seconds(self.clock)
+
+    def joints(self, stamp, q=POSE, names=None):
+        msg = JointState(name=names or self.arm.robot.joint_names, position=list(q))
+        msg.header.stamp = ros_io.time_message(stamp)
+        self.js.publish(msg)
+
+    def gauges(self, stamp, readings, names=None):
+        if self.gauge_type == 'array':
+            self.gauge_pub.publish(Float64MultiArray(data=readings))
+            return
+        msg = JointState(name=names or self.arm.layout.names, effort=readings)
+        msg.header.stamp = ros_io.time_message(stamp)
+        self.gauge_pub.publish(msg)
+
+    def pair(self, readings, names=None):
+        stamp = self.now()
+        self.joints(stamp)
+        self.gauges(stamp, readings, names)
+        return ros_io.time_message(stamp)
+
+    def wrench_for(self, readings):
+        """
+        Publish until the estimate of these gauges comes back (best-effort transport).
+
+        Stamped gauges are recognised by their stamp; array gauges carry none, so the last
+        output after a quiet moment is taken.
+        """
+        stamps, start = [], len(self.out)
+
+        def arrived():
+            stamps.append(self.pair(readings))
+            self.session.spin_for(0.05)
+            if self.gauge_type == 'array':
+                return len(self.out) > start
+            return any(m.header.stamp in stamps for m in self.out)
+        self.session.spin_until(arrived, WAIT, 'an ee_wrench')
+        if self.gauge_type == 'array':
+            self.session.spin_for(QUIET)
+            return self.out[-1]
+        return next(m for m in self.out if m.header.stamp in stamps)
+
+
+def force(msg):
+    return np.array([msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z])
+
+
+def moment(msg):
+    return np.array([msg.wrench.torque.x, msg.wrench.torque.y, msg.wrench.torque.z])
+
+
+@pytest.fixture(scope='module')
+def arm(tmp_path_factory):
+    return Arm(tmp_path_factory.mktemp('estimator'))
+
+
+@pytest.fixture(scope='module')
+def stamped(arm, tmp_path_factory):
+    """Start an estimator fed joint_state gauges with stamps, the URDF from urdf_file."""
+    log = tmp_path_factory.mktemp('stamped') / 'estimator.log'
+    with Session('probe_stamped') as session, NodeProcess('estimator_node', str(log), {
+            'calibration_file': arm.calibration, 'urdf_file': str(ARM_URDF),
+            'gauge_type': 'joint_state', 'stale_timeout': STALE_TIMEOUT}) as node:
+        node.wait_for_log('wrench ON the tool', STARTUP)
+        yield node, Feed(session, arm, 'joint_state')
+
+
+def test_a_push_along_tool_z_comes_out_as_plus_fz_in_tool0(arm, stamped):
+    node, feed = stamped
+    push = [0.0, 0.0, 3.0, 0.0, 0.0, 0.0]
+    msg = feed.wrench_for(arm.gauges(push))
+    assert msg.header.frame_id == 'tool0'
+    assert force(msg) == pytest.approx([0.0, 0.0, 3.0], abs=TOLERANCE)
+    assert moment(msg) == pytest.approx([0.0, 0.0, 0.0], abs=TOLERANCE)
+    pull = feed.wrench_for(arm.gauges([-2.0, 1.0, 0.0, 0.0, 0.0, 0.1]))
+    assert force(pull) == pytest.approx([-2.0, 1.0, 0.0], abs=TOLERANCE)
+    assert moment(pull) == pytest.approx([0.0, 0.0, 0.1], abs=TOLERANCE)
+
+
+def test_output_is_stamped_with_the_gauge_sample_time(arm, stamped):
+    node, feed = stamped
+    feed.joints(100.0)
+    feed.joints(100.004)
+    odd = ros_io.time_message(100.002)
+    odd.nanosec += 123   # not representable as float seconds: must come back as it went
+    msg = JointState(name=arm.layout.names, effort=arm.gauges([0, 1.0, 0, 0, 0, 0]))
+    msg.header.stamp = odd
+
+    def published():
+        feed.joints(100.0)
+        feed.gauge_pub.publish(msg)
+        feed.session.spin_for(0.05)
+        return any(m.header.stamp == odd for m in feed.out)
+    feed.session.spin_until(published, WAIT, 'the odd stamp back')
+
+
+@pytest.mark.parametrize('what, names, readings, warning', [
+    ('wrong length', None, [1.0] * 7, '8 names and 7 efforts'),
+    ('unknown names', ['s1', 's2', 's3', 's4', 's5', 's6', 'upper_arm_bend', 'forearm_bend',
+                       'elbow_x'], [1.0] * 9, 'unknown sensors elbow_x'),
+    ('missing sensors', ['s1', 's2', 's3', 's4', 's5', 's6', 'upper_arm_bend'], [1.0] * 7,
+     'sensors missing: forearm_bend'),
+    ('NaN', None, [1.0] * 3 + [math.nan] + [1.0] * 4, 'NaN or inf (s4)'),
+    ('inf', None, [1.0] * 7 + [math.inf], 'NaN or inf (forearm_bend)'),
+])
+def test_bad_gauge_messages_are_dropped_with_a_warning(arm, stamped, what, names, readings,
+                                                       warning):
+    node, feed = stamped
+    bad_stamps = []
+
+    def warned():
+        bad_stamps.append(feed.pair(readings, names))
+        feed.session.spin_for(0.05)
+        return warning in node.log()
+    feed.session.spin_until(warned, WAIT, f'the warning about {what}')
+    good = feed.wrench_for(arm.gauges([1.0, 0.0, 0.0, 0.0, 0.0, 0.0]))   # still alive
+    assert force(good) == pytest.approx([1.0, 0.0, 0.0], abs=TOLERANCE)
+    assert node.alive()
+    assert not [m for m in feed.out if m.header.stamp in bad_stamps]
+
+
+def test_joint_states_missing_a_joint_are_dropped(arm, stamped):
+    node, feed = stamped
+    names = arm.robot.joint_names[:-1]
+
+    def warned():
+        stamp = feed.now()
+        feed.joints(stamp, POSE[:-1], names)
+        feed.session.spin_for(0.05)
+        return 'joints missing: wrist_3_joint' in node.log()
+    feed.session.spin_until(warned, WAIT, 'the missing-joint warning')
+
+
+def test_no_output_on_stale_joint_states(arm, stamped):
+    node, feed = stamped
+    feed.wrench_for(arm.gauges([0.0, 0.0, 1.0, 0.0, 0.0, 0.0]))
+    before = len(feed.out)
+    feed.session.spin_for(2 * STALE_TIMEOUT)   # the joint states go stale
+    stale_stamps = []
+
+    def warned():
+        stamp = feed.now()
+        feed.gauges(stamp, arm.gauges([0.0, 0.0, 1.0, 0.0, 0.0, 0.0]))
+        stale_stamps.append(ros_io.time_message(stamp))
+        feed.session.spin_for(0.05)
+        return 'joint states are stale' in node.log()
+    feed.session.spin_until(warned, WAIT, 'the stale warning')
+    assert not [m for m in feed.out[before:] if m.header.stamp in stale_stamps]
+
+    def stale_reported():
+        return any(kv.key == 'stale_inputs' and 'joint_states' in kv.value
+                   for d in feed.diagnostics for s in d.status for kv in s.values)
+    feed.session.spin_until(stale_reported, WAIT, 'stale joint_states in /diagnostics')
+
+
+def test_diagnostics_report_rate_drops_and_condition(arm, stamped):
+    node, feed = stamped
+    feed.wrench_for(arm.gauges([0.0, 1.0, 0.0, 0.0, 0.0, 0.0]))
+    count = len(feed.diagnostics)
+    feed.session.spin_until(lambda: len(feed.diagnostics) > count + 1, WAIT, 'diagnostics')
+    status = feed.diagnostics[-1].status[0]
+    values = {kv.key: kv.value for kv in status.values}
+    assert status.name == '/estimator: external wrench'
+    assert {'rate_hz', 'dropped', 'condition_max', 'stale_inputs', 'joint_state_age_s',
+            'processing_p50_ms'} <= set(values)
+    assert int(values['dropped']) > 0   # the bad messages of the tests above, by reason
+    assert any(k.startswith('dropped: ') for k in values)
+
+
+def test_array_gauges_in_base_axes_with_the_urdf_from_the_topic(arm, tmp_path):
+    with Session('probe_array') as session, NodeProcess(
+            'estimator_node', str(tmp_path / 'estimator.log'),
+            {'calibration_file': arm.calibration, 'frame': 'base'}) as node:
+        latched = session.node.create_publisher(String, 'robot_description',
+                                                ros_io.ROBOT_DESCRIPTION_QOS)
+        latched.publish(String(data=ARM_URDF.read_text()))
+        node.wait_for_log('wrench ON the tool', STARTUP)
+        feed = Feed(session, arm, 'array')
+        push = np.array([0.0, 0.0, 2.0])
+        feed.out.clear()
+        msg = feed.wrench_for(arm.gauges([*push, 0.0, 0.0, 0.0]))
+        assert msg.header.frame_id == 'base_link'
+        assert force(msg) == pytest.approx(arm.ee_rotation() @ push, abs=TOLERANCE)
+        # Arrival time: no stamp in Float64MultiArray.
+        assert abs(ros_io.stamp_seconds(msg.header.stamp) - feed.now()) < WAIT
+
+        def warned():
+            feed.pair([1.0] * 7)
+            session.spin_for(0.05)
+            return 'expected 8 gauge readings, got 7' in node.log()
+        count = len(feed.out)
+        session.spin_until(warned, WAIT, 'the wrong-length warning')
+        session.spin_for(QUIET)
+        assert len(feed.out) == count
+        assert node.alive()
+
+
+def test_a_calibration_for_another_robot_is_refused_at_start(arm, tmp_path):
+    with NodeProcess('estimator_node', str(tmp_path / 'estimator.log'), {
+            'calibration_file': arm.calibration, 'urdf_file': str(MIXED_AXES_URDF)}) as node:
+        assert node.wait(STARTUP) == 2
+        assert 'calibration is for another robot' in node.log()
+        assert 'Traceback' not in node.log()

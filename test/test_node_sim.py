@@ -1,0 +1,118 @@
+"""The sim node over DDS: what it publishes, its truth convention, its operator routine."""
+from conftest import ARM_URDF, SENSORS
+from geometry_msgs.msg import WrenchStamped
+import numpy as np
+import pytest
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from torque_calib_ros import ros_io
+from torque_calib_ros.core.layout import load_layout
+from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.core.truth import CALIBRATION_BAR, table1_sensors, TruthArm
+from torque_calib_ros.orchestrate import NodeProcess, Session
+from torque_calib_ros.sim_routine import mount_gravity
+
+pytestmark = pytest.mark.ros
+
+STARTUP = 30.0
+WAIT = 30.0
+SEED = 4
+NS = 1_000_000_000
+
+
+def key(stamp):
+    return stamp.sec * NS + stamp.nanosec
+
+
+class Listener:
+
+    def __init__(self, session, gauge_type):
+        node = session.node
+        self.joints, self.gauges, self.truth, self.routine = {}, {}, {}, []
+        node.create_subscription(JointState, 'joint_states',
+                                 lambda m: self.joints.__setitem__(key(m.header.stamp), m),
+                                 qos_profile_sensor_data)
+        if gauge_type == 'array':
+            node.create_subscription(Float64MultiArray, 'gauges',
+                                     lambda m: self.gauges.__setitem__(len(self.gauges), m),
+                                     qos_profile_sensor_data)
+        else:
+            node.create_subscription(JointState, 'gauges',
+                                     lambda m: self.gauges.__setitem__(key(m.header.stamp), m),
+                                     qos_profile_sensor_data)
+        node.create_subscription(WrenchStamped, 'sim/true_wrench',
+                                 lambda m: self.truth.__setitem__(key(m.header.stamp), m),
+                                 qos_profile_sensor_data)
+        node.create_subscription(String, 'sim/routine', lambda m: self.routine.append(m.data),
+                                 ros_io.ROBOT_DESCRIPTION_QOS)
+
+
+def test_validation_routine_publishes_the_truth_it_applies(tmp_path):
+    """
+    Gauges equal the truth model for the published joints and true wrench (noise off).
+
+    So sim/true_wrench has the ee_wrench convention: ON the tool, tool0 axes.
+    """
+    with Session('listener') as session, NodeProcess('sim_node', str(tmp_path / 'sim.log'), {
+            'routine': 'validation', 'gauge_type': 'joint_state', 'noise_torque': 0.0,
+            'seed': SEED, 'validation_poses': 4, 'move_time': 0.2, 'ramp_time': 0.6,
+            'calibrate_node': ''}):
+        heard = Listener(session, 'joint_state')
+        session.spin_until(lambda: 'validation done' in heard.routine, WAIT, 'validation done')
+        urdf = []
+        session.node.create_subscription(String, 'robot_description',
+                                         lambda m: urdf.append(m.data),
+                                         ros_io.ROBOT_DESCRIPTION_QOS)
+        session.spin_until(lambda: urdf, WAIT, 'the latched robot_description')
+    assert urdf[0] == ARM_URDF.read_text()
+    robot = Robot.from_file(ARM_URDF, gravity=mount_gravity(20.0))
+    layout = load_layout(SENSORS)
+    assert all(m.name == robot.joint_names for m in heard.joints.values())
+    assert all(m.header.frame_id == 'tool0' for m in heard.truth.values())
+    forces = np.array([[m.wrench.force.x, m.wrench.force.y, m.wrench.force.z]
+                       for m in heard.truth.values()])
+    peak = np.linalg.norm(forces, axis=1).max()   # ramped to 5 N, sampled at 500 Hz
+    assert 4.5 < peak <= 5.0 + 1e-9
+    arm = TruthArm(robot, layout, table1_sensors(0.0, np.random.default_rng(SEED)))
+    ticks = sorted(set(heard.joints) & set(heard.gauges) & set(heard.truth))
+    assert len(ticks) > 100
+    for t in ticks[::50]:
+        gauges = heard.gauges[t]
+        assert list(gauges.name) == layout.names
+        w = heard.truth[t].wrench
+        expected = arm.readings(heard.joints[t].position,
+                                wrench_ee=[w.force.x, w.force.y, w.force.z,
+                                           w.torque.x, w.torque.y, w.torque.z])
+        assert list(gauges.effort) == pytest.approx(expected.tolist(), rel=1e-9)
+
+
+def test_calibration_routine_sets_the_load_on_the_calibrate_node(tmp_path):
+    """The sim waits for the node's parameter service, then sets each load in turn."""
+    with Session('listener') as session:
+        target = Node('fake_calibrate', context=session.context)
+        session.executor.add_node(target)
+        target.declare_parameter('load_mass', 0.0)
+        target.declare_parameter('load_com', [0.0, 0.0, 0.0])
+        loads = []
+
+        def record(params):
+            loads.append({p.name: p.value for p in params})
+            return SetParametersResult(successful=True)
+        target.add_on_set_parameters_callback(record)
+        with NodeProcess('sim_node', str(tmp_path / 'sim.log'), {
+                'routine': 'calibration', 'calibrate_node': '/fake_calibrate',
+                'poses_per_load': 2, 'move_time': 0.1, 'dwell_time': 0.1}):
+            heard = Listener(session, 'array')
+            session.spin_until(lambda: 'calibration done' in heard.routine, WAIT,
+                               'calibration done')
+        target.destroy_node()
+    assert [(d['load_mass'], list(d['load_com'])) for d in loads] == [
+        (0.0, [0.0, 0.0, 0.0])] + [(0.5, list(point)) for point in CALIBRATION_BAR]
+    assert all(len(m.data) == 8 for m in heard.gauges.values())
+    moving = [m for m in heard.joints.values() if np.abs(m.velocity).max() > 0.01]
+    still = [m for m in heard.joints.values() if not np.any(m.velocity)]
+    assert moving and still

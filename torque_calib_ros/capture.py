@@ -1,0 +1,124 @@
+"""
+Static calibration samples from streams: detect still periods, average the gauges.
+
+The calibrate node feeds this with joint states and paired gauge samples and polls it;
+one averaged sample per still period. No ROS here: times are plain seconds.
+"""
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+# An average over fewer paired gauge samples than this is refused (a stream that barely
+# arrived is not a static sample).
+MIN_AVERAGED = 3
+
+
+@dataclass
+class StaticSample:
+    stamp: float            # mean stamp of the averaged gauge samples [s]
+    positions: np.ndarray   # mean joint positions
+    readings: np.ndarray    # mean gauge readings
+    count: int              # gauge samples averaged
+    speed: float            # largest joint speed seen in the window [rad/s or m/s]
+
+
+class StillDetector:
+    """
+    Joints are still when every speed stays below `still_velocity`.
+
+    Speeds come from the joint state's velocities, or from position differences when the
+    message has none.
+    """
+
+    def __init__(self, still_velocity):
+        self.still_velocity = still_velocity
+        self.still_since = None
+        self.speed = float('inf')
+        self._previous = None
+
+    def update(self, t, positions, velocities=None):
+        positions = np.asarray(positions, dtype=float)
+        if velocities is not None:
+            self.speed = float(np.max(np.abs(velocities), initial=0.0))
+        elif self._previous is not None and t > self._previous[0]:
+            dt = t - self._previous[0]
+            self.speed = float(np.max(np.abs(positions - self._previous[1]), initial=0.0) / dt)
+        self._previous = (t, positions)
+        if self.speed > self.still_velocity:
+            self.still_since = None
+        elif self.still_since is None:
+            self.still_since = t
+
+    def restart(self, t):
+        """Start the still period over (e.g. the load changed while the arm stood still)."""
+        if self.still_since is not None:
+            self.still_since = t
+
+    def still_for(self, now):
+        return 0.0 if self.still_since is None else now - self.still_since
+
+
+class AveragingWindow:
+    """Paired (positions, readings) of the last `length` seconds (by arrival time)."""
+
+    def __init__(self, length):
+        self.length = length
+        self._items = deque()
+
+    def add(self, t, stamp, positions, readings, speed):
+        self._items.append((t, stamp, positions, readings, speed))
+        while self._items and self._items[0][0] < t - self.length:
+            self._items.popleft()
+
+    def clear(self):
+        self._items.clear()
+
+    def average(self, now, since=None):
+        """Mean over the window ending at `now` (and not before `since`); None if too few."""
+        start = now - self.length if since is None else max(now - self.length, since)
+        items = [i for i in self._items if i[0] >= start]
+        if len(items) < MIN_AVERAGED:
+            return None
+        return StaticSample(stamp=float(np.mean([i[1] for i in items])),
+                            positions=np.mean([i[2] for i in items], axis=0),
+                            readings=np.mean([i[3] for i in items], axis=0),
+                            count=len(items), speed=max(i[4] for i in items))
+
+
+class AutoCapture:
+    """One averaged sample per still period, once the joints have been still long enough."""
+
+    def __init__(self, still_velocity, still_time, average_window):
+        self.still = StillDetector(still_velocity)
+        self.window = AveragingWindow(average_window)
+        self.still_time = still_time
+        self._captured_since = None   # still_since of the period already sampled
+
+    def joint_state(self, t, positions, velocities=None):
+        self.still.update(t, positions, velocities)
+
+    def gauge(self, t, stamp, positions, readings):
+        self.window.add(t, stamp, positions, readings, self.still.speed)
+
+    def load_changed(self, t):
+        """Start the still period and the window over: a sample must not mix two loads."""
+        self.still.restart(t)
+        self.window.clear()
+        self._captured_since = None
+
+    def poll(self, now):
+        """Return the sample of the current still period when it is due, else None."""
+        since = self.still.still_since
+        if since is None or since == self._captured_since:
+            return None
+        if now - since < self.still_time:
+            return None
+        sample = self.window.average(now, since=since)
+        if sample is not None:
+            self._captured_since = since
+        return sample
+
+    def capture_now(self, now):
+        """Return the operator's sample: the last window, still or not (None if no data)."""
+        return self.window.average(now)

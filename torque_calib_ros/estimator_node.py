@@ -1,0 +1,223 @@
+"""
+estimator: the external wrench on the tool from calibrated torque sensors, per gauge sample.
+
+Publishes geometry_msgs/WrenchStamped on ee_wrench: the wrench the environment applies ON
+the tool, SI units, moment about the origin of header.frame_id (the ee frame, or the base
+frame with frame:=base), stamped with the gauge sample's time. Diagnostics on /diagnostics.
+"""
+import statistics
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+
+from torque_calib_ros import ros_io
+from torque_calib_ros.core.calibration_file import read_calibration
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.estimation import FRAMES, MODELS, NOMINAL, WrenchEstimator
+from torque_calib_ros.core.robot import Robot
+
+NAME = 'estimator'
+# nominal: the baseline without the paper (each gauge as Ctz times the nominal-axis torque).
+ESTIMATION_MODELS = MODELS + (NOMINAL,)
+DESCRIPTION = __doc__.strip().splitlines()[0]
+DIAGNOSTICS_PERIOD = 1.0   # s
+DIAGNOSTICS_QOS_DEPTH = 10
+SECONDS_TO_MS = 1e3
+
+
+def link_gravity_parameter(default):
+    return ros_io.ParameterSpec('link_gravity', default, "subtract the links' own weight "
+                                '(URDF inertials); the default is what the calibration was '
+                                'fit with.')
+
+
+def parameters(link_gravity=True):
+    """All parameters; link_gravity's default comes from the calibration file."""
+    return ros_io.ROBOT_SOURCE_PARAMETERS + ros_io.SYNC_PARAMETERS + (
+        ros_io.ParameterSpec('calibration_file', '', 'calibration YAML written by the '
+                             'calibrate node or `fit` (required).'),
+        ros_io.ParameterSpec('frame', 'ee', 'axes of the published wrench: ee = the ee frame '
+                             'of the calibration, base = the robot base frame (moment about the '
+                             'ee origin either way).', constraints='One of: ee, base.'),
+        ros_io.ParameterSpec('model', '', 'estimation model; empty = the one the calibration '
+                             'chose; nominal = the baseline without the paper (each gauge as Ctz '
+                             'times the torque about its nominal axis).',
+                             constraints='One of: (empty), ' + ', '.join(ESTIMATION_MODELS)
+                             + '.'),
+        ros_io.ParameterSpec('force_only', False, 'estimate the force only (3 unknowns, '
+                             'moment published as zero): better conditioned with few sensors.'),
+        link_gravity_parameter(link_gravity),
+        ros_io.ParameterSpec('stale_timeout', 0.1, 'no output when the last joint state is '
+                             'older than this [s].', read_only=False, limits=(1e-3, 60.0)),
+    )
+
+
+class EstimatorNode(ros_io.PairedInputs, Node):
+
+    def __init__(self):
+        super().__init__(NAME)
+        self.exit_code = None
+        p = ros_io.declare_parameters(
+            self, [s for s in parameters() if s.name != 'link_gravity'])
+        path = p['calibration_file']
+        if not path:
+            raise InputError('parameter calibration_file is required (the calibration YAML '
+                             'written by the calibrate node or `fit`)')
+        self.calibration = read_calibration(path)
+        self.calibration_file = path
+        p.update(ros_io.declare_parameters(
+            self, [link_gravity_parameter(self.calibration.link_gravity)]))
+        if p['frame'] not in FRAMES:
+            raise InputError(f'frame must be ee or base, got {p["frame"]!r}')
+        if p['model'] and p['model'] not in ESTIMATION_MODELS:
+            raise InputError(f'model must be empty or one of {", ".join(ESTIMATION_MODELS)}, '
+                             f'got {p["model"]!r}')
+        self.p = p
+        self.gauges = ros_io.GaugeReader(self.calibration.sensor_names, p['gauge_type'])
+        self.pairing = ros_io.PairingBuffer(p['max_sync_error'], p['stale_timeout'])
+        self.drops = ros_io.DropCounter()
+        self.estimator = None
+        self.out = WrenchStamped()
+        self.published = 0
+        self.received = 0
+        self.last_gauge = None
+        self._period = self._new_period(ros_io.clock_seconds(self.get_clock()))
+        self.pub = self.create_publisher(WrenchStamped, 'ee_wrench', qos_profile_sensor_data)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, ros_io.DIAGNOSTICS_TOPIC,
+                                                     DIAGNOSTICS_QOS_DEPTH)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.robot_description = ros_io.RobotDescription(
+            self, p['robot_description'], p['urdf_file'], self._start)
+        self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
+
+    def fail(self, text):
+        self.get_logger().fatal(text)
+        self.exit_code = ros_io.EXIT_INPUT_ERROR
+
+    def _start(self, urdf):
+        p, cal = self.p, self.calibration
+        robot = Robot(urdf, gravity=cal.gravity)
+        try:
+            self.estimator = WrenchEstimator(robot, cal, model=p['model'] or None,
+                                             frame=p['frame'], force_only=p['force_only'],
+                                             link_gravity=p['link_gravity'])
+        except InputError as e:
+            raise InputError(f'{self.calibration_file}: {e}') from None
+        for name, reason in self.estimator.dropped.items():
+            self.get_logger().warning(f'sensor {name} is not used: {reason}')
+        self.joints = ros_io.JointStateReader(robot.joint_names)
+        self.out.header.frame_id = cal.ee_frame if p['frame'] == 'ee' else robot.base_frame
+        self.create_subscription(JointState, 'joint_states', self._on_joint_state,
+                                 qos_profile_sensor_data)
+        self.create_subscription(self.gauges.message_type, 'gauges', self._on_gauges,
+                                 qos_profile_sensor_data)
+        self.get_logger().info(
+            f'{self.estimator.model} model, {len(self.estimator.usable)} of '
+            f'{len(cal.sensors)} sensors, wrench ON the tool in {self.out.header.frame_id} '
+            f'axes on {self.pub.topic_name}')
+
+    def _apply_parameters(self, params):
+        for param in params:
+            if param.name == 'stale_timeout':
+                self.pairing.stale_timeout = param.value
+
+    def _on_gauges(self, msg):
+        start = time.perf_counter()
+        now = ros_io.clock_seconds(self.get_clock())
+        self.received += 1
+        self.last_gauge = now
+        try:
+            readings, stamp = self.gauges.read(msg)
+        except ros_io.MessageError as e:
+            self._drop(e, now, 'gauge message')
+            return
+        # The output carries the gauge's own stamp message: seconds as a float would round
+        # it by up to ~0.1 us.
+        stamp_msg = ros_io.time_message(now) if stamp is None else msg.header.stamp
+        self._use_gauge(readings, stamp, stamp_msg, now, start)
+
+    def _use_gauge(self, readings, stamp, stamp_msg, arrival, start, may_hold=True):
+        try:
+            joint = self.pairing.pair(stamp, arrival)
+        except ros_io.MessageError as e:
+            held = (readings, stamp, stamp_msg, arrival, start)
+            if not (may_hold and self.pairing.hold(held, stamp, e)):
+                self._drop(e, arrival, 'gauge message')
+            return
+        try:
+            estimate = self.estimator.estimate(joint.positions, readings)
+        except InputError as e:
+            self._drop(ros_io.MessageError('rejected by the estimator', str(e)), arrival,
+                       'gauge message')
+            return
+        out = self.out
+        out.header.stamp = stamp_msg
+        f, m = out.wrench.force, out.wrench.torque
+        f.x, f.y, f.z, m.x, m.y, m.z = estimate.wrench.tolist()
+        self.pub.publish(out)
+        self.published += 1
+        period = self._period
+        period['condition'] = max(period['condition'], estimate.condition)
+        period['damped'] += estimate.damped
+        period['durations'].append(time.perf_counter() - start)
+
+    def _new_period(self, now):
+        return {'start': now, 'published': self.published, 'received': self.received,
+                'condition': 0.0, 'damped': 0, 'durations': []}
+
+    def _publish_diagnostics(self):
+        now = ros_io.clock_seconds(self.get_clock())
+        period, self._period = self._period, self._new_period(now)
+        elapsed = max(now - period['start'], 1e-9)
+        rate = (self.published - period['published']) / elapsed
+        gauge_rate = (self.received - period['received']) / elapsed
+        latest = self.pairing.latest
+        joint_age = None if latest is None else now - latest.arrival
+        gauge_age = None if self.last_gauge is None else now - self.last_gauge
+        stale = [name for name, age in (('joint_states', joint_age), ('gauges', gauge_age))
+                 if age is None or age > self.pairing.stale_timeout]
+        level, message = DiagnosticStatus.OK, f'{rate:.0f} wrenches/s'
+        if self.estimator is None:
+            level, message = DiagnosticStatus.WARN, 'waiting for robot_description'
+        elif stale:
+            level = DiagnosticStatus.ERROR if 'joint_states' in stale else DiagnosticStatus.WARN
+            message = 'stale inputs: ' + ', '.join(stale)
+        elif period['damped']:
+            level, message = DiagnosticStatus.WARN, 'near a singularity (damped estimate)'
+        durations = period['durations']
+        values = {
+            'rate_hz': f'{rate:.1f}', 'gauge_rate_hz': f'{gauge_rate:.1f}',
+            'published': self.published, 'dropped': self.drops.total(),
+            'condition_max': f'{period["condition"]:.3g}', 'damped': period['damped'],
+            'joint_state_age_s': 'never' if joint_age is None else f'{joint_age:.3f}',
+            'gauge_age_s': 'never' if gauge_age is None else f'{gauge_age:.3f}',
+            'stale_inputs': ', '.join(stale) or 'none',
+            'processing_p50_ms': (f'{statistics.median(durations) * SECONDS_TO_MS:.3f}'
+                                  if durations else 'n/a'),
+            'processing_max_ms': (f'{max(durations) * SECONDS_TO_MS:.3f}'
+                                  if durations else 'n/a'),
+        }
+        values.update({f'dropped: {kind}': n for kind, n in sorted(self.drops.counts.items())})
+        status = DiagnosticStatus(level=level, name=f'{self.get_fully_qualified_name()}: '
+                                  'external wrench', message=message,
+                                  hardware_id=self.calibration.robot_fingerprint[:12],
+                                  values=[KeyValue(key=k, value=str(v))
+                                          for k, v in values.items()])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = ros_io.time_message(now)
+        self.pub_diagnostics.publish(array)
+
+
+def main(args=None):
+    argv = sys.argv if args is None else args
+    ros_io.parse_help(NAME, DESCRIPTION, parameters(), argv)
+    return ros_io.run_node(EstimatorNode, NAME, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,78 @@
+"""
+The calibrate node's samples journal: where it lives, resuming it, starting over.
+
+The rows are raw measurements (joint positions, gauges, the load in force), so a journal
+stays valid for the same joints and sensors even if the URDF's numbers are corrected; the
+core's SampleJournal refuses one written for other joints or sensors.
+"""
+import datetime
+import os
+
+import numpy as np
+
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.samples import SampleJournal
+
+JOURNAL_SUFFIX = '.samples.csv'
+
+
+def default_journal_path(output_file):
+    stem, _ = os.path.splitext(output_file)
+    return stem + JOURNAL_SUFFIX
+
+
+def kept_name(path, now=None):
+    """Return a free name for an old journal: the timestamp goes before the extension."""
+    now = now or datetime.datetime.now()
+    stem, ext = os.path.splitext(path)
+    base = f'{stem}.{now.strftime("%Y%m%d-%H%M%S")}'
+    candidate, k = base + ext, 1
+    while os.path.exists(candidate):
+        candidate, k = f'{base}-{k}{ext}', k + 1
+    return candidate
+
+
+class CalibrationJournal:
+    """Append-only samples file plus the readings so far (for the progress line)."""
+
+    def __init__(self, journal_file, output_file, robot, layout):
+        self.path = journal_file or default_journal_path(output_file)
+        self.joint_names, self.sensor_names = robot.joint_names, layout.names
+        self._open()
+
+    def _open(self):
+        try:
+            self.journal = SampleJournal(self.path, self.joint_names, self.sensor_names)
+            samples = self.journal.read()
+        except InputError as e:
+            raise InputError(f'{e}; it is left as it is: move it away or set journal_file '
+                             'to another path') from None
+        except OSError as e:
+            raise InputError(f'cannot open journal {self.path}: {e.strerror}') from None
+        self._rows = [(samples.stamp[k], samples.load_kg[k], samples.load_com[k],
+                       samples.positions[k], samples.readings[k]) for k in range(len(samples))]
+
+    def rows(self):
+        return list(self._rows)
+
+    def readings(self):
+        return np.array([r[4] for r in self._rows])
+
+    def append(self, stamp, load_kg, load_com, positions, readings):
+        self.journal.append(stamp, load_kg, load_com, positions, readings)
+        self._rows.append((stamp, load_kg, np.asarray(load_com), np.asarray(positions),
+                           np.asarray(readings)))
+
+    def read(self):
+        return self.journal.read()
+
+    def start_over(self):
+        """Keep the old journal under a timestamped name; None when it had no rows."""
+        kept = None
+        if self._rows:
+            kept = kept_name(self.path)
+            os.rename(self.path, kept)
+        else:
+            os.unlink(self.path)
+        self._open()
+        return kept

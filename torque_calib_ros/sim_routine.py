@@ -1,0 +1,162 @@
+"""
+What the simulated arm does over time: poses, moves, loads and applied wrenches.
+
+A routine is a list of steps played against a clock. Moves follow a minimum-jerk profile
+(zero velocity and acceleration at both ends), so a calibrate node sees clean still
+periods. A load change waits until the node driving the routine confirms that the operator
+side (the calibrate node's parameters) has been told. No ROS here.
+"""
+from dataclasses import dataclass, field
+import math
+from typing import Tuple
+
+import numpy as np
+
+from torque_calib_ros.core.robot import STANDARD_GRAVITY
+from torque_calib_ros.core.truth import random_positions
+
+ROUTINES = ('calibration', 'validation', 'idle')
+# Validation pushes along the tool's x, y and z axes first (as in the paper's Fig. 9), then
+# in random directions.
+AXIS_PUSHES = np.eye(3)
+
+
+@dataclass(frozen=True)
+class Move:
+    target: np.ndarray
+    duration: float
+
+
+@dataclass(frozen=True)
+class Hold:
+    duration: float
+    # ramped 0 -> peak -> 0 over the hold
+    peak_wrench: np.ndarray = field(default_factory=lambda: np.zeros(6))
+
+
+@dataclass(frozen=True)
+class ChangeLoad:
+    mass: float
+    com: Tuple[float, float, float]
+
+
+@dataclass
+class State:
+    positions: np.ndarray
+    velocities: np.ndarray
+    wrench: np.ndarray            # external wrench ON the tool, ee axes, about the ee origin
+    load_mass: float
+    load_com: np.ndarray
+    pending_load: ChangeLoad = None   # a load change waiting for confirmation
+    done: bool = False
+
+
+def min_jerk(s):
+    """Position and velocity factors of the 5th-order minimum-jerk profile at s in [0, 1]."""
+    s = min(max(s, 0.0), 1.0)
+    return s**3 * (10.0 - 15.0 * s + 6.0 * s * s), 30.0 * s * s * (1.0 - s) ** 2
+
+
+def triangle(s):
+    """0 -> 1 -> 0 over s in [0, 1]: the force is raised gradually, then released."""
+    s = min(max(s, 0.0), 1.0)
+    return 1.0 - abs(2.0 * s - 1.0)
+
+
+class RoutinePlayer:
+    """Plays steps from a start pose; `state(t)` is the arm and its loads at time t."""
+
+    def __init__(self, steps, start, t0, load_mass=0.0, load_com=(0.0, 0.0, 0.0)):
+        self.steps = list(steps)
+        self.index = 0
+        self.step_start = t0
+        self.from_positions = np.asarray(start, dtype=float)
+        self.load_mass = float(load_mass)
+        self.load_com = np.asarray(load_com, dtype=float)
+        self._zero = np.zeros_like(self.from_positions)
+
+    def _advance(self, t):
+        step = self.steps[self.index]
+        if isinstance(step, Move):
+            self.from_positions = np.asarray(step.target, dtype=float)
+        self.index += 1
+        self.step_start = t
+
+    def state(self, t):
+        while self.index < len(self.steps):
+            step = self.steps[self.index]
+            if isinstance(step, ChangeLoad):
+                # The weight hangs on the arm from now on; the routine goes on once the
+                # operator side has confirmed it.
+                self.load_mass, self.load_com = step.mass, np.asarray(step.com, dtype=float)
+                return self._state(self.from_positions, self._zero, np.zeros(6), step)
+            elapsed = t - self.step_start
+            if elapsed < step.duration:
+                s = elapsed / step.duration
+                if isinstance(step, Move):
+                    p, v = min_jerk(s)
+                    delta = np.asarray(step.target) - self.from_positions
+                    return self._state(self.from_positions + p * delta,
+                                       v * delta / step.duration, np.zeros(6))
+                return self._state(self.from_positions, self._zero,
+                                   triangle(s) * np.asarray(step.peak_wrench))
+            # Carry the overshoot so a late tick does not stretch the routine.
+            self.step_start += step.duration
+            self._advance(self.step_start)
+        return self._state(self.from_positions, self._zero, np.zeros(6), done=True)
+
+    def pending_load(self):
+        step = self.steps[self.index] if self.index < len(self.steps) else None
+        return step if isinstance(step, ChangeLoad) else None
+
+    def confirm_load(self, load, t):
+        """Go on from time t: the operator side knows about `load` (if still pending)."""
+        if self.pending_load() is load:
+            self._advance(t)
+
+    def _state(self, q, qd, wrench, pending=None, done=False):
+        return State(q, qd, wrench, self.load_mass, self.load_com, pending, done)
+
+
+def calibration_steps(robot, rng, poses_per_load, load_mass, load_coms, move_time,
+                      dwell_time):
+    """Unloaded, then the weight at each centre of mass: every phase visits new poses."""
+    steps = []
+    loads = [(0.0, (0.0, 0.0, 0.0))] + [(load_mass, tuple(c)) for c in load_coms]
+    for mass, com in loads:
+        steps.append(ChangeLoad(mass, tuple(float(c) for c in com)))
+        for q in random_positions(robot, poses_per_load, rng):
+            steps += [Move(q, move_time), Hold(dwell_time)]
+    return steps
+
+
+def validation_steps(robot, rng, poses, max_force, move_time, ramp_time):
+    """
+    Known pushes on the tool at random poses: each raised to max_force, then released.
+
+    Played without the calibration weight (see RoutinePlayer's load arguments).
+    """
+    steps = []
+    for k, q in enumerate(random_positions(robot, poses, rng)):
+        if k < len(AXIS_PUSHES):
+            direction = AXIS_PUSHES[k]
+        else:
+            direction = rng.normal(size=3)
+            direction /= np.linalg.norm(direction)
+        steps += [Move(q, move_time),
+                  Hold(ramp_time, np.concatenate([max_force * direction, np.zeros(3)]))]
+    return steps
+
+
+def mount_gravity(tilt_deg):
+    """
+    Gravity in base coordinates for a base mounted tilted by tilt_deg about its x axis.
+
+    Upright (0 deg), the base-yaw joint never sees torque about its axis and cannot be
+    calibrated; a tilted mount makes gravity excite it.
+    """
+    a = math.radians(tilt_deg)
+    g = -STANDARD_GRAVITY[2]
+    # The base is rotated by Rx(a) in the world; world gravity (0, 0, -g) in base axes is
+    # Rx(a)^T (0, 0, -g).
+    return (0.0, -g * math.sin(a), -g * math.cos(a))
