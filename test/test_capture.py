@@ -47,14 +47,25 @@ def test_speed_from_position_differences_when_no_velocities():
     assert len(feed(capture, 0.0, 1.0, [0, 0], use_velocity=False)) == 1
 
 
-def test_a_load_change_restarts_the_still_period_and_the_window():
+def test_a_load_change_waits_for_the_next_pose():
+    """Setting load_mass, then load_com a while later, must not record a half-changed load."""
     capture = AutoCapture(STILL_VELOCITY, still_time=0.5, average_window=0.4)
     assert len(feed(capture, 0.0, 1.0, [0, 0], readings=(1.0, 1.0))) == 1
-    capture.load_changed(1.0)
-    assert feed(capture, 1.0, 0.45, [0, 0], readings=(5.0, 5.0)) == []   # not still long enough
-    samples = feed(capture, 1.45, 0.2, [0, 0], readings=(5.0, 5.0))
+    capture.load_changed(1.0)                                  # load_mass set
+    assert feed(capture, 1.0, 3.0, [0, 0], readings=(5.0, 5.0)) == []
+    capture.load_changed(4.0)                                  # load_com set 3 s later
+    assert feed(capture, 4.0, 2.0, [0, 0], readings=(5.0, 5.0)) == []
+    feed(capture, 6.0, 0.2, [0, 0], speed=0.5)                # the arm moves to a new pose
+    samples = feed(capture, 6.2, 1.0, [0.3, 0], readings=(7.0, 7.0))
     assert len(samples) == 1
-    assert samples[0].readings == pytest.approx([5.0, 5.0])   # nothing from before the change
+    assert samples[0].readings == pytest.approx([7.0, 7.0])   # nothing from before the change
+
+
+def test_a_manual_capture_is_the_still_period_s_sample():
+    capture = AutoCapture(STILL_VELOCITY, still_time=0.5, average_window=0.1)
+    feed(capture, 0.0, 0.3, [0, 0])
+    assert capture.capture_now(0.3) is not None
+    assert feed(capture, 0.3, 1.0, [0, 0]) == []              # no second sample of this pose
 
 
 def test_capture_now_takes_the_last_window_even_when_moving():

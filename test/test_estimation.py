@@ -121,3 +121,26 @@ def test_bad_readings_are_refused_by_name(arm):
         est.estimate(POSE, np.r_[np.nan, np.zeros(7)])
     with pytest.raises(InputError, match='expected 6 joint positions'):
         est.estimate(POSE[:5], np.zeros(8))
+
+
+def test_base_frame_moment_can_be_about_the_base_origin(arm):
+    """ROS meaning of a WrenchStamped in base_link: moment about base_link's origin."""
+    robot, truth_arm = arm
+    cal = truth_arm.oracle_calibration()
+    about_ee = WrenchEstimator(robot, cal, frame='base')
+    about_base = WrenchEstimator(robot, cal, frame='base', moment_about='frame')
+    z = truth_arm.readings(POSE, wrench_ee=[1.0, -2.0, 3.0, 0.1, 0.2, -0.3])
+    a, b = about_ee.estimate(POSE, z).wrench, about_base.estimate(POSE, z).wrench
+    p_e = about_ee.loads.evaluate(robot.configuration(POSE)).ee_position
+    np.testing.assert_allclose(b[:3], a[:3])
+    np.testing.assert_allclose(b[3:], a[3:] + np.cross(p_e, a[:3]), atol=1e-10)
+    ee = WrenchEstimator(robot, cal, moment_about='frame').estimate(POSE, z).wrench
+    np.testing.assert_allclose(ee, WrenchEstimator(robot, cal).estimate(POSE, z).wrench)
+
+
+def test_joint_positions_far_outside_the_limits_are_refused(arm):
+    robot, truth_arm = arm
+    est = WrenchEstimator(robot, truth_arm.oracle_calibration())
+    with pytest.raises(InputError, match='joint elbow_joint at 1e\\+300 is outside its limits'):
+        est.estimate(np.r_[0.0, 0.0, 1e300, 0.0, 0.0, 0.0], np.zeros(8))
+    est.estimate(np.r_[0.0, 0.0, np.pi + 0.1, 0.0, 0.0, 0.0], np.zeros(8))   # overtravel is fine

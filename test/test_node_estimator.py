@@ -44,6 +44,9 @@ class Arm:
     def ee_rotation(self, q=POSE):
         return self.truth.loads.evaluate(self.robot.configuration(q)).ee_rotation
 
+    def ee_position(self, q=POSE):
+        return self.truth.loads.evaluate(self.robot.configuration(q)).ee_position
+
 
 class Feed:
     """The probe's side: publishes joint states and gauges, collects ee_wrench by stamp."""
@@ -222,16 +225,22 @@ def test_no_output_on_stale_joint_states(arm, stamped):
 
 def test_diagnostics_report_rate_drops_and_condition(arm, stamped):
     node, feed = stamped
-    feed.wrench_for(arm.gauges([0.0, 1.0, 0.0, 0.0, 0.0, 0.0]))
-    count = len(feed.diagnostics)
-    feed.session.spin_until(lambda: len(feed.diagnostics) > count + 1, WAIT, 'diagnostics')
-    status = feed.diagnostics[-1].status[0]
-    values = {kv.key: kv.value for kv in status.values}
-    assert status.name == '/estimator: external wrench'
-    assert {'rate_hz', 'dropped', 'condition_max', 'stale_inputs', 'joint_state_age_s',
-            'processing_p50_ms'} <= set(values)
-    assert int(values['dropped']) > 0   # the bad messages of the tests above, by reason
-    assert any(k.startswith('dropped: ') for k in values)
+    feed.gauges(feed.now(), [1.0] * 7)   # names and efforts differ in length: dropped
+    seen = {}
+
+    def reported():
+        feed.wrench_for(arm.gauges([0.0, 1.0, 0.0, 0.0, 0.0, 0.0]))
+        for d in feed.diagnostics:
+            values = {kv.key: kv.value for kv in d.status[0].values}
+            if float(values.get('rate_hz', 0)) > 0 and int(values.get('dropped', 0)) > 0:
+                seen.update(values, name=d.status[0].name)
+                return True
+        return False
+    feed.session.spin_until(reported, WAIT, 'diagnostics of a period with traffic and a drop')
+    assert seen['name'] == '/estimator: external wrench'
+    assert {'stale_inputs', 'joint_state_age_s', 'processing_p50_ms'} <= set(seen)
+    assert any(k.startswith('dropped: ') for k in seen)
+    assert 1.0 < float(seen['condition_max']) < 1e3
 
 
 def test_array_gauges_in_base_axes_with_the_urdf_from_the_topic(arm, tmp_path):
@@ -247,7 +256,11 @@ def test_array_gauges_in_base_axes_with_the_urdf_from_the_topic(arm, tmp_path):
         feed.out.clear()
         msg = feed.wrench_for(arm.gauges([*push, 0.0, 0.0, 0.0]))
         assert msg.header.frame_id == 'base_link'
-        assert force(msg) == pytest.approx(arm.ee_rotation() @ push, abs=TOLERANCE)
+        f_base = arm.ee_rotation() @ push
+        assert force(msg) == pytest.approx(f_base, abs=TOLERANCE)
+        # In base_link the moment is about the base origin: the push's p_E x f.
+        assert moment(msg) == pytest.approx(np.cross(arm.ee_position(), f_base),
+                                            abs=TOLERANCE)
         # Arrival time: no stamp in Float64MultiArray.
         assert abs(ros_io.stamp_seconds(msg.header.stamp) - feed.now()) < WAIT
 

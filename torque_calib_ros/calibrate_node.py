@@ -112,7 +112,7 @@ class CalibrateNode(ros_io.PairedInputs, Node):
     def _start(self, urdf):
         self.robot = Robot(urdf, gravity=self.p['gravity'])
         self.loads = LoadModel(self.robot, self.layout)
-        self.joints = ros_io.JointStateReader(self.robot.joint_names)
+        self.joints = ros_io.JointStateReader(self.robot.joint_names, self.robot)
         self.journal = CalibrationJournal(self.p['journal_file'], self.p['output_file'],
                                           self.robot, self.layout)
         self.sample_loads = [self._theoretical_loads(s) for s in self.journal.rows()]

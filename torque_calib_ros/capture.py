@@ -102,10 +102,16 @@ class AutoCapture:
         self.window.add(t, stamp, positions, readings, self.still.speed)
 
     def load_changed(self, t):
-        """Start the still period and the window over: a sample must not mix two loads."""
+        """
+        Start the window over and wait for the arm to move: a sample must not mix two loads.
+
+        The still period the change fell in counts as sampled, so an operator who sets
+        load_mass and load_com one after the other gets no sample in between; the next one
+        comes from the next pose (or from ~/capture).
+        """
         self.still.restart(t)
         self.window.clear()
-        self._captured_since = None
+        self._captured_since = self.still.still_since
 
     def poll(self, now):
         """Return the sample of the current still period when it is due, else None."""
@@ -120,5 +126,13 @@ class AutoCapture:
         return sample
 
     def capture_now(self, now):
-        """Return the operator's sample: the last window, still or not (None if no data)."""
-        return self.window.average(now)
+        """
+        Return the operator's sample: the last window, still or not (None if no data).
+
+        It counts as this still period's sample, so auto capture does not take the same
+        pose twice.
+        """
+        sample = self.window.average(now)
+        if sample is not None and self.still.still_since is not None:
+            self._captured_since = self.still.still_since
+        return sample

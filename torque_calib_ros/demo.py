@@ -232,7 +232,7 @@ class Demo:
                 'still_time': STILL_TIME, 'average_window': AVERAGE_WINDOW,
                 'gauge_type': 'joint_state'})
             sim = self.launch('sim_node', 'sim', {
-                'routine': 'calibration', 'calibrate_node': '/calibrate',
+                'routine': 'calibration', 'calibrate_node': 'calibrate',
                 'mount_tilt': MOUNT_TILT, 'gauge_type': 'joint_state', 'seed': self.seed,
                 'poses_per_load': self.poses_per_load, 'move_time': MOVE_TIME,
                 'dwell_time': DWELL_TIME, 'validation_poses': self.validation_poses,

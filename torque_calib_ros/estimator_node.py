@@ -41,9 +41,10 @@ def parameters(link_gravity=True):
     return ros_io.ROBOT_SOURCE_PARAMETERS + ros_io.SYNC_PARAMETERS + (
         ros_io.ParameterSpec('calibration_file', '', 'calibration YAML written by the '
                              'calibrate node or `fit` (required).'),
-        ros_io.ParameterSpec('frame', 'ee', 'axes of the published wrench: ee = the ee frame '
-                             'of the calibration, base = the robot base frame (moment about the '
-                             'ee origin either way).', constraints='One of: ee, base.'),
+        ros_io.ParameterSpec('frame', 'ee', 'frame of the published wrench (header.frame_id; '
+                             'the moment is about its origin): ee = the ee frame of the '
+                             'calibration, base = the robot base frame.',
+                             constraints='One of: ee, base.'),
         ros_io.ParameterSpec('model', '', 'estimation model; empty = the one the calibration '
                              'chose; nominal = the baseline without the paper (each gauge as Ctz '
                              'times the torque about its nominal axis).',
@@ -105,12 +106,14 @@ class EstimatorNode(ros_io.PairedInputs, Node):
         try:
             self.estimator = WrenchEstimator(robot, cal, model=p['model'] or None,
                                              frame=p['frame'], force_only=p['force_only'],
-                                             link_gravity=p['link_gravity'])
+                                             link_gravity=p['link_gravity'],
+                                             moment_about='frame')
         except InputError as e:
             raise InputError(f'{self.calibration_file}: {e}') from None
         for name, reason in self.estimator.dropped.items():
             self.get_logger().warning(f'sensor {name} is not used: {reason}')
-        self.joints = ros_io.JointStateReader(robot.joint_names)
+        self.gauges.required = self.estimator.usable
+        self.joints = ros_io.JointStateReader(robot.joint_names, robot)
         self.out.header.frame_id = cal.ee_frame if p['frame'] == 'ee' else robot.base_frame
         self.create_subscription(JointState, 'joint_states', self._on_joint_state,
                                  qos_profile_sensor_data)

@@ -3,17 +3,24 @@ The calibrate node's samples journal: where it lives, resuming it, starting over
 
 The rows are raw measurements (joint positions, gauges, the load in force), so a journal
 stays valid for the same joints and sensors even if the URDF's numbers are corrected; the
-core's SampleJournal refuses one written for other joints or sensors.
+core's SampleJournal refuses one written for other joints or sensors. What the rows do not
+say, the gravity vector they were taken under (the mount), sits beside them in
+<journal>.meta.yaml; resuming under another gravity is refused.
 """
 import datetime
 import os
 
 import numpy as np
 
+from torque_calib_ros.core.atomic import write_atomic
 from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.layout import load_yaml
 from torque_calib_ros.core.samples import SampleJournal
+import yaml
 
 JOURNAL_SUFFIX = '.samples.csv'
+META_SUFFIX = '.meta.yaml'
+GRAVITY_TOLERANCE = 1e-6   # m/s^2
 
 
 def default_journal_path(output_file):
@@ -38,7 +45,21 @@ class CalibrationJournal:
     def __init__(self, journal_file, output_file, robot, layout):
         self.path = journal_file or default_journal_path(output_file)
         self.joint_names, self.sensor_names = robot.joint_names, layout.names
+        self.gravity = [float(g) for g in robot.gravity]
         self._open()
+
+    def _check_gravity(self):
+        meta_path = self.path + META_SUFFIX
+        if self._rows and os.path.exists(meta_path):
+            meta = load_yaml(meta_path)
+            recorded = meta.get('gravity') if isinstance(meta, dict) else None
+            if not isinstance(recorded, list) or len(recorded) != 3:
+                raise InputError(f'{meta_path}: no gravity vector; move the journal away')
+            if not np.allclose(recorded, self.gravity, rtol=0.0, atol=GRAVITY_TOLERANCE):
+                raise InputError(f'journal {self.path} was recorded with gravity {recorded}, '
+                                 f'this node has {self.gravity}: set the gravity parameter to '
+                                 "the journal's, or move the journal away")
+        write_atomic(meta_path, yaml.safe_dump({'gravity': self.gravity}))
 
     def _open(self):
         try:
@@ -51,6 +72,7 @@ class CalibrationJournal:
             raise InputError(f'cannot open journal {self.path}: {e.strerror}') from None
         self._rows = [(samples.stamp[k], samples.load_kg[k], samples.load_com[k],
                        samples.positions[k], samples.readings[k]) for k in range(len(samples))]
+        self._check_gravity()
 
     def rows(self):
         return list(self._rows)
@@ -72,6 +94,7 @@ class CalibrationJournal:
         if self._rows:
             kept = kept_name(self.path)
             os.rename(self.path, kept)
+            os.rename(self.path + META_SUFFIX, kept + META_SUFFIX)
         else:
             os.unlink(self.path)
         self._open()

@@ -16,6 +16,7 @@ from typing import Optional, Tuple
 
 from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
 from builtin_interfaces.msg import Time
+import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
 import rclpy.exceptions
@@ -120,8 +121,9 @@ class NameIndex:
 class JointStateReader:
     """Joint positions (and velocities when given) in model order, matched by name."""
 
-    def __init__(self, joint_names):
+    def __init__(self, joint_names, robot=None):
         self.names = NameIndex(joint_names, 'joints')
+        self.robot = robot   # when given, positions far outside the URDF limits are refused
 
     def read(self, msg):
         """-> (positions, velocities or None); extra joints are ignored."""
@@ -131,6 +133,11 @@ class JointStateReader:
         index = self.names.index(list(msg.name), allow_extra=True)
         positions = [msg.position[k] for k in index]
         _check_finite(positions, self.names.wanted, 'joint positions')
+        if self.robot is not None:
+            try:
+                self.robot.check_positions(np.asarray(positions))
+            except InputError as e:
+                raise MessageError('out of limits', str(e)) from None
         velocities = None
         if len(msg.velocity) == len(msg.name):
             velocities = [msg.velocity[k] for k in index]
@@ -150,6 +157,9 @@ class GaugeReader:
         self.gauge_type = gauge_type
         self.message_type = GAUGE_MESSAGE[gauge_type]
         self.names = NameIndex(sensor_names, 'sensors')
+        # Sensors whose readings must be finite: the estimator ignores unidentifiable ones,
+        # so a dead gauge sending NaN must not silence the others.
+        self.required = list(range(len(self.sensor_names)))
 
     def read(self, msg):
         """-> (readings, stamp in s or None when the message has none)."""
@@ -166,7 +176,8 @@ class GaugeReader:
             index = self.names.index(list(msg.name), allow_extra=False)
             readings = [msg.effort[k] for k in index]
             stamp = stamp_seconds(msg.header.stamp)
-        _check_finite(readings, self.sensor_names, 'gauge readings')
+        _check_finite([readings[k] for k in self.required],
+                      [self.sensor_names[k] for k in self.required], 'gauge readings')
         return readings, stamp
 
 

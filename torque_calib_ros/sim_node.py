@@ -36,6 +36,9 @@ TRUE_WRENCH_TOPIC = 'sim/true_wrench'
 WAIT_LOG_PERIOD = 5.0
 # Seconds between checks whether the calibrate node's parameter service is up.
 RETRY_PERIOD = 0.1
+# A load request unanswered this long is given up and asked again: the calibrate node may
+# have died mid-request and come back.
+LOAD_REQUEST_TIMEOUT = 2.0
 
 
 def parameters():
@@ -58,7 +61,7 @@ def parameters():
         ros_io.ParameterSpec('routine', 'calibration', 'what the arm does; setting it starts '
                              'that routine over from the current pose.', read_only=False,
                              constraints='One of: ' + ', '.join(ROUTINES) + '.'),
-        ros_io.ParameterSpec('calibrate_node', '/calibrate', 'node whose load_mass/load_com '
+        ros_io.ParameterSpec('calibrate_node', 'calibrate', 'node whose load_mass/load_com '
                              'the calibration routine sets, through its '
                              'set_parameters_atomically service (empty: nobody is told).'),
         ros_io.ParameterSpec('poses_per_load', 40, 'calibration poses per load (unloaded, '
@@ -110,6 +113,7 @@ class SimNode(Node):
         self.player = None
         self.positions = np.zeros(len(self.robot.joint_names))
         self._load_request = None
+        self._load_request_time = 0.0
         self._next_attempt = 0.0
         self.routine = None
         self.routine_done = False
@@ -185,15 +189,16 @@ class SimNode(Node):
         self.positions = state.positions
         if state.pending_load is not None:
             self._tell_calibrate_node(state.pending_load, now)
-        z = self.arm.readings(state.positions, wrench_ee=state.wrench, load_kg=state.load_mass,
-                              load_com=state.load_com, rng=self.noise)
-        self._publish(now, state, z)
+        z, external = self.arm.measure(state.positions, wrench_ee=state.wrench,
+                                       load_kg=state.load_mass, load_com=state.load_com,
+                                       rng=self.noise)
+        self._publish(now, state, z, external)
         if state.done and not self.routine_done:
             self.routine_done = True
             self.pub_routine.publish(String(data=f'{self.routine} done'))
             self.get_logger().info(f'routine {self.routine} done')
 
-    def _publish(self, now, state, z):
+    def _publish(self, now, state, z, external):
         stamp = ros_io.time_message(now)
         js = JointState()
         js.header.stamp = stamp
@@ -211,7 +216,7 @@ class SimNode(Node):
         truth.header.stamp = stamp
         truth.header.frame_id = self.ee_frame
         f, m = truth.wrench.force, truth.wrench.torque
-        f.x, f.y, f.z, m.x, m.y, m.z = (float(v) for v in state.wrench)
+        f.x, f.y, f.z, m.x, m.y, m.z = (float(v) for v in external)
         self.pub_truth.publish(truth)
 
     def _tell_calibrate_node(self, load, now):
@@ -223,6 +228,11 @@ class SimNode(Node):
         if self.load_client is None:
             self.player.confirm_load(load, now)
             return
+        if self._load_request is not None and now - self._load_request_time > LOAD_REQUEST_TIMEOUT:
+            self.get_logger().warning(f'{self.load_client.srv_name} did not answer in '
+                                      f'{LOAD_REQUEST_TIMEOUT:g} s; asking again')
+            self.load_client.remove_pending_request(self._load_request)
+            self._load_request = None
         if self._load_request is not None or now < self._next_attempt:
             return
         if not self.load_client.service_is_ready():
@@ -234,6 +244,7 @@ class SimNode(Node):
             Parameter('load_mass', value=float(load.mass)).to_parameter_msg(),
             Parameter('load_com', value=[float(c) for c in load.com]).to_parameter_msg()])
         self._load_request = self.load_client.call_async(request)
+        self._load_request_time = now
         self._load_request.add_done_callback(lambda future: self._load_set(future, load))
 
     def _load_set(self, future, load):

@@ -11,7 +11,7 @@ import numpy as np
 
 from torque_calib_ros.core.actual_frame import axis_in_nominal, sensing_row
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.robot import cross_rows, LoadModel, rotate_rows
+from torque_calib_ros.core.robot import cross_rows, LoadModel, rotate_rows, skew_stack
 
 MODELS = ('actual_frame', 'compliance')
 # Baseline without the paper: each gauge taken as Ctz times the torque about its nominal axis.
@@ -22,7 +22,7 @@ DEFAULT_MAX_CONDITION = 1e3
 
 @dataclass
 class WrenchEstimate:
-    wrench: np.ndarray       # (6,) [f; m] ON the tool, requested axes, moment about ee origin
+    wrench: np.ndarray       # (6,) [f; m] ON the tool in the requested axes and reference
     covariance: np.ndarray   # (6, 6) same axes
     condition: float         # geometric (see geometric_condition), before damping
     damped: bool
@@ -70,13 +70,19 @@ class WrenchEstimator:
     """Calibration + robot -> wrench on the tool from one set of joint positions and gauges."""
 
     def __init__(self, robot, calibration, model=None, frame='ee', force_only=False,
-                 link_gravity=None, max_condition=DEFAULT_MAX_CONDITION):
+                 link_gravity=None, max_condition=DEFAULT_MAX_CONDITION,
+                 moment_about='ee'):
         model = model or calibration.model
         if model not in MODELS + (NOMINAL,):
             raise InputError(f'model must be one of {", ".join(MODELS + (NOMINAL,))}, '
                              f'got {model!r}')
         if frame not in FRAMES:
             raise InputError(f'frame must be ee or base, got {frame!r}')
+        if moment_about not in ('ee', 'frame'):
+            raise InputError(f'moment_about must be ee or frame, got {moment_about!r}')
+        # 'frame': the moment about the origin of the output frame, as a ROS WrenchStamped in
+        # that frame_id means it (same as 'ee' for frame='ee').
+        self.moment_about = moment_about
         if not max_condition >= 1.0:
             raise InputError(f'max_condition must be at least 1, got {max_condition}')
         calibration.check_robot(robot)
@@ -150,6 +156,7 @@ class WrenchEstimator:
                              f'got {readings.size}')
         if not np.isfinite(positions).all():
             raise InputError('joint positions contain NaN or inf')
+        self.robot.check_positions(positions)
         if not np.isfinite(readings[self.usable]).all():
             raise InputError('gauge readings contain NaN or inf')
         return positions, readings
@@ -171,4 +178,9 @@ class WrenchEstimator:
             rot = np.zeros((6, 6))
             rot[:3, :3] = rot[3:, 3:] = kin.ee_rotation.T
             wrench, cov = rot @ wrench, rot @ cov @ rot.T
+        elif self.moment_about == 'frame':
+            # Base axes about the base origin: m_0 = m_E + p_E x f.
+            shift = np.eye(6)
+            shift[3:, :3] = skew_stack(kin.ee_position[None, :])[0]
+            wrench, cov = shift @ wrench, shift @ cov @ shift.T
         return WrenchEstimate(wrench, cov, cond, damped)

@@ -16,6 +16,8 @@ from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.layout import SensorLayout, SensorSpec
 
 STANDARD_GRAVITY = (0.0, 0.0, -9.80665)
+# Joint positions this far beyond the URDF limits are a broken message, not overtravel.
+LIMIT_MARGIN = 0.2   # rad or m
 _AXIS_TOL = 1e-9
 
 
@@ -106,6 +108,7 @@ class Robot:
         self.base_frame = roots[0] if roots else 'universe'
         self.fingerprint = model_fingerprint(self.model)
         self._neutral = pin.neutral(self.model)
+        self._limits = self.position_limits()
         joints = [self.model.joints[j] for j in range(1, self.model.njoints)]
         self._single = np.array([k for k, j in enumerate(joints) if j.nq == 1], dtype=int)
         self._index_q = np.array([joints[k].idx_q for k in self._single], dtype=int)
@@ -122,6 +125,28 @@ class Robot:
         except UnicodeDecodeError:
             raise InputError(f'URDF {path} is not UTF-8 text') from None
         return cls(text, gravity)
+
+    def position_limits(self):
+        """(lower, upper) per joint, widened by LIMIT_MARGIN; +-inf for continuous joints."""
+        lower, upper = [], []
+        for j in range(1, self.model.njoints):
+            joint = self.model.joints[j]
+            bounded = joint.nq == 1
+            lower.append(self.model.lowerPositionLimit[joint.idx_q] - LIMIT_MARGIN
+                         if bounded else -np.inf)
+            upper.append(self.model.upperPositionLimit[joint.idx_q] + LIMIT_MARGIN
+                         if bounded else np.inf)
+        return np.array(lower), np.array(upper)
+
+    def check_positions(self, positions):
+        """Raise InputError naming the first joint far outside its limits."""
+        lower, upper = self._limits
+        outside = np.flatnonzero((positions < lower) | (positions > upper))
+        if outside.size:
+            k = outside[0]
+            raise InputError(f'joint {self.joint_names[k]} at {positions[k]:.6g} is outside its '
+                             f'limits [{lower[k] + LIMIT_MARGIN:.6g}, '
+                             f'{upper[k] - LIMIT_MARGIN:.6g}]')
 
     def configuration(self, positions):
         """Joint positions (rad or m, in joint_names order) -> Pinocchio configuration."""

@@ -84,6 +84,11 @@ class TruthArm:
         The wrench is in ee axes with the moment about the ee origin; the links' own
         weight, bias and noise (when rng is given) are added.
         """
+        return self.measure(positions, wrench_ee, load_kg, load_com, rng)[0]
+
+    def measure(self, positions, wrench_ee=None, load_kg=0.0, load_com=(0.0, 0.0, 0.0),
+                rng=None):
+        """Return (z, the whole external wrench on the tool: push plus weight, ee axes)."""
         kin = self.loads.evaluate(self.robot.configuration(positions))
         wrench = kin.weight_wrench(load_kg, load_com, self.robot.gravity)
         if wrench_ee is not None:
@@ -92,7 +97,7 @@ class TruthArm:
         z = np.einsum('ij,ij->i', self.compliance, loads) + self.bias
         if rng is not None:
             z = z + rng.normal(0.0, self.noise)
-        return z
+        return z, kin.ee_from_base(wrench)
 
     def oracle_calibration(self):
         """Return a Calibration holding the true sensor model: what a perfect fit would give."""

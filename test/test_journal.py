@@ -1,0 +1,32 @@
+"""The calibrate node's journal: resume, start over, and the gravity it was recorded under."""
+from conftest import ARM_URDF, TILTED_GRAVITY
+import numpy as np
+import pytest
+
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.journal import CalibrationJournal
+
+
+def journal_for(tmp_path, layout, gravity):
+    return CalibrationJournal('', str(tmp_path / 'cal.yaml'), Robot.from_file(ARM_URDF, gravity),
+                              layout)
+
+
+def test_resume_under_another_gravity_is_refused(tmp_path, layout):
+    journal = journal_for(tmp_path, layout, TILTED_GRAVITY)
+    journal.append(1.0, 0.5, (0.1, 0, 0.03), np.zeros(6), np.arange(8.0))
+    assert len(journal_for(tmp_path, layout, TILTED_GRAVITY).rows()) == 1
+    with pytest.raises(InputError, match='recorded with gravity'):
+        journal_for(tmp_path, layout, (0.0, 0.0, -9.80665))
+
+
+def test_start_over_keeps_the_old_journal_and_its_gravity(tmp_path, layout):
+    journal = journal_for(tmp_path, layout, TILTED_GRAVITY)
+    journal.append(1.0, 0.0, (0, 0, 0), np.zeros(6), np.arange(8.0))
+    kept = journal.start_over()
+    assert journal.rows() == [] and (tmp_path / 'cal.samples.csv').exists()
+    assert open(kept).read().count('\n') == 2
+    assert open(kept + '.meta.yaml').read().startswith('gravity:')
+    # A fresh journal takes the new gravity.
+    assert journal_for(tmp_path, layout, (0.0, 0.0, -9.80665)).rows() == []
