@@ -190,7 +190,13 @@ class CalibrateNode(ros_io.PairedInputs, Node):
 
     def _record(self, sample):
         row = (sample.stamp, self.load_mass, self.load_com, sample.positions, sample.readings)
-        self.journal.append(*row)
+        try:
+            self.journal.append(*row)
+        except OSError as e:
+            # Not counted: what is not on disk would not survive a restart either.
+            text = f'sample not recorded: cannot write journal {self.journal.path}: {e.strerror}'
+            self.get_logger().error(text)
+            return text
         self.sample_loads.append(self._theoretical_loads(row))
         text = (f'sample {len(self.sample_loads)} (load {self.load_mass:.2f} kg): '
                 f'{self._identifiable_text()}')

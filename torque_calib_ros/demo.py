@@ -250,7 +250,7 @@ class Demo:
                                self.remaining(STARTUP_TIMEOUT), 'ee_wrench from every estimator')
             self.validate(session, recorder, sim)
             self.stop_all()
-        return self.results(robot, calibration, recorder)
+        return self.results(calibration, recorder)
 
     def calibrate_phase(self, session, recorder, calibrate):
         total = 3 * self.poses_per_load
@@ -298,7 +298,7 @@ class Demo:
         session.spin_until(done, self.remaining(TIME_LIMIT), 'the validation routine')
         self.log(f'recorded {len(recorder.truth)} validation ticks')
 
-    def results(self, robot, calibration, recorder):
+    def results(self, calibration, recorder):
         robot = Robot.from_file(self.urdf_file, gravity=calibration.gravity)
         offline = {model: WrenchEstimator(robot, calibration, model=model)
                    for model in (NOMINAL,) + MODELS}
