@@ -34,16 +34,18 @@ def theoretical_loads(load_model, samples):
         for m in range(len(samples))])
 
 
-def actual_frame_of(loads, readings, fit, compliance, axial_known):
+def actual_frame_of(loads, readings, fit, compliance, free_cov, axial_known):
     """
     Actual frame, its bias, covariance and residual RMS for one sensor.
+
+    free_cov is the covariance of eqs. 13-17 applied to the free fit's C.
 
     Eqs. 13-17 on the full C give the physical frame (C_tau alone fixes gamma and the axis
     direction). Where the data show no axial sensitivity, the 5-parameter model is then
     refitted to the samples, which is more precise, and kept if it fits at least as well.
     """
     frame = actual_frame_from_compliance(compliance)
-    projected = (frame, fit.bias, actual_frame_covariance(compliance, fit.covariance[:6, :6]),
+    projected = (frame, fit.bias, free_cov,
                  float(np.sqrt(np.mean((readings - fit.bias
                                         - loads @ compliance_from_actual_frame(frame))**2))))
     kappa_var = propagate_covariance(axial_sensitivity, compliance, fit.covariance[:6, :6])
@@ -76,14 +78,14 @@ def fit_sensor(spec, loads, readings):
                                  reason=rank_deficiency_reason(loads, fit), **common)
     # Whether the data determine the frame is judged on the free fit, before any model
     # assumption; the refit below only sharpens a frame that is already determined.
-    free_std = np.sqrt(np.clip(np.diag(
-        actual_frame_covariance(compliance, fit.covariance[:6, :6])), 0.0, None))
+    free_cov = actual_frame_covariance(compliance, fit.covariance[:6, :6])
+    free_std = np.sqrt(np.clip(np.diag(free_cov), 0.0, None))
     reason = uncertainty_reason(loads, readings, fit.residual_rms, free_std,
                                 np.linalg.norm(compliance[3:]))
     if reason is not None:
         return SensorCalibration(identifiable=False, reason=reason, **common)
-    frame, bias_af, frame_cov, residual_af = actual_frame_of(loads, readings, fit, compliance,
-                                                             axial_known=note is None)
+    frame, bias_af, frame_cov, residual_af = actual_frame_of(
+        loads, readings, fit, compliance, free_cov, axial_known=note is None)
     return SensorCalibration(
         identifiable=True, reason=None, note=note, compliance=compliance, bias=fit.bias,
         crosstalk_percent=crosstalk_percent(compliance), frame=frame,
