@@ -36,12 +36,12 @@ setup(
     tests_require=['pytest'],
     entry_points={
         'console_scripts': [
-            'fit = torque_calib_ros.cli:fit_main',
-            'estimate = torque_calib_ros.cli:estimate_main',
-            'calibrate = torque_calib_ros.calibrate_node:main',
-            'estimator = torque_calib_ros.estimator_node:main',
-            'sim = torque_calib_ros.sim_node:main',
-            'demo = torque_calib_ros.demo:main',
+            'fit = torque_calib_ros.tools.cli:fit_main',
+            'estimate = torque_calib_ros.tools.cli:estimate_main',
+            'calibrate = torque_calib_ros.nodes.calibrate:main',
+            'estimator = torque_calib_ros.nodes.estimator:main',
+            'sim = torque_calib_ros.nodes.sim:main',
+            'demo = torque_calib_ros.tools.demo:main',
         ],
     },
 )

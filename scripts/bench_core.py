@@ -15,11 +15,11 @@ import numpy as np
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from torque_calib_ros.core import truth  # noqa: E402
 from torque_calib_ros.core.estimation import WrenchEstimator  # noqa: E402
 from torque_calib_ros.core.fit import fit_calibration  # noqa: E402
 from torque_calib_ros.core.layout import load_layout  # noqa: E402
 from torque_calib_ros.core.robot import Robot  # noqa: E402
+from torque_calib_ros.sim import truth  # noqa: E402
 
 TILTED = (0.0, 3.354072, -9.215237)
 

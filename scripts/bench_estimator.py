@@ -30,12 +30,13 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from torque_calib_ros import ros_io  # noqa: E402
 from torque_calib_ros.core.calibration_file import write_calibration  # noqa: E402
 from torque_calib_ros.core.layout import load_layout  # noqa: E402
 from torque_calib_ros.core.robot import Robot  # noqa: E402
-from torque_calib_ros.core.truth import (random_positions, random_wrenches,  # noqa: E402
-                                         table1_sensors, TruthArm)
+from torque_calib_ros.nodes.diagnostics import DIAGNOSTICS_TOPIC  # noqa: E402
+from torque_calib_ros.nodes.stamps import time_message  # noqa: E402
+from torque_calib_ros.sim.truth import (random_positions, random_wrenches,  # noqa: E402
+                                        table1_sensors, TruthArm)
 
 DOMAIN_COUNT = 101
 STARTUP_TIMEOUT = 30.0   # s for the estimator process to come up
@@ -61,7 +62,7 @@ class Bench:
                                                     qos_profile_sensor_data)
         self.node.create_subscription(WrenchStamped, 'ee_wrench', self._received,
                                       qos_profile_sensor_data)
-        self.node.create_subscription(DiagnosticArray, ros_io.DIAGNOSTICS_TOPIC,
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC,
                                       self._diagnostics, DIAGNOSTICS_DEPTH)
         self.published_rates = []
         rng = np.random.default_rng(0)
@@ -100,7 +101,7 @@ class Bench:
                 time.sleep(due - now)
             self.measuring = time.perf_counter() - start >= WARMUP
             positions, readings = self.table[k % TABLE_SIZE]
-            stamp = ros_io.time_message(time.time())
+            stamp = time_message(time.time())
             js = JointState(name=self.joint_names, position=positions)
             js.header.stamp = stamp
             self.joint_pub.publish(js)
@@ -113,7 +114,7 @@ class Bench:
 
 
 def start_estimator(calibration, urdf, log):
-    command = [sys.executable, '-m', 'torque_calib_ros.estimator_node', '--ros-args',
+    command = [sys.executable, '-m', 'torque_calib_ros.nodes.estimator', '--ros-args',
                '-p', f'calibration_file:={calibration}', '-p', f'urdf_file:={urdf}',
                '-p', "gauge_type:='joint_state'"]
     env = dict(os.environ, PYTHONPATH=REPO, PYTHONUNBUFFERED='1',

@@ -4,9 +4,9 @@ import pathlib
 import numpy as np
 import pytest
 
-from torque_calib_ros.core import truth
 from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.sim import truth
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 ARM_URDF = ROOT / 'urdf' / 'arm6.urdf'

@@ -4,11 +4,11 @@ import pytest
 
 from torque_calib_ros.core.actual_frame import (actual_frame_covariance,
                                                 actual_frame_from_compliance, ActualFrame,
-                                                axial_sensitivity,
-                                                axis_in_nominal, compliance_from_actual_frame,
+                                                axial_sensitivity, axis_in_nominal,
+                                                compliance_from_actual_frame,
                                                 nominal_in_actual_rotation)
 from torque_calib_ros.core.compliance import crosstalk_percent
-from torque_calib_ros.core.truth import TABLE1, TABLE1_CROSSTALK_PERCENT
+from torque_calib_ros.sim.truth import TABLE1, TABLE1_CROSSTALK_PERCENT
 
 
 def test_table1_crosstalk_column_is_reproduced():

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from torque_calib_ros.capture import AutoCapture, MIN_AVERAGED, StillDetector
+from torque_calib_ros.core.capture import AutoCapture, MIN_AVERAGED, StillDetector
 
 RATE = 100.0   # Hz of the synthetic streams
 STILL_VELOCITY = 0.01

@@ -3,10 +3,10 @@ from conftest import ARM_URDF, make_truth_arm, TILTED_GRAVITY
 import numpy as np
 import pytest
 
-from torque_calib_ros.core import truth
 from torque_calib_ros.core.actual_frame import sensing_row
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation import actual_frame_jacobian, WrenchEstimator
+from torque_calib_ros.sim import truth
 
 POSE = np.array([0.3, -1.1, 1.4, -0.8, 1.2, 0.4])
 

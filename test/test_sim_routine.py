@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.sim_routine import (calibration_steps, ChangeLoad, Hold, min_jerk,
+from torque_calib_ros.sim.routine import (calibration_steps, ChangeLoad, Hold, min_jerk,
                                           mount_gravity, Move, RoutinePlayer, validation_steps)
 
 G = 9.80665

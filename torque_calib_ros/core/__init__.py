@@ -1,5 +1,9 @@
 """
-ROS-free core of torque_calib_ros: the paper's equations, the file formats, the truth model.
+The ROS-free core: the paper's equations, the file formats, and the calibrate node's logic.
 
-Nothing below this package imports rclpy; the nodes and the command line are thin adapters.
+The kinematics and loads (robot.py), compliance and actual frames, J' estimation, the fit,
+identifiability, the calibration YAML and samples CSV, still detection and averaging
+(capture.py) and the calibrate node's samples journal (journal.py). Imports numpy,
+pinocchio, yaml and the standard library only: never rclpy, nor anything under nodes/ or
+tools/, so the command line, the nodes and offline tools run the same code.
 """

@@ -15,7 +15,6 @@ import sys
 
 import numpy as np
 
-from torque_calib_ros.core import truth
 from torque_calib_ros.core.atomic import write_atomic
 from torque_calib_ros.core.calibration_file import read_calibration, write_calibration
 from torque_calib_ros.core.errors import InputError
@@ -25,6 +24,7 @@ from torque_calib_ros.core.fit import fit_calibration
 from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.robot import Robot, STANDARD_GRAVITY
 from torque_calib_ros.core.samples import read_samples, Samples, write_samples
+from torque_calib_ros.sim import truth
 
 EXIT_INPUT = 2
 FULL_WRENCH, FORCE_ONLY = 6, 3

@@ -20,7 +20,7 @@ from rclpy.node import Node
 
 # The directory holding the torque_calib_ros package, so `python -m` finds it in a child
 # whether it is installed or run from the source tree.
-PACKAGE_PARENT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PACKAGE_PARENT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 # ROS_DOMAIN_ID 1..101 (0 is everyone's default).
 DOMAIN_COUNT = 101
 # A node process gets this long to exit after SIGINT before it is killed [s].

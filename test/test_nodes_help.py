@@ -4,15 +4,15 @@ import sys
 
 import pytest
 
-from torque_calib_ros.orchestrate import node_environment
+from torque_calib_ros.tools.orchestrate import node_environment
 
 pytestmark = pytest.mark.ros
 TIMEOUT = 60.0
 
 
 @pytest.mark.parametrize('module, parameter', [
-    ('calibrate_node', 'still_velocity'), ('estimator_node', 'stale_timeout'),
-    ('sim_node', 'mount_tilt'), ('demo', '--poses-per-load')])
+    ('nodes.calibrate', 'still_velocity'), ('nodes.estimator', 'stale_timeout'),
+    ('nodes.sim', 'mount_tilt'), ('tools.demo', '--poses-per-load')])
 def test_help(module, parameter):
     done = subprocess.run([sys.executable, '-m', f'torque_calib_ros.{module}', '--help'],
                           capture_output=True, text=True, timeout=TIMEOUT,
@@ -22,7 +22,7 @@ def test_help(module, parameter):
 
 
 def test_malformed_ros_arguments_are_a_usage_error():
-    done = subprocess.run([sys.executable, '-m', 'torque_calib_ros.sim_node', '--ros-args',
+    done = subprocess.run([sys.executable, '-m', 'torque_calib_ros.nodes.sim', '--ros-args',
                            '-p', 'rate:='], capture_output=True, text=True, timeout=TIMEOUT,
                           env=node_environment())
     assert done.returncode == 2

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from torque_calib_ros.core.estimation import MODELS
-from torque_calib_ros.demo import Demo, format_table
+from torque_calib_ros.tools.demo import Demo, format_table
 
 pytestmark = pytest.mark.ros
 

@@ -13,7 +13,7 @@ from typing import Tuple
 import numpy as np
 
 from torque_calib_ros.core.robot import STANDARD_GRAVITY
-from torque_calib_ros.core.truth import random_positions
+from torque_calib_ros.sim.truth import random_positions
 
 ROUTINES = ('calibration', 'validation', 'idle')
 # Validation pushes along the tool's x, y and z axes first (as in the paper's Fig. 9), then

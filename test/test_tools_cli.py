@@ -3,7 +3,7 @@ from conftest import ARM_URDF, SENSORS, TILTED_GRAVITY
 import numpy as np
 import pytest
 
-from torque_calib_ros.cli import main
+from torque_calib_ros.tools.cli import main
 import yaml
 
 GRAVITY = ','.join(f'{g:.6f}' for g in TILTED_GRAVITY)

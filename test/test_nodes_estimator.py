@@ -10,12 +10,14 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from torque_calib_ros import ros_io
 from torque_calib_ros.core.calibration_file import write_calibration
 from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.core.truth import table1_sensors, TruthArm
-from torque_calib_ros.orchestrate import NodeProcess, Session
+from torque_calib_ros.nodes.messages import GAUGE_MESSAGE
+from torque_calib_ros.nodes.robot_description import ROBOT_DESCRIPTION_QOS
+from torque_calib_ros.nodes.stamps import clock_seconds, stamp_seconds, time_message
+from torque_calib_ros.sim.truth import table1_sensors, TruthArm
+from torque_calib_ros.tools.orchestrate import NodeProcess, Session
 
 pytestmark = pytest.mark.ros
 
@@ -55,7 +57,7 @@ class Feed:
         node = session.node
         self.session, self.arm, self.gauge_type = session, arm, gauge_type
         self.js = node.create_publisher(JointState, 'joint_states', qos_profile_sensor_data)
-        self.gauge_pub = node.create_publisher(ros_io.GAUGE_MESSAGE[gauge_type], 'gauges',
+        self.gauge_pub = node.create_publisher(GAUGE_MESSAGE[gauge_type], 'gauges',
                                                qos_profile_sensor_data)
         self.out = []
         self.diagnostics = []
@@ -68,11 +70,11 @@ class Feed:
                            and node.count_publishers('ee_wrench') > 0, WAIT, 'discovery')
 
     def now(self):
-        return ros_io.clock_seconds(self.clock)
+        return clock_seconds(self.clock)
 
     def joints(self, stamp, q=POSE, names=None):
         msg = JointState(name=names or self.arm.robot.joint_names, position=list(q))
-        msg.header.stamp = ros_io.time_message(stamp)
+        msg.header.stamp = time_message(stamp)
         self.js.publish(msg)
 
     def gauges(self, stamp, readings, names=None):
@@ -80,14 +82,14 @@ class Feed:
             self.gauge_pub.publish(Float64MultiArray(data=readings))
             return
         msg = JointState(name=names or self.arm.layout.names, effort=readings)
-        msg.header.stamp = ros_io.time_message(stamp)
+        msg.header.stamp = time_message(stamp)
         self.gauge_pub.publish(msg)
 
     def pair(self, readings, names=None):
         stamp = self.now()
         self.joints(stamp)
         self.gauges(stamp, readings, names)
-        return ros_io.time_message(stamp)
+        return time_message(stamp)
 
     def wrench_for(self, readings):
         """
@@ -128,7 +130,7 @@ def arm(tmp_path_factory):
 def stamped(arm, tmp_path_factory):
     """Start an estimator fed joint_state gauges with stamps, the URDF from urdf_file."""
     log = tmp_path_factory.mktemp('stamped') / 'estimator.log'
-    with Session('probe_stamped') as session, NodeProcess('estimator_node', str(log), {
+    with Session('probe_stamped') as session, NodeProcess('nodes.estimator', str(log), {
             'calibration_file': arm.calibration, 'urdf_file': str(ARM_URDF),
             'gauge_type': 'joint_state', 'stale_timeout': STALE_TIMEOUT}) as node:
         node.wait_for_log('wrench ON the tool', STARTUP)
@@ -151,7 +153,7 @@ def test_output_is_stamped_with_the_gauge_sample_time(arm, stamped):
     node, feed = stamped
     feed.joints(100.0)
     feed.joints(100.004)
-    odd = ros_io.time_message(100.002)
+    odd = time_message(100.002)
     odd.nanosec += 123   # not representable as float seconds: must come back as it went
     msg = JointState(name=arm.layout.names, effort=arm.gauges([0, 1.0, 0, 0, 0, 0]))
     msg.header.stamp = odd
@@ -211,7 +213,7 @@ def test_no_output_on_stale_joint_states(arm, stamped):
     def warned():
         stamp = feed.now()
         feed.gauges(stamp, arm.gauges([0.0, 0.0, 1.0, 0.0, 0.0, 0.0]))
-        stale_stamps.append(ros_io.time_message(stamp))
+        stale_stamps.append(time_message(stamp))
         feed.session.spin_for(0.05)
         return 'joint states are stale' in node.log()
     feed.session.spin_until(warned, WAIT, 'the stale warning')
@@ -245,10 +247,10 @@ def test_diagnostics_report_rate_drops_and_condition(arm, stamped):
 
 def test_array_gauges_in_base_axes_with_the_urdf_from_the_topic(arm, tmp_path):
     with Session('probe_array') as session, NodeProcess(
-            'estimator_node', str(tmp_path / 'estimator.log'),
+            'nodes.estimator', str(tmp_path / 'estimator.log'),
             {'calibration_file': arm.calibration, 'frame': 'base'}) as node:
         latched = session.node.create_publisher(String, 'robot_description',
-                                                ros_io.ROBOT_DESCRIPTION_QOS)
+                                                ROBOT_DESCRIPTION_QOS)
         latched.publish(String(data=ARM_URDF.read_text()))
         node.wait_for_log('wrench ON the tool', STARTUP)
         feed = Feed(session, arm, 'array')
@@ -262,7 +264,7 @@ def test_array_gauges_in_base_axes_with_the_urdf_from_the_topic(arm, tmp_path):
         assert moment(msg) == pytest.approx(np.cross(arm.ee_position(), f_base),
                                             abs=TOLERANCE)
         # Arrival time: no stamp in Float64MultiArray.
-        assert abs(ros_io.stamp_seconds(msg.header.stamp) - feed.now()) < WAIT
+        assert abs(stamp_seconds(msg.header.stamp) - feed.now()) < WAIT
 
         def warned():
             feed.pair([1.0] * 7)
@@ -276,7 +278,7 @@ def test_array_gauges_in_base_axes_with_the_urdf_from_the_topic(arm, tmp_path):
 
 
 def test_a_calibration_for_another_robot_is_refused_at_start(arm, tmp_path):
-    with NodeProcess('estimator_node', str(tmp_path / 'estimator.log'), {
+    with NodeProcess('nodes.estimator', str(tmp_path / 'estimator.log'), {
             'calibration_file': arm.calibration, 'urdf_file': str(MIXED_AXES_URDF)}) as node:
         assert node.wait(STARTUP) == 2
         assert 'calibration is for another robot' in node.log()

@@ -9,12 +9,12 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from torque_calib_ros import ros_io
 from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.core.truth import CALIBRATION_BAR, table1_sensors, TruthArm
-from torque_calib_ros.orchestrate import NodeProcess, Session
-from torque_calib_ros.sim_routine import mount_gravity
+from torque_calib_ros.nodes.robot_description import ROBOT_DESCRIPTION_QOS
+from torque_calib_ros.sim.routine import mount_gravity
+from torque_calib_ros.sim.truth import CALIBRATION_BAR, table1_sensors, TruthArm
+from torque_calib_ros.tools.orchestrate import NodeProcess, Session
 
 pytestmark = pytest.mark.ros
 
@@ -48,7 +48,7 @@ class Listener:
                                  lambda m: self.truth.__setitem__(key(m.header.stamp), m),
                                  qos_profile_sensor_data)
         node.create_subscription(String, 'sim/routine', lambda m: self.routine.append(m.data),
-                                 ros_io.ROBOT_DESCRIPTION_QOS)
+                                 ROBOT_DESCRIPTION_QOS)
 
 
 def test_validation_routine_publishes_the_truth_it_applies(tmp_path):
@@ -57,7 +57,7 @@ def test_validation_routine_publishes_the_truth_it_applies(tmp_path):
 
     So sim/true_wrench has the ee_wrench convention: ON the tool, tool0 axes.
     """
-    with Session('listener') as session, NodeProcess('sim_node', str(tmp_path / 'sim.log'), {
+    with Session('listener') as session, NodeProcess('nodes.sim', str(tmp_path / 'sim.log'), {
             'routine': 'validation', 'gauge_type': 'joint_state', 'noise_torque': 0.0,
             'seed': SEED, 'validation_poses': 4, 'move_time': 0.2, 'ramp_time': 0.6,
             'calibrate_node': ''}):
@@ -66,7 +66,7 @@ def test_validation_routine_publishes_the_truth_it_applies(tmp_path):
         urdf = []
         session.node.create_subscription(String, 'robot_description',
                                          lambda m: urdf.append(m.data),
-                                         ros_io.ROBOT_DESCRIPTION_QOS)
+                                         ROBOT_DESCRIPTION_QOS)
         session.spin_until(lambda: urdf, WAIT, 'the latched robot_description')
     assert urdf[0] == ARM_URDF.read_text()
     robot = Robot.from_file(ARM_URDF, gravity=mount_gravity(20.0))
@@ -103,7 +103,7 @@ def test_calibration_routine_sets_the_load_on_the_calibrate_node(tmp_path):
             loads.append({p.name: p.value for p in params})
             return SetParametersResult(successful=True)
         target.add_on_set_parameters_callback(record)
-        with NodeProcess('sim_node', str(tmp_path / 'sim.log'), {
+        with NodeProcess('nodes.sim', str(tmp_path / 'sim.log'), {
                 'routine': 'calibration', 'calibrate_node': '/fake_calibrate',
                 'poses_per_load': 2, 'move_time': 0.1, 'dwell_time': 0.1}):
             heard = Listener(session, 'array')

@@ -13,13 +13,13 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from torque_calib_ros import ros_io
 from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.core.samples import read_samples
-from torque_calib_ros.core.truth import random_positions, table1_sensors, TruthArm
-from torque_calib_ros.orchestrate import NodeProcess, Session
-from torque_calib_ros.sim_routine import mount_gravity
+from torque_calib_ros.nodes.stamps import clock_seconds, time_message
+from torque_calib_ros.sim.routine import mount_gravity
+from torque_calib_ros.sim.truth import random_positions, table1_sensors, TruthArm
+from torque_calib_ros.tools.orchestrate import NodeProcess, Session
 
 pytestmark = pytest.mark.ros
 
@@ -70,7 +70,7 @@ class Operator:
             speed = (target - start) / seconds if target is not None else np.zeros_like(start)
             msg = JointState(name=self.robot.joint_names, position=self.q.tolist(),
                              velocity=speed.tolist())
-            msg.header.stamp = ros_io.time_message(ros_io.clock_seconds(
+            msg.header.stamp = time_message(clock_seconds(
                 self.session.node.get_clock()))
             self.js.publish(msg)
             z = gauges if gauges is not None else self.arm.readings(
@@ -100,7 +100,7 @@ def start(folder, log='calibrate.log', **parameters):
               'output_file': str(folder / 'calibration.yaml'), 'gravity': GRAVITY,
               'still_time': STILL_TIME, 'average_window': AVERAGE_WINDOW}
     values.update(parameters)
-    node = NodeProcess('calibrate_node', str(folder / log), values)
+    node = NodeProcess('nodes.calibrate', str(folder / log), values)
     node.wait_for_log(r'journal', STARTUP)
     return node
 
@@ -203,7 +203,7 @@ def test_a_journal_for_other_sensors_is_left_alone(tmp_path):
     other = tmp_path / 'calibration.samples.csv'
     other.write_text('stamp,load_kg,q:a,z:x\n0.0,0.0,1.0,2.0\n')
     content = other.read_bytes()
-    with NodeProcess('calibrate_node', str(tmp_path / 'calibrate.log'), {
+    with NodeProcess('nodes.calibrate', str(tmp_path / 'calibrate.log'), {
             'sensors_file': str(SENSORS), 'urdf_file': str(ARM_URDF),
             'output_file': str(tmp_path / 'calibration.yaml')}) as node:
         assert node.wait(STARTUP) == 2

@@ -31,15 +31,17 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from torque_calib_ros import ros_io
 from torque_calib_ros.core.calibration_file import read_calibration
 from torque_calib_ros.core.estimation import MODELS, NOMINAL, WrenchEstimator
 from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.orchestrate import (claim_domain, NodeProcess, private_domain, Session,
-                                          Timeout)
-from torque_calib_ros.sim_node import ROUTINE_TOPIC, TRUE_WRENCH_TOPIC
-from torque_calib_ros.sim_routine import mount_gravity
+from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader
+from torque_calib_ros.nodes.package_files import bundled_file
+from torque_calib_ros.nodes.robot_description import ROBOT_DESCRIPTION_QOS
+from torque_calib_ros.nodes.sim import ROUTINE_TOPIC, TRUE_WRENCH_TOPIC
+from torque_calib_ros.sim.routine import mount_gravity
+from torque_calib_ros.tools.orchestrate import (claim_domain, NodeProcess, private_domain,
+                                                Session, Timeout)
 
 MOUNT_TILT = 20.0          # deg about base x: lets gravity excite the base-yaw sensor
 POSES_PER_LOAD = 30
@@ -72,15 +74,15 @@ class Recorder:
 
     def __init__(self, session, sensor_names, joint_names, ee_topics):
         node = session.node
-        self.joints = ros_io.JointStateReader(joint_names)
-        self.gauge_reader = ros_io.GaugeReader(sensor_names, 'joint_state')
+        self.joints = JointStateReader(joint_names)
+        self.gauge_reader = GaugeReader(sensor_names, 'joint_state')
         self.routine = []
         self.recording = False
         self.positions, self.gauges, self.truth = {}, {}, {}
         self.outputs = {model: [] for model in ee_topics}
         self.heard = dict.fromkeys(ee_topics, 0)   # outputs before recording too
         node.create_subscription(String, ROUTINE_TOPIC, self._routine,
-                                 ros_io.ROBOT_DESCRIPTION_QOS)
+                                 ROBOT_DESCRIPTION_QOS)
         node.create_subscription(JointState, 'joint_states', self._joint_state,
                                  qos_profile_sensor_data)
         node.create_subscription(JointState, 'gauges', self._gauge, qos_profile_sensor_data)
@@ -195,8 +197,8 @@ class Demo:
         self.processes = []
         self.calibration_file = os.path.join(out_dir, 'calibration.yaml')
         self.journal_file = os.path.join(out_dir, 'calibration.samples.csv')
-        self.urdf_file = ros_io.bundled_file('urdf', 'arm6.urdf')
-        self.sensors_file = ros_io.bundled_file('config', 'sensors.yaml')
+        self.urdf_file = bundled_file('urdf', 'arm6.urdf')
+        self.sensors_file = bundled_file('config', 'sensors.yaml')
 
     def remaining(self, cap):
         left = self.deadline - time.monotonic()
@@ -226,12 +228,12 @@ class Demo:
             robot = Robot.from_file(self.urdf_file)
             topics = {model: f'ee_wrench_{model}' for model in MODELS}
             recorder = Recorder(session, layout.names, robot.joint_names, topics)
-            calibrate = self.launch('calibrate_node', 'calibrate', {
+            calibrate = self.launch('nodes.calibrate', 'calibrate', {
                 'sensors_file': self.sensors_file, 'output_file': self.calibration_file,
                 'journal_file': self.journal_file, 'gravity': gravity,
                 'still_time': STILL_TIME, 'average_window': AVERAGE_WINDOW,
                 'gauge_type': 'joint_state'})
-            sim = self.launch('sim_node', 'sim', {
+            sim = self.launch('nodes.sim', 'sim', {
                 'routine': 'calibration', 'calibrate_node': 'calibrate',
                 'mount_tilt': MOUNT_TILT, 'gauge_type': 'joint_state', 'seed': self.seed,
                 'poses_per_load': self.poses_per_load, 'move_time': MOVE_TIME,
@@ -239,7 +241,7 @@ class Demo:
                 'ramp_time': RAMP_TIME})
             self.calibrate_phase(session, recorder, calibrate)
             calibration = self.compute(session, calibrate)
-            estimators = {model: self.launch('estimator_node', f'estimator_{model}', {
+            estimators = {model: self.launch('nodes.estimator', f'estimator_{model}', {
                 'calibration_file': self.calibration_file, 'model': model,
                 'gauge_type': 'joint_state'}, ros_args=('-r', f'ee_wrench:={topic}'))
                 for model, topic in topics.items()}

@@ -1,0 +1,69 @@
+"""nodes.pairing without DDS: each gauge sample with the nearest joint state, or none."""
+import pytest
+
+from torque_calib_ros.nodes.messages import MessageError
+from torque_calib_ros.nodes.pairing import JointSample, PairingBuffer
+
+pytestmark = pytest.mark.ros
+
+
+def sample(stamp, arrival, q=(0.0, 0.0)):
+    return JointSample(stamp, arrival, list(q))
+
+
+def test_pairing_by_stamp_picks_the_nearest_joint_state():
+    buffer = PairingBuffer(max_sync_error=0.01)
+    for k in range(10):
+        buffer.add(sample(stamp=100.0 + 0.002 * k, arrival=5.0 + 0.002 * k, q=(k, 0)))
+    assert buffer.pair(100.0071, arrival=999.0).positions == [4, 0]   # stamps, not arrival
+    assert buffer.pair(None, arrival=5.0109).positions == [5, 0]      # arrival without stamp
+
+
+def test_pairing_refuses_pairs_further_apart_than_max_sync_error():
+    buffer = PairingBuffer(max_sync_error=0.01)
+    buffer.add(sample(stamp=100.0, arrival=5.0))
+    with pytest.raises(MessageError, match='nearest 0.020 s away') as e:
+        buffer.pair(100.02, arrival=5.0)
+    assert e.value.kind == 'out of sync'
+
+
+def test_pairing_without_joint_states_and_with_stale_ones():
+    buffer = PairingBuffer(max_sync_error=10.0, stale_timeout=0.1)
+    with pytest.raises(MessageError, match='no joint state received yet'):
+        buffer.pair(None, arrival=1.0)
+    buffer.add(sample(stamp=1.0, arrival=1.0))
+    assert buffer.pair(None, arrival=1.05) is buffer.latest
+    with pytest.raises(MessageError, match='stale') as e:
+        buffer.pair(None, arrival=1.2)
+    assert e.value.kind == 'stale joint states'
+
+
+def test_ring_keeps_only_the_last_joint_states():
+    buffer = PairingBuffer(max_sync_error=1.0, capacity=4)
+    for k in range(10):
+        buffer.add(sample(stamp=float(k), arrival=float(k), q=(k, 0)))
+    with pytest.raises(MessageError, match='nearest 2.000 s away'):
+        buffer.pair(4.0, arrival=9.0)   # 4 fell out of the ring; 6 is 2 s away
+    assert buffer.pair(6.2, arrival=9.0).positions == [6, 0]
+
+
+def test_a_gauge_sample_ahead_of_its_joint_state_waits_for_it():
+    buffer = PairingBuffer(max_sync_error=0.001)
+    buffer.add(sample(stamp=1.000, arrival=1.0, q=(1, 0)))
+    try:
+        buffer.pair(1.010, arrival=1.0)
+    except MessageError as e:
+        assert buffer.hold('gauge item', 1.010, e)
+        assert not buffer.hold('second item', 1.011, e)   # one at a time
+    assert buffer.add(sample(stamp=1.010, arrival=1.001, q=(2, 0))) == 'gauge item'
+    assert buffer.pair(1.010, arrival=1.0).positions == [2, 0]
+    assert buffer.add(sample(stamp=1.012, arrival=1.002)) is None
+
+
+def test_gauges_older_than_every_joint_state_are_not_held():
+    buffer = PairingBuffer(max_sync_error=0.001)
+    buffer.add(sample(stamp=1.0, arrival=1.0))
+    error = MessageError('out of sync', 'x')
+    assert not buffer.hold('item', 0.5, error)
+    assert not buffer.hold('item', None, error)                # no stamp: nothing to wait for
+    assert not buffer.hold('item', 2.0, MessageError('stale joint states', 'x'))

@@ -1,0 +1,65 @@
+"""The calibrate node's parameters: their specs (defaults, ranges, help) and run-time checks."""
+import math
+
+import numpy as np
+
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.estimation import MODELS
+from torque_calib_ros.core.fit import MIN_SAMPLES
+from torque_calib_ros.core.robot import STANDARD_GRAVITY
+from torque_calib_ros.nodes.parameters import (ParameterSpec, ROBOT_SOURCE_PARAMETERS,
+                                               SYNC_PARAMETERS)
+
+FIT_MODELS = ('auto',) + MODELS
+MAX_MASS = 1000.0   # kg
+
+
+def parameters():
+    return ROBOT_SOURCE_PARAMETERS + SYNC_PARAMETERS + (
+        ParameterSpec('sensors_file', '', 'sensor layout YAML (required; e.g. the '
+                      "package's config/sensors.yaml for the bundled arm)."),
+        ParameterSpec('output_file', 'calibration.yaml', 'where ~/compute writes the '
+                      'calibration (atomically).'),
+        ParameterSpec('journal_file', '', 'samples CSV, appended and flushed per sample '
+                      'and resumed on restart; empty = beside output_file '
+                      '(<output>.samples.csv).'),
+        ParameterSpec('load_mass', 0.0, 'the known weight on the tool now [kg] (0 = '
+                      'unloaded); each sample records the value in force when taken.',
+                      read_only=False, limits=(0.0, MAX_MASS)),
+        ParameterSpec('load_com', [0.0, 0.0, 0.0], 'its centre of mass in the ee frame '
+                      '[x, y, z] [m].', read_only=False,
+                      constraints='Three finite numbers.'),
+        ParameterSpec('gravity', list(STANDARD_GRAVITY), 'gravity in base coordinates '
+                      '[m/s^2]: not straight down when the base is mounted tilted (the sim '
+                      'logs its value).'),
+        ParameterSpec('model', 'auto', 'model ~/compute chooses: auto picks the one with '
+                      'the lower held-out force error.', read_only=False,
+                      constraints='One of: ' + ', '.join(FIT_MODELS) + '.'),
+        ParameterSpec('auto_capture', True, 'take a sample whenever the joints have been '
+                      'still for still_time.', read_only=False),
+        ParameterSpec('still_time', 0.5, 'joints still this long make a still period '
+                      '[s].', limits=(0.0, 600.0)),
+        ParameterSpec('still_velocity', 0.01, 'joints slower than this are still '
+                      '[rad/s].', limits=(0.0, 100.0)),
+        ParameterSpec('average_window', 0.3, 'gauges are averaged over the last this '
+                      'many seconds of the still period [s].', limits=(0.001, 600.0)),
+        ParameterSpec('min_samples', MIN_SAMPLES, '~/compute refuses with fewer samples.',
+                      limits=(MIN_SAMPLES, 10**9)),
+    )
+
+
+def check_load_com(value):
+    values = list(value)
+    if len(values) != 3 or not all(isinstance(v, float) and math.isfinite(v) for v in values):
+        raise InputError(f'load_com must be 3 finite numbers [x, y, z] in m, got {values}')
+    return np.array(values)
+
+
+def check_changed_parameter(name, value):
+    """Raise InputError with the reason when `value` is not acceptable for `name`."""
+    if name == 'load_com':
+        check_load_com(value)
+    elif name == 'load_mass' and not (math.isfinite(value) and value >= 0.0):
+        raise InputError(f'load_mass must be >= 0 kg, got {value}')
+    elif name == 'model' and value not in FIT_MODELS:
+        raise InputError(f'model must be one of {", ".join(FIT_MODELS)}, got {value!r}')

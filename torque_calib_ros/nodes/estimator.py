@@ -1,0 +1,188 @@
+"""
+estimator: the external wrench on the tool from calibrated torque sensors, per gauge sample.
+
+Publishes geometry_msgs/WrenchStamped on ee_wrench: the wrench the environment applies ON
+the tool, SI units, moment about the origin of header.frame_id (the ee frame, or the base
+frame with frame:=base), stamped with the gauge sample's time. Diagnostics on /diagnostics.
+"""
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+
+from torque_calib_ros.core.calibration_file import read_calibration
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.estimation import FRAMES, MODELS, NOMINAL, WrenchEstimator
+from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.nodes.diagnostics import (diagnostic_array, DIAGNOSTICS_QOS_DEPTH,
+                                                DIAGNOSTICS_TOPIC, EstimatorHealth)
+from torque_calib_ros.nodes.drops import DropCounter
+from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader, MessageError
+from torque_calib_ros.nodes.pairing import PairedInputs, PairingBuffer
+from torque_calib_ros.nodes.parameters import (declare_parameters, ParameterSpec, parse_help,
+                                               ROBOT_SOURCE_PARAMETERS, SYNC_PARAMETERS)
+from torque_calib_ros.nodes.robot_description import RobotDescription
+from torque_calib_ros.nodes.run import EXIT_INPUT_ERROR, run_node
+from torque_calib_ros.nodes.stamps import clock_seconds, time_message
+
+NAME = 'estimator'
+# nominal: the baseline without the paper (each gauge as Ctz times the nominal-axis torque).
+ESTIMATION_MODELS = MODELS + (NOMINAL,)
+DESCRIPTION = __doc__.strip().splitlines()[0]
+DIAGNOSTICS_PERIOD = 1.0   # s
+
+
+def link_gravity_parameter(default):
+    return ParameterSpec('link_gravity', default, "subtract the links' own weight "
+                         '(URDF inertials); the default is what the calibration was '
+                         'fit with.')
+
+
+def parameters(link_gravity=True):
+    """All parameters; link_gravity's default comes from the calibration file."""
+    return ROBOT_SOURCE_PARAMETERS + SYNC_PARAMETERS + (
+        ParameterSpec('calibration_file', '', 'calibration YAML written by the '
+                      'calibrate node or `fit` (required).'),
+        ParameterSpec('frame', 'ee', 'frame of the published wrench (header.frame_id; '
+                      'the moment is about its origin): ee = the ee frame of the '
+                      'calibration, base = the robot base frame.',
+                      constraints='One of: ee, base.'),
+        ParameterSpec('model', '', 'estimation model; empty = the one the calibration '
+                      'chose; nominal = the baseline without the paper (each gauge as Ctz '
+                      'times the torque about its nominal axis).',
+                      constraints='One of: (empty), ' + ', '.join(ESTIMATION_MODELS)
+                      + '.'),
+        ParameterSpec('force_only', False, 'estimate the force only (3 unknowns, '
+                      'moment published as zero): better conditioned with few sensors.'),
+        link_gravity_parameter(link_gravity),
+        ParameterSpec('stale_timeout', 0.1, 'no output when the last joint state is '
+                      'older than this [s].', read_only=False, limits=(1e-3, 60.0)),
+    )
+
+
+class EstimatorNode(PairedInputs, Node):
+
+    def __init__(self):
+        super().__init__(NAME)
+        self.exit_code = None
+        p = declare_parameters(
+            self, [s for s in parameters() if s.name != 'link_gravity'])
+        path = p['calibration_file']
+        if not path:
+            raise InputError('parameter calibration_file is required (the calibration YAML '
+                             'written by the calibrate node or `fit`)')
+        self.calibration = read_calibration(path)
+        self.calibration_file = path
+        p.update(declare_parameters(
+            self, [link_gravity_parameter(self.calibration.link_gravity)]))
+        if p['frame'] not in FRAMES:
+            raise InputError(f'frame must be ee or base, got {p["frame"]!r}')
+        if p['model'] and p['model'] not in ESTIMATION_MODELS:
+            raise InputError(f'model must be empty or one of {", ".join(ESTIMATION_MODELS)}, '
+                             f'got {p["model"]!r}')
+        self.p = p
+        self.gauges = GaugeReader(self.calibration.sensor_names, p['gauge_type'])
+        self.pairing = PairingBuffer(p['max_sync_error'], p['stale_timeout'])
+        self.drops = DropCounter()
+        self.estimator = None
+        self.out = WrenchStamped()
+        self.health = EstimatorHealth(clock_seconds(self.get_clock()))
+        self.pub = self.create_publisher(WrenchStamped, 'ee_wrench', qos_profile_sensor_data)
+        self.pub_diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                                     DIAGNOSTICS_QOS_DEPTH)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.robot_description = RobotDescription(
+            self, p['robot_description'], p['urdf_file'], self._start)
+        self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
+
+    def fail(self, text):
+        self.get_logger().fatal(text)
+        self.exit_code = EXIT_INPUT_ERROR
+
+    def _start(self, urdf):
+        p, cal = self.p, self.calibration
+        robot = Robot(urdf, gravity=cal.gravity)
+        try:
+            self.estimator = WrenchEstimator(robot, cal, model=p['model'] or None,
+                                             frame=p['frame'], force_only=p['force_only'],
+                                             link_gravity=p['link_gravity'],
+                                             moment_about='frame')
+        except InputError as e:
+            raise InputError(f'{self.calibration_file}: {e}') from None
+        for name, reason in self.estimator.dropped.items():
+            self.get_logger().warning(f'sensor {name} is not used: {reason}')
+        self.gauges.required = self.estimator.usable
+        self.joints = JointStateReader(robot.joint_names, robot)
+        self.out.header.frame_id = cal.ee_frame if p['frame'] == 'ee' else robot.base_frame
+        self.create_subscription(JointState, 'joint_states', self._on_joint_state,
+                                 qos_profile_sensor_data)
+        self.create_subscription(self.gauges.message_type, 'gauges', self._on_gauges,
+                                 qos_profile_sensor_data)
+        self.get_logger().info(
+            f'{self.estimator.model} model, {len(self.estimator.usable)} of '
+            f'{len(cal.sensors)} sensors, wrench ON the tool in {self.out.header.frame_id} '
+            f'axes on {self.pub.topic_name}')
+
+    def _apply_parameters(self, params):
+        for param in params:
+            if param.name == 'stale_timeout':
+                self.pairing.stale_timeout = param.value
+
+    def _on_gauges(self, msg):
+        start = time.perf_counter()
+        now = clock_seconds(self.get_clock())
+        self.health.gauge_received(now)
+        try:
+            readings, stamp = self.gauges.read(msg)
+        except MessageError as e:
+            self._drop(e, now, 'gauge message')
+            return
+        # The output carries the gauge's own stamp message: seconds as a float would round
+        # it by up to ~0.1 us.
+        stamp_msg = time_message(now) if stamp is None else msg.header.stamp
+        self._use_gauge(readings, stamp, stamp_msg, now, start)
+
+    def _use_gauge(self, readings, stamp, stamp_msg, arrival, start, may_hold=True):
+        try:
+            joint = self.pairing.pair(stamp, arrival)
+        except MessageError as e:
+            held = (readings, stamp, stamp_msg, arrival, start)
+            if not (may_hold and self.pairing.hold(held, stamp, e)):
+                self._drop(e, arrival, 'gauge message')
+            return
+        try:
+            estimate = self.estimator.estimate(joint.positions, readings)
+        except InputError as e:
+            self._drop(MessageError('rejected by the estimator', str(e)), arrival,
+                       'gauge message')
+            return
+        out = self.out
+        out.header.stamp = stamp_msg
+        f, m = out.wrench.force, out.wrench.torque
+        f.x, f.y, f.z, m.x, m.y, m.z = estimate.wrench.tolist()
+        self.pub.publish(out)
+        self.health.wrench_published(estimate, time.perf_counter() - start)
+
+    def _publish_diagnostics(self):
+        now = clock_seconds(self.get_clock())
+        latest = self.pairing.latest
+        status = self.health.status(
+            now, f'{self.get_fully_qualified_name()}: external wrench',
+            self.calibration.robot_fingerprint[:12], self.estimator is not None,
+            None if latest is None else now - latest.arrival, self.pairing.stale_timeout,
+            self.drops)
+        self.pub_diagnostics.publish(diagnostic_array([status], now))
+
+
+def main(args=None):
+    argv = sys.argv if args is None else args
+    parse_help(NAME, DESCRIPTION, parameters(), argv)
+    return run_node(EstimatorNode, NAME, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

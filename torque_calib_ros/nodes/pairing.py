@@ -1,0 +1,119 @@
+"""Pairing each gauge sample with the joint state nearest in time (calibrate, estimator)."""
+from dataclasses import dataclass
+import math
+
+from torque_calib_ros.nodes.messages import MessageError
+from torque_calib_ros.nodes.stamps import clock_seconds, stamp_seconds
+
+# Joint states kept for pairing: 0.1 s at 500 Hz, 0.05 s at 1 kHz; pairs further apart than
+# max_sync_error (default 10 ms) are refused anyway.
+PAIRING_CAPACITY = 64
+
+
+@dataclass
+class JointSample:
+    stamp: float          # header stamp, or arrival time when the message had none
+    arrival: float        # node clock when it arrived
+    positions: list
+
+
+class PairingBuffer:
+    """
+    The last joint states, to pair each gauge sample with the one nearest in time.
+
+    Gauge samples with a stamp are compared with joint-state stamps; without one, arrival
+    times are compared, so the two clocks are never mixed.
+    """
+
+    def __init__(self, max_sync_error, stale_timeout=None, capacity=PAIRING_CAPACITY):
+        self.max_sync_error = max_sync_error
+        self.stale_timeout = stale_timeout
+        self._ring = [None] * capacity
+        self._next = 0
+        self.latest = None
+        self._held = None
+
+    def add(self, sample):
+        """Store a joint state; returns the gauge item held for it, if any (see hold)."""
+        self._ring[self._next] = sample
+        self._next = (self._next + 1) % len(self._ring)
+        self.latest = sample
+        held, self._held = self._held, None
+        return held
+
+    def hold(self, item, gauge_stamp, error):
+        """
+        Keep one stamped gauge item, newer than every joint state here, for the next one.
+
+        The topics are delivered independently, so the joint state of the same instant may
+        still be on its way. True when held (the caller retries it when add() hands it
+        back); False when the pairing error stands.
+        """
+        if (error.kind != 'out of sync' or gauge_stamp is None or self._held is not None
+                or gauge_stamp <= self.latest.stamp):
+            return False
+        self._held = item
+        return True
+
+    def pair(self, gauge_stamp, arrival):
+        """-> the nearest JointSample; MessageError when there is none close enough."""
+        if self.latest is None:
+            raise MessageError('no joint state', 'no joint state received yet')
+        age = arrival - self.latest.arrival
+        if self.stale_timeout is not None and age > self.stale_timeout:
+            raise MessageError('stale joint states', f'joint states are stale (last one '
+                               f'{age:.3f} s ago, stale_timeout {self.stale_timeout:g} s)')
+        use_stamp = gauge_stamp is not None
+        t = gauge_stamp if use_stamp else arrival
+        best, best_gap = None, math.inf
+        # Newest first; joint states come in time order, so once they are older than the
+        # best gap allows, none further back can be nearer.
+        ring, n = self._ring, len(self._ring)
+        for k in range(1, n + 1):
+            s = ring[(self._next - k) % n]
+            if s is None:
+                break
+            st = s.stamp if use_stamp else s.arrival
+            gap = abs(st - t)
+            if gap < best_gap:
+                best, best_gap = s, gap
+            elif st < t - best_gap:
+                break
+        if best_gap > self.max_sync_error:
+            raise MessageError('out of sync', f'no joint state within max_sync_error '
+                               f'{self.max_sync_error:g} s of the gauge sample '
+                               f'(nearest {best_gap:.3f} s away)')
+        return best
+
+
+class PairedInputs:
+    """
+    The joint-state side of gauge / joint-state pairing, shared by calibrate and estimator.
+
+    The node sets `joints` (JointStateReader), `pairing` (PairingBuffer) and `drops`
+    (DropCounter), and defines `_use_gauge(*held, may_hold)`, which pairs one gauge
+    message; a gauge message held for a joint state that had not arrived yet is retried
+    here when it does.
+    """
+
+    def _drop(self, error, now, what):
+        kind = f'{what}: {error.kind}'
+        if self.drops.drop(kind, now):
+            self.get_logger().warning(f'dropped {what}: {error} '
+                                      f'({self.drops.counts[kind]} so far)')
+
+    def _joint_state_read(self, now, positions, velocities):
+        """Override to see every valid joint state (the calibrate node's still detection)."""
+
+    def _on_joint_state(self, msg):
+        now = clock_seconds(self.get_clock())
+        try:
+            positions, velocities = self.joints.read(msg)
+        except MessageError as e:
+            self._drop(e, now, 'joint state')
+            return
+        self._joint_state_read(now, positions, velocities)
+        stamp = stamp_seconds(msg.header.stamp)
+        held = self.pairing.add(JointSample(now if stamp is None else stamp, now, positions))
+        if held is not None:
+            self._use_gauge(*held, may_hold=False)

@@ -1,0 +1,222 @@
+"""
+sim: a simulated arm whose torque sensors crosstalk like the paper's Table 1.
+
+Publishes joint_states, gauges, the true external wrench (sim/true_wrench: ON the tool, tool
+axes, moment about its origin, frame_id = the ee frame, like ee_wrench) and
+robot_description. Its routines play an operator's calibration session (static poses,
+unloaded and with a weight at two points, setting the calibrate node's load parameters) and
+a validation session (pushes of 0-5 N on the tool).
+"""
+import sys
+
+from geometry_msgs.msg import WrenchStamped
+import numpy as np
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.layout import load_layout
+from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.nodes.messages import GaugeReader
+from torque_calib_ros.nodes.package_files import bundled_file
+from torque_calib_ros.nodes.parameters import (declare_parameters, ParameterSpec, parse_help,
+                                               SYNC_PARAMETERS)
+from torque_calib_ros.nodes.remote_load import RemoteLoad
+from torque_calib_ros.nodes.robot_description import (ROBOT_DESCRIPTION_QOS,
+                                                      ROBOT_DESCRIPTION_TOPIC,
+                                                      urdf_from_parameters)
+from torque_calib_ros.nodes.run import run_node
+from torque_calib_ros.nodes.stamps import clock_seconds, time_message
+from torque_calib_ros.sim.routine import (calibration_steps, mount_gravity, RoutinePlayer,
+                                          ROUTINES, validation_steps)
+from torque_calib_ros.sim.truth import CALIBRATION_BAR, table1_sensors, TruthArm
+
+NAME = 'sim'
+DESCRIPTION = __doc__.strip().splitlines()[0]
+ROUTINE_TOPIC = 'sim/routine'
+TRUE_WRENCH_TOPIC = 'sim/true_wrench'
+
+
+def parameters():
+    return (
+        ParameterSpec('urdf_file', bundled_file('urdf', 'arm6.urdf'),
+                      'URDF of the simulated arm (published on robot_description).'),
+        ParameterSpec('sensors_file', bundled_file('config', 'sensors.yaml'),
+                      'sensor layout of the simulated arm (gauge order).'),
+        ParameterSpec('rate', 500.0, 'publishing rate of joint_states and gauges [Hz].',
+                      limits=(1.0, 5000.0)),
+        SYNC_PARAMETERS[0],
+        ParameterSpec('mount_tilt', 20.0, 'the base is mounted tilted by this angle '
+                      'about its x axis [deg], so gravity excites the base-yaw sensor. '
+                      'Give the calibrate node the same gravity (logged at start, in '
+                      'base coordinates).', limits=(-90.0, 90.0)),
+        ParameterSpec('noise_torque', 0.01, 'gauge noise, one sigma, in N m about each '
+                      'sensing axis.', limits=(0.0, 10.0)),
+        ParameterSpec('seed', 0, 'random seed of the sensor biases, poses and noise.',
+                      limits=(0, 2**31 - 1)),
+        ParameterSpec('routine', 'calibration', 'what the arm does; setting it starts '
+                      'that routine over from the current pose.', read_only=False,
+                      constraints='One of: ' + ', '.join(ROUTINES) + '.'),
+        ParameterSpec('calibrate_node', 'calibrate', 'node whose load_mass/load_com '
+                      'the calibration routine sets, through its '
+                      'set_parameters_atomically service (empty: nobody is told).'),
+        ParameterSpec('poses_per_load', 40, 'calibration poses per load (unloaded, '
+                      'then the weight at each load_coms point).', limits=(1, 100000)),
+        ParameterSpec('load_mass', 0.5, 'calibration weight [kg].', limits=(0.0, 100.0)),
+        ParameterSpec('load_coms', [c for point in CALIBRATION_BAR for c in point],
+                      'centres of mass of the weight in the ee frame, x y z per point '
+                      '[m]; two points off the line through the last wrist link make '
+                      'the last wrist sensor identifiable.'),
+        ParameterSpec('move_time', 0.6, 'duration of each move between poses [s].',
+                      limits=(0.01, 60.0)),
+        ParameterSpec('dwell_time', 1.0, 'time still at each calibration pose [s]; '
+                      "must exceed the calibrate node's still_time.",
+                      limits=(0.01, 600.0)),
+        ParameterSpec('validation_poses', 12, 'poses of the validation routine.',
+                      limits=(1, 100000)),
+        ParameterSpec('max_force', 5.0, 'peak push of the validation routine [N].',
+                      limits=(0.0, 1000.0)),
+        ParameterSpec('ramp_time', 2.0, 'each validation push rises to max_force and '
+                      'back to zero over this time [s].', limits=(0.01, 600.0)),
+    )
+
+
+class SimNode(Node):
+
+    def __init__(self):
+        super().__init__(NAME)
+        self.exit_code = None
+        p = declare_parameters(self, parameters())
+        self.p = p
+        if p['routine'] not in ROUTINES:
+            raise InputError(f'routine must be one of {", ".join(ROUTINES)}, '
+                             f'got {p["routine"]!r}')
+        coms = np.asarray(p['load_coms'], dtype=float)
+        if coms.size == 0 or coms.size % 3 or not np.all(np.isfinite(coms)):
+            raise InputError(f'load_coms must be x y z triples, got {list(p["load_coms"])}')
+        self.load_coms = coms.reshape(-1, 3)
+        urdf = urdf_from_parameters('', p['urdf_file'])
+        gravity = mount_gravity(p['mount_tilt'])
+        self.robot = Robot(urdf, gravity=gravity)
+        layout = load_layout(p['sensors_file'])
+        self.gauges = GaugeReader(layout.names, p['gauge_type'])
+        seed = p['seed']
+        self.arm = TruthArm(self.robot, layout,
+                            table1_sensors(p['noise_torque'], np.random.default_rng(seed)))
+        self.noise = np.random.default_rng([seed, 1])
+        self.ee_frame = layout.ee_frame
+        self.routines_started = 0
+        self.player = None
+        self.positions = np.zeros(len(self.robot.joint_names))
+        self.routine = None
+        self.routine_done = False
+        self._requested_routine = p['routine']
+
+        self.pub_joints = self.create_publisher(JointState, 'joint_states',
+                                                qos_profile_sensor_data)
+        self.pub_gauges = self.create_publisher(self.gauges.message_type, 'gauges',
+                                                qos_profile_sensor_data)
+        self.pub_truth = self.create_publisher(WrenchStamped, TRUE_WRENCH_TOPIC,
+                                               qos_profile_sensor_data)
+        self.pub_routine = self.create_publisher(String, ROUTINE_TOPIC,
+                                                 ROBOT_DESCRIPTION_QOS)
+        self.pub_urdf = self.create_publisher(String, ROBOT_DESCRIPTION_TOPIC,
+                                              ROBOT_DESCRIPTION_QOS)
+        self.pub_urdf.publish(String(data=urdf))
+        self.remote_load = RemoteLoad(self, p['calibrate_node'],
+                                      lambda load, now: self.player.confirm_load(load, now))
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.create_timer(1.0 / p['rate'], self._tick)
+        g = ', '.join(f'{v:.5f}' for v in gravity)
+        self.get_logger().info(
+            f'{len(self.robot.joint_names)} joints, {len(layout.names)} sensors '
+            f'({p["gauge_type"]} gauges) at {p["rate"]:g} Hz. Mount tilted '
+            f'{p["mount_tilt"]:g} deg about base x: gravity in base coordinates is [{g}]; '
+            f'give the calibrate node -p gravity:="[{g}]"')
+
+    def _validate_parameters(self, params):
+        for param in params:
+            if param.name == 'routine' and param.value not in ROUTINES:
+                return SetParametersResult(successful=False, reason='routine must be one of '
+                                           + ', '.join(ROUTINES))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params):
+        for param in params:
+            if param.name == 'routine':
+                self._requested_routine = param.value
+
+    def _start_routine(self, name, now):
+        rng = np.random.default_rng([self.p['seed'], 2, self.routines_started])
+        self.routines_started += 1
+        p = self.p
+        if name == 'calibration':
+            steps = calibration_steps(self.robot, rng, p['poses_per_load'], p['load_mass'],
+                                      self.load_coms, p['move_time'], p['dwell_time'])
+        elif name == 'validation':
+            steps = validation_steps(self.robot, rng, p['validation_poses'], p['max_force'],
+                                     p['move_time'], p['ramp_time'])
+        else:
+            steps = []
+        # The calibration routine hangs its own weights; validation pushes an unloaded tool.
+        keep_load = name == 'idle' and self.player is not None
+        load = (self.player.load_mass, self.player.load_com) if keep_load else (0.0, (0, 0, 0))
+        self.player = RoutinePlayer(steps, self.positions, now, *load)
+        self.routine = name
+        self.routine_done = False
+        self.remote_load.forget()
+        self.pub_routine.publish(String(data=f'{name} running'))
+        self.get_logger().info(f'routine {name}: {len(steps)} steps')
+
+    def _tick(self):
+        now = clock_seconds(self.get_clock())
+        if self._requested_routine is not None:
+            self._start_routine(self._requested_routine, now)
+            self._requested_routine = None
+        state = self.player.state(now)
+        self.positions = state.positions
+        if state.pending_load is not None:
+            self.remote_load.tell(state.pending_load, now)
+        z, external = self.arm.measure(state.positions, wrench_ee=state.wrench,
+                                       load_kg=state.load_mass, load_com=state.load_com,
+                                       rng=self.noise)
+        self._publish(now, state, z, external)
+        if state.done and not self.routine_done:
+            self.routine_done = True
+            self.pub_routine.publish(String(data=f'{self.routine} done'))
+            self.get_logger().info(f'routine {self.routine} done')
+
+    def _publish(self, now, state, z, external):
+        stamp = time_message(now)
+        js = JointState()
+        js.header.stamp = stamp
+        js.name = self.robot.joint_names
+        js.position = state.positions.tolist()
+        js.velocity = state.velocities.tolist()
+        self.pub_joints.publish(js)
+        if self.gauges.gauge_type == 'array':
+            gauges = Float64MultiArray(data=z.tolist())
+        else:
+            gauges = JointState(name=self.gauges.sensor_names, effort=z.tolist())
+            gauges.header.stamp = stamp
+        self.pub_gauges.publish(gauges)
+        truth = WrenchStamped()
+        truth.header.stamp = stamp
+        truth.header.frame_id = self.ee_frame
+        f, m = truth.wrench.force, truth.wrench.torque
+        f.x, f.y, f.z, m.x, m.y, m.z = (float(v) for v in external)
+        self.pub_truth.publish(truth)
+
+
+def main(args=None):
+    argv = sys.argv if args is None else args
+    parse_help(NAME, DESCRIPTION, parameters(), argv)
+    return run_node(SimNode, NAME, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())
