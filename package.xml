@@ -23,6 +23,11 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>pinocchio</exec_depend>
+  <!-- The report PNG (report, and ~/compute of the calibrate node); Agg backend, no display. -->
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- fit bag=PATH reads mcap and sqlite3 bags with the pure-Python rosbags library; it has
+       no distribution package, rosdep installs it with pip. -->
+  <exec_depend>python3-rosbags-pip</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

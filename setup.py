@@ -42,6 +42,8 @@ setup(
             'estimator = torque_calib_ros.nodes.estimator:main',
             'sim = torque_calib_ros.nodes.sim:main',
             'demo = torque_calib_ros.tools.demo:main',
+            'plan = torque_calib_ros.tools.cli:plan_main',
+            'report = torque_calib_ros.tools.cli:report_main',
         ],
     },
 )

@@ -136,6 +136,10 @@ def test_auto_capture_load_parameters_and_services(operator, tmp_path):
         assert answer.success, answer.message
         assert re.search(r's6: NOT identifiable: .*two or more points', answer.message)
         assert os.path.exists(tmp_path / 'calibration.yaml')
+        # The report beside it: a PNG, named in the answer.
+        assert f'report written to {tmp_path / "calibration.report.png"}' in answer.message
+        with open(tmp_path / 'calibration.report.png', 'rb') as f:
+            assert f.read(8) == b'\x89PNG\r\n\x1a\n'
 
         operator.stream(HOLD)
         answer = operator.call('capture')

@@ -10,6 +10,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from torque_calib_ros.core.layout import load_layout
+from torque_calib_ros.core.pose_planning import plan_poses
+from torque_calib_ros.core.poses_file import write_poses
 from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.nodes.robot_description import ROBOT_DESCRIPTION_QOS
 from torque_calib_ros.sim.routine import mount_gravity
@@ -90,19 +92,25 @@ def test_validation_routine_publishes_the_truth_it_applies(tmp_path):
         assert list(gauges.effort) == pytest.approx(expected.tolist(), rel=1e-9)
 
 
+def fake_calibrate(session):
+    """Stand in for the calibrate node: a node with its load parameters that records sets."""
+    target = Node('fake_calibrate', context=session.context)
+    session.executor.add_node(target)
+    target.declare_parameter('load_mass', 0.0)
+    target.declare_parameter('load_com', [0.0, 0.0, 0.0])
+    loads = []
+
+    def record(params):
+        loads.append({p.name: p.value for p in params})
+        return SetParametersResult(successful=True)
+    target.add_on_set_parameters_callback(record)
+    return target, loads
+
+
 def test_calibration_routine_sets_the_load_on_the_calibrate_node(tmp_path):
     """The sim waits for the node's parameter service, then sets each load in turn."""
     with Session('listener') as session:
-        target = Node('fake_calibrate', context=session.context)
-        session.executor.add_node(target)
-        target.declare_parameter('load_mass', 0.0)
-        target.declare_parameter('load_com', [0.0, 0.0, 0.0])
-        loads = []
-
-        def record(params):
-            loads.append({p.name: p.value for p in params})
-            return SetParametersResult(successful=True)
-        target.add_on_set_parameters_callback(record)
+        target, loads = fake_calibrate(session)
         with NodeProcess('nodes.sim', str(tmp_path / 'sim.log'), {
                 'routine': 'calibration', 'calibrate_node': '/fake_calibrate',
                 'poses_per_load': 2, 'move_time': 0.1, 'dwell_time': 0.1}):
@@ -116,3 +124,34 @@ def test_calibration_routine_sets_the_load_on_the_calibrate_node(tmp_path):
     moving = [m for m in heard.joints.values() if np.abs(m.velocity).max() > 0.01]
     still = [m for m in heard.joints.values() if not np.any(m.velocity)]
     assert moving and still
+
+
+def test_calibration_routine_plays_a_poses_file(tmp_path):
+    """With poses_file the sim visits the planned poses in order, with the planned loads."""
+    robot = Robot.from_file(ARM_URDF, gravity=mount_gravity(20.0))
+    plan = plan_poses(robot, load_layout(SENSORS), 12, 0.5, CALIBRATION_BAR, candidates=40)
+    write_poses(tmp_path / 'poses.yaml', plan, robot, 0.5)
+    with Session('listener') as session:
+        target, loads = fake_calibrate(session)
+        with NodeProcess('nodes.sim', str(tmp_path / 'sim.log'), {
+                'routine': 'calibration', 'calibrate_node': '/fake_calibrate',
+                'poses_file': str(tmp_path / 'poses.yaml'), 'move_time': 0.1,
+                'dwell_time': 0.1}):
+            heard = Listener(session, 'array')
+            session.spin_until(lambda: 'calibration done' in heard.routine, WAIT,
+                               'calibration done')
+        target.destroy_node()
+    planned = [(p.load_kg, list(p.load_com)) for p in plan.poses]
+    changes = [planned[0]] + [b for a, b in zip(planned, planned[1:]) if a != b]
+    assert [(d['load_mass'], list(d['load_com'])) for d in loads] == changes
+    still = np.array([m.position for m in heard.joints.values() if not np.any(m.velocity)])
+    for pose in plan.poses:   # every planned pose is held
+        assert np.abs(still - pose.positions).max(axis=1).min() < 1e-6   # file: 6 decimals
+
+
+def test_a_bad_poses_file_stops_the_sim_with_one_line(tmp_path):
+    (tmp_path / 'poses.yaml').write_text('poses: [{q: {knee: 0.0}}]\n')
+    with NodeProcess('nodes.sim', str(tmp_path / 'sim.log'),
+                     {'poses_file': str(tmp_path / 'poses.yaml')}) as sim:
+        assert sim.wait(STARTUP) == 2
+        assert 'poses[0]: unknown joints knee' in sim.log()

@@ -3,9 +3,11 @@ from conftest import ARM_URDF
 import numpy as np
 import pytest
 
+from torque_calib_ros.core.pose_planning import PlannedPose
 from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.sim.routine import (calibration_steps, ChangeLoad, Hold, min_jerk,
-                                          mount_gravity, Move, RoutinePlayer, validation_steps)
+                                          mount_gravity, Move, planned_steps, RoutinePlayer,
+                                          validation_steps)
 
 G = 9.80665
 
@@ -57,6 +59,18 @@ def test_calibration_visits_new_poses_for_each_load(robot):
     assert sum(isinstance(s, Move) for s in steps) == 15
     targets = np.array([s.target for s in steps if isinstance(s, Move)])
     assert np.ptp(targets, axis=0).min() > 2.0     # every joint over a wide range
+
+
+def test_a_planned_session_visits_its_poses_and_moves_the_weight_only_when_told():
+    bar = (0.1, 0.0, 0.03)
+    poses = [PlannedPose(np.full(2, k), m, c) for k, (m, c) in enumerate(
+        [(0.0, (0.0, 0.0, 0.0))] * 2 + [(0.5, bar)] * 3)]
+    steps = planned_steps(poses, 0.4, 0.5)
+    assert [(s.mass, s.com) for s in steps if isinstance(s, ChangeLoad)] == [
+        (0.0, (0.0, 0.0, 0.0)), (0.5, bar)]
+    assert [s.target[0] for s in steps if isinstance(s, Move)] == [0, 1, 2, 3, 4]
+    assert isinstance(steps[5], ChangeLoad)   # after the two unloaded poses and their holds
+    assert sum(isinstance(s, Hold) and s.duration == 0.5 for s in steps) == 5
 
 
 def test_validation_pushes_ramp_to_max_force_along_x_y_z_first(robot):

@@ -1,4 +1,6 @@
 """The offline command line: a full run, and one clear line with exit code 2 for bad input."""
+import re
+
 from conftest import ARM_URDF, SENSORS, TILTED_GRAVITY
 import numpy as np
 import pytest
@@ -222,3 +224,54 @@ def test_upright_robot_fit_reports_instead_of_crashing(tmp_path, capsys):
     assert 's1' in out and 'tilt the mount' in out
     assert 'axial sensitivity assumed zero' in out
     assert 'warning:' in out and 'estimate --force-only needs 3' in out
+
+
+def test_plan_writes_poses_and_names_the_traps(tmp_path, capsys):
+    code, out, err = run(['plan', '--urdf', ARM_URDF, '--sensors', SENSORS, '-n', 20,
+                          '--out', tmp_path / 'poses.yaml'], capsys)
+    assert code == 0, err
+    # Upright, one load point: the base yaw and the last wrist sensor are said to fail.
+    assert re.search(r'^s1 .*NO: never sees torque about its own axis', out, re.M)
+    assert re.search(r'^s6 .*NO: every load has its centre of mass on one line', out, re.M)
+    assert 'the weight is moved 1 times' in out
+    poses = yaml.safe_load((tmp_path / 'poses.yaml').read_text())['poses']
+    assert len(poses) == 20 and poses[0]['load_kg'] == 0.0
+    code, out, err = run(['plan', '--urdf', ARM_URDF, '--sensors', SENSORS, '-n', 40,
+                          '--gravity', GRAVITY, '--load-com', '0.1,0,0.03',
+                          '--load-com', '0,0.1,0.03', '--compare-random', 40,
+                          '--limits', 'shoulder_pan_joint=-2,2', '--out', tmp_path / 'p2.yaml'],
+                         capsys)
+    assert code == 0, err
+    assert out.count('  yes') == 8 and 'against 40 random poses: standard-error ratio' in out
+    q = [p['q']['shoulder_pan_joint'] for p in
+         yaml.safe_load((tmp_path / 'p2.yaml').read_text())['poses']]
+    assert max(abs(v) for v in q) <= 2.0
+
+
+@pytest.mark.parametrize('extra, message', [
+    (['--limits', 'elbow_joint'], 'need joint=lo,hi'),
+    (['--limits', 'knee=0,1'], "unknown joint 'knee'"),
+    (['--load-com', '0.1,0'], '--load-com must be 3 finite numbers'),
+    (['-n', 3], '-n must be at least 12'),
+])
+def test_plan_bad_input(tmp_path, capsys, extra, message):
+    try:
+        code, _, err = run(['plan', '--urdf', ARM_URDF, '--sensors', SENSORS,
+                            '--out', tmp_path / 'p.yaml', *extra], capsys)
+    except SystemExit as stop:   # a usage error, from argparse
+        code, err = stop.code, capsys.readouterr().err
+    assert code == 2 and message in err and len(err.splitlines()) == 1
+
+
+def test_report_command(data, capsys):
+    code, out, err = run(['report', '--urdf', ARM_URDF, '--calibration', data / 'cal.yaml',
+                          '--samples', data / 'cal.csv', '--validation', data / 'val.csv',
+                          '--out', data / 'report.png'], capsys)
+    assert code == 0, err
+    rms = float(out.split('validation force RMS error ')[1].split()[0])
+    assert rms < 0.08
+    assert (data / 'report.png').read_bytes()[:4] == b'\x89PNG'
+    code, _, err = run(['report', '--urdf', ARM_URDF, '--calibration', data / 'cal.yaml',
+                        '--samples', data / 'cal.csv', '--validation', data / 'cal.csv',
+                        '--out', data / 'r.png'], capsys)
+    assert code == 2 and 'no true_fx..true_tz columns' in err

@@ -133,3 +133,22 @@ def fit_actual_frame(loads, readings, initial, bias, noise_variance, iterations=
     if frame.gamma < 0:   # the same model with the axis reversed: keep gamma > 0
         frame = actual_frame_from_compliance(compliance_from_actual_frame(frame))
     return frame, float(p[5]), cov, float(np.sqrt(np.mean(residual**2)))
+
+
+def compliance_in_actual_frame(c, frame):
+    """
+    Express a compliance row in the actual sensing frame: C' with z = C' . L'.
+
+    L' = Ad L moves the load from the nominal frame to the actual one (f' = R f,
+    m' = R m + p x R f, R and p = (l_x, l_y, 0) from i'T_i), so C' = Ad^-T C. The
+    5-parameter model becomes [0, 0, 0, 0, 0, gamma]: what is left is crosstalk the actual
+    frame does not explain (the axial sensitivity, for the full model).
+    """
+    r = nominal_in_actual_rotation(frame.alpha_x, frame.alpha_y)
+    p = np.array([frame.l_x, frame.l_y, 0.0])
+    skew = np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+    adjoint = np.zeros((6, 6))
+    adjoint[:3, :3] = r
+    adjoint[3:, 3:] = r
+    adjoint[3:, :3] = skew @ r
+    return np.linalg.solve(adjoint.T, np.asarray(c, dtype=float))

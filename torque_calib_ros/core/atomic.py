@@ -12,7 +12,8 @@ def write_atomic(path, text):
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
-        with os.fdopen(fd, 'w', encoding='utf-8') as f:
+        binary = isinstance(text, bytes)   # a PNG report, say
+        with os.fdopen(fd, 'wb' if binary else 'w', encoding=None if binary else 'utf-8') as f:
             f.write(text)
             f.flush()
             os.fsync(f.fileno())

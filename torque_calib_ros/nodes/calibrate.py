@@ -21,6 +21,7 @@ from torque_calib_ros.core.fit import fit_calibration
 from torque_calib_ros.core.journal import CalibrationJournal
 from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.progress import CalibrationProgress, summary
+from torque_calib_ros.core.report import report_path, write_report
 from torque_calib_ros.core.robot import LoadModel, Robot
 from torque_calib_ros.nodes.calibrate_parameters import (check_changed_parameter, check_load_com,
                                                          parameters)
@@ -107,7 +108,7 @@ class CalibrateNode(PairedInputs, Node):
             elif param.name == 'load_com':
                 self.load_com = check_load_com(param.value)
                 self.capture.load_changed(now)
-            elif param.name in ('model', 'auto_capture'):
+            elif param.name in ('model', 'auto_capture', 'write_report'):
                 self.p[param.name] = param.value
         if any(p.name in ('load_mass', 'load_com') for p in params):
             self.get_logger().info(f'load now {self.load_mass:.3f} kg at '
@@ -202,8 +203,18 @@ class CalibrateNode(PairedInputs, Node):
         else:
             response.success = True
             response.message = summary(cal, self.p['output_file'])
+            if self.p['write_report']:
+                response.message += '\n' + self._report(cal, samples)
         self.get_logger().info(response.message)
         return response
+
+    def _report(self, cal, samples):
+        path = report_path(self.p['output_file'])
+        try:
+            write_report(path, self.robot, cal, samples)
+        except (OSError, InputError) as e:
+            return f'report not written: {path}: {getattr(e, "strerror", None) or e}'
+        return f'report written to {path}'
 
     def _on_reset(self, request, response):
         if self.journal is None:

@@ -45,6 +45,9 @@ def parameters():
                       'many seconds of the still period [s].', limits=(0.001, 600.0)),
         ParameterSpec('min_samples', MIN_SAMPLES, '~/compute refuses with fewer samples.',
                       limits=(MIN_SAMPLES, 10**9)),
+        ParameterSpec('write_report', True, '~/compute also writes a report PNG beside '
+                      'output_file (<output>.report.png: residuals, crosstalk, predicted vs '
+                      'measured).', read_only=False),
     )
 
 

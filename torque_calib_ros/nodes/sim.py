@@ -19,6 +19,7 @@ from std_msgs.msg import Float64MultiArray, String
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.layout import load_layout
+from torque_calib_ros.core.poses_file import read_poses
 from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.nodes.messages import GaugeReader
 from torque_calib_ros.nodes.package_files import bundled_file
@@ -30,8 +31,8 @@ from torque_calib_ros.nodes.robot_description import (ROBOT_DESCRIPTION_QOS,
                                                       urdf_from_parameters)
 from torque_calib_ros.nodes.run import run_node
 from torque_calib_ros.nodes.stamps import clock_seconds, time_message
-from torque_calib_ros.sim.routine import (calibration_steps, mount_gravity, RoutinePlayer,
-                                          ROUTINES, validation_steps)
+from torque_calib_ros.sim.routine import (calibration_steps, mount_gravity, planned_steps,
+                                          RoutinePlayer, ROUTINES, validation_steps)
 from torque_calib_ros.sim.truth import CALIBRATION_BAR, table1_sensors, TruthArm
 
 NAME = 'sim'
@@ -81,6 +82,9 @@ def parameters():
                       limits=(0.0, 1000.0)),
         ParameterSpec('ramp_time', 2.0, 'each validation push rises to max_force and '
                       'back to zero over this time [s].', limits=(0.01, 600.0)),
+        ParameterSpec('poses_file', '', 'poses YAML from `plan`: the calibration routine '
+                      'visits these poses with their loads, in order (empty: '
+                      'poses_per_load random poses per load).'),
     )
 
 
@@ -101,6 +105,7 @@ class SimNode(Node):
         urdf = urdf_from_parameters('', p['urdf_file'])
         gravity = mount_gravity(p['mount_tilt'])
         self.robot = Robot(urdf, gravity=gravity)
+        self.planned = read_poses(p['poses_file'], self.robot) if p['poses_file'] else None
         layout = load_layout(p['sensors_file'])
         self.gauges = GaugeReader(layout.names, p['gauge_type'])
         seed = p['seed']
@@ -154,7 +159,9 @@ class SimNode(Node):
         rng = np.random.default_rng([self.p['seed'], 2, self.routines_started])
         self.routines_started += 1
         p = self.p
-        if name == 'calibration':
+        if name == 'calibration' and self.planned is not None:
+            steps = planned_steps(self.planned, p['move_time'], p['dwell_time'])
+        elif name == 'calibration':
             steps = calibration_steps(self.robot, rng, p['poses_per_load'], p['load_mass'],
                                       self.load_coms, p['move_time'], p['dwell_time'])
         elif name == 'validation':

@@ -130,6 +130,17 @@ def calibration_steps(robot, rng, poses_per_load, load_mass, load_coms, move_tim
     return steps
 
 
+def planned_steps(poses, move_time, dwell_time):
+    """Play a planned session (a poses file): its poses in order, the weight moved when told."""
+    steps, load = [], None
+    for pose in poses:
+        if (pose.load_kg, pose.load_com) != load:
+            load = (pose.load_kg, pose.load_com)
+            steps.append(ChangeLoad(float(pose.load_kg), tuple(float(c) for c in pose.load_com)))
+        steps += [Move(np.asarray(pose.positions, dtype=float), move_time), Hold(dwell_time)]
+    return steps
+
+
 def validation_steps(robot, rng, poses, max_force, move_time, ramp_time):
     """
     Known pushes on the tool at random poses: each raised to max_force, then released.

@@ -4,13 +4,15 @@ Offline command line: fit a calibration, estimate wrenches, simulate samples.
     python -m torque_calib_ros fit --urdf U --sensors S --samples CSV --out calibration.yaml
     python -m torque_calib_ros estimate --urdf U --calibration C --samples CSV --out wrench.csv
     python -m torque_calib_ros simulate --urdf U --sensors S --kind calibration --out CSV
+    python -m torque_calib_ros plan --urdf U --sensors S --out poses.yaml [-n 40]
+    python -m torque_calib_ros report --urdf U --calibration C --samples CSV --out report.png
+    python -m torque_calib_ros fit --urdf U --sensors S --bag PATH --out calibration.yaml
 
 Exit codes: 0 done, 2 bad input (one line on stderr naming the problem).
 """
 import argparse
 import csv
 from io import StringIO
-import math
 import sys
 
 import numpy as np
@@ -25,21 +27,18 @@ from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.robot import Robot, STANDARD_GRAVITY
 from torque_calib_ros.core.samples import read_samples, Samples, write_samples
 from torque_calib_ros.sim import truth
+from torque_calib_ros.tools import plan as plan_tool
+from torque_calib_ros.tools import report as report_tool
+from torque_calib_ros.tools.arguments import finite_triple
+from torque_calib_ros.tools.fit_bag import add_bag_arguments, samples_from_bag
+from torque_calib_ros.tools.validation import TRUTH_COLUMNS, truth_columns, WRENCH_COLUMNS
 
 EXIT_INPUT = 2
 FULL_WRENCH, FORCE_ONLY = 6, 3
-WRENCH_COLUMNS = ('fx', 'fy', 'fz', 'tx', 'ty', 'tz')
-TRUTH_COLUMNS = tuple(f'true_{c}' for c in WRENCH_COLUMNS)
 
 
 def gravity_vector(text):
-    try:
-        values = [float(v) for v in text.split(',')]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'gravity must be gx,gy,gz in m/s^2, got {text!r}')
-    if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise argparse.ArgumentTypeError(f'gravity must be 3 finite numbers, got {text!r}')
-    return tuple(values)
+    return finite_triple(text, 'gravity', 'gx,gy,gz in m/s^2')
 
 
 def condition_limit(text):
@@ -75,24 +74,15 @@ def print_fit_table(cal, out):
 def run_fit(args, out):
     robot = Robot.from_file(args.urdf, gravity=args.gravity)
     layout = load_layout(args.sensors)
-    samples = read_samples(args.samples, robot.joint_names, layout.names)
+    if args.bag:
+        samples = samples_from_bag(args, robot, layout, out)
+    else:
+        samples = read_samples(args.samples, robot.joint_names, layout.names)
     cal = fit_calibration(robot, layout, samples, link_gravity=not args.no_link_gravity,
                           model=args.model)
     write_calibration(args.out, cal)
     print_fit_table(cal, out)
     out.write(f'wrote {args.out} ({len(samples)} samples)\n')
-
-
-def _truth_columns(path):
-    """Read the optional true_* columns (ee axes) of simulated files, for an error report."""
-    with open(path, 'r', encoding='utf-8-sig', newline='') as f:
-        rows = [r for r in csv.DictReader(f) if any(v for v in r.values())]
-    if not rows or any(c not in rows[0] for c in TRUTH_COLUMNS):
-        return None
-    try:
-        return np.array([[float(r[c]) for c in TRUTH_COLUMNS] for r in rows])
-    except (TypeError, ValueError):
-        raise InputError(f'{path}: the true_* columns are not all numbers') from None
 
 
 def run_estimate(args, out):
@@ -104,7 +94,7 @@ def run_estimate(args, out):
         sys.stderr.write(f'warning: sensor {name} not used: {reason}\n')
     samples = read_samples(args.samples, robot.joint_names, estimator.sensor_names,
                            loads=False)
-    reference = _truth_columns(args.samples)
+    reference = truth_columns(args.samples)
     buf = StringIO()
     w = csv.writer(buf, lineterminator='\n')
     w.writerow(['stamp', *WRENCH_COLUMNS, 'cond', *(f'std_{c}' for c in WRENCH_COLUMNS)])
@@ -161,13 +151,17 @@ def _parser():
     fit = sub.add_parser('fit', help='calibrate from static samples under a known weight')
     fit.add_argument('--urdf', required=True, help='robot URDF file')
     fit.add_argument('--sensors', required=True, help='sensor layout YAML')
-    fit.add_argument('--samples', required=True, help='samples CSV')
+    source = fit.add_mutually_exclusive_group(required=True)
+    source.add_argument('--samples', help='samples CSV')
+    source.add_argument('--bag', help='ROS 2 bag (mcap or sqlite3 directory) to take the '
+                        'samples from')
     fit.add_argument('--out', required=True, help='calibration YAML to write')
     fit.add_argument('--gravity', type=gravity_vector, default=STANDARD_GRAVITY,
                      help='gravity in base coordinates, gx,gy,gz [m/s^2] (tilted mounts)')
     fit.add_argument('--model', choices=('auto',) + MODELS, default='auto')
     fit.add_argument('--no-link-gravity', action='store_true',
                      help="ignore the links' own weight (URDF inertials)")
+    add_bag_arguments(fit)
     fit.set_defaults(run=run_fit)
     est = sub.add_parser('estimate', help='estimate the wrench on the tool for each sample')
     est.add_argument('--urdf', required=True)
@@ -194,6 +188,12 @@ def _parser():
     sim.add_argument('--gravity', type=gravity_vector, default=STANDARD_GRAVITY)
     sim.add_argument('--seed', type=int, default=1)
     sim.set_defaults(run=run_simulate)
+    plan = sub.add_parser('plan', help='choose static calibration poses before taking data')
+    plan_tool.add_arguments(plan, gravity_vector, STANDARD_GRAVITY)
+    plan.set_defaults(run=plan_tool.run)
+    report = sub.add_parser('report', help='a PNG that shows how good a calibration is')
+    report_tool.add_arguments(report)
+    report.set_defaults(run=report_tool.run)
     return p
 
 
@@ -216,3 +216,5 @@ def _entry(command):
 
 fit_main = _entry('fit')
 estimate_main = _entry('estimate')
+plan_main = _entry('plan')
+report_main = _entry('report')

@@ -1,8 +1,9 @@
 """
 demo: sim -> calibrate -> estimator over DDS on this machine, ending with an accuracy table.
 
-1. The sim (arm mounted tilted 20 deg, gauges with Table 1 crosstalk) plays an operator's
-   calibration session; the calibrate node auto-captures still periods; the sim sets its
+1. `plan` chooses the calibration poses (poses.yaml); the sim (arm mounted tilted 20 deg,
+   gauges with Table 1 crosstalk) plays that operator's calibration session; the calibrate
+   node auto-captures still periods; the sim sets its
    load_mass/load_com over the parameter service when it hangs the weight.
 2. ~/compute fits and writes the calibration YAML.
 3. Two estimator nodes (the paper's actual_frame model, the compliance model) run while
@@ -34,17 +35,22 @@ from std_srvs.srv import Trigger
 from torque_calib_ros.core.calibration_file import read_calibration
 from torque_calib_ros.core.estimation import MODELS, NOMINAL, WrenchEstimator
 from torque_calib_ros.core.layout import load_layout
+from torque_calib_ros.core.pose_planning import plan_poses
+from torque_calib_ros.core.poses_file import write_poses
+from torque_calib_ros.core.report import report_path
 from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader
 from torque_calib_ros.nodes.package_files import bundled_file
 from torque_calib_ros.nodes.robot_description import ROBOT_DESCRIPTION_QOS
 from torque_calib_ros.nodes.sim import ROUTINE_TOPIC, TRUE_WRENCH_TOPIC
 from torque_calib_ros.sim.routine import mount_gravity
+from torque_calib_ros.sim.truth import CALIBRATION_BAR
 from torque_calib_ros.tools.orchestrate import (claim_domain, NodeProcess, private_domain,
                                                 Session, Timeout)
 
 MOUNT_TILT = 20.0          # deg about base x: lets gravity excite the base-yaw sensor
 POSES_PER_LOAD = 30
+LOAD_KG = 0.5
 VALIDATION_POSES = 12
 TIME_LIMIT = 240.0         # s, the whole demo
 STARTUP_TIMEOUT = 30.0     # s for a node process to come up
@@ -197,6 +203,7 @@ class Demo:
         self.processes = []
         self.calibration_file = os.path.join(out_dir, 'calibration.yaml')
         self.journal_file = os.path.join(out_dir, 'calibration.samples.csv')
+        self.poses_file = os.path.join(out_dir, 'poses.yaml')
         self.urdf_file = bundled_file('urdf', 'arm6.urdf')
         self.sensors_file = bundled_file('config', 'sensors.yaml')
 
@@ -228,6 +235,7 @@ class Demo:
             robot = Robot.from_file(self.urdf_file)
             topics = {model: f'ee_wrench_{model}' for model in MODELS}
             recorder = Recorder(session, layout.names, robot.joint_names, topics)
+            self.plan(layout, gravity)
             calibrate = self.launch('nodes.calibrate', 'calibrate', {
                 'sensors_file': self.sensors_file, 'output_file': self.calibration_file,
                 'journal_file': self.journal_file, 'gravity': gravity,
@@ -238,7 +246,7 @@ class Demo:
                 'mount_tilt': MOUNT_TILT, 'gauge_type': 'joint_state', 'seed': self.seed,
                 'poses_per_load': self.poses_per_load, 'move_time': MOVE_TIME,
                 'dwell_time': DWELL_TIME, 'validation_poses': self.validation_poses,
-                'ramp_time': RAMP_TIME})
+                'ramp_time': RAMP_TIME, 'load_mass': LOAD_KG, 'poses_file': self.poses_file})
             self.calibrate_phase(session, recorder, calibrate)
             calibration = self.compute(session, calibrate)
             estimators = {model: self.launch('nodes.estimator', f'estimator_{model}', {
@@ -254,10 +262,18 @@ class Demo:
             self.stop_all()
         return self.results(calibration, recorder)
 
+    def plan(self, layout, gravity):
+        robot = Robot.from_file(self.urdf_file, gravity=gravity)
+        plan = plan_poses(robot, layout, 3 * self.poses_per_load, LOAD_KG, CALIBRATION_BAR,
+                          seed=self.seed)
+        write_poses(self.poses_file, plan, robot, LOAD_KG)
+        self.log(f'plan: {len(plan.poses)} poses in {self.poses_file}, weight moved '
+                 f'{plan.load_moves} times')
+
     def calibrate_phase(self, session, recorder, calibrate):
-        total = 3 * self.poses_per_load
-        self.log(f'calibration routine: {total} static poses (unloaded, then 0.5 kg at two '
-                 'points); the calibrate node auto-captures each still period')
+        self.log(f'calibration routine: the {3 * self.poses_per_load} planned static poses '
+                 f'(unloaded, then {LOAD_KG:g} kg at two points); the calibrate node '
+                 'auto-captures each still period')
         progress = LogFollower(calibrate, r'sample \d+ \(load|load now|resumed')
 
         def done():
@@ -353,7 +369,8 @@ def parse_args(argv):
     parser.add_argument('--out', help='directory for the calibration, journal and logs '
                         '(default: a new temporary directory, kept)')
     parser.add_argument('--poses-per-load', type=int, default=POSES_PER_LOAD,
-                        help='calibration poses per load (default %(default)s)')
+                        help='calibration poses per load: the plan has three times as many '
+                        '(default %(default)s)')
     parser.add_argument('--validation-poses', type=int, default=VALIDATION_POSES,
                         help='validation pushes (default %(default)s)')
     parser.add_argument('--seed', type=int, default=0, help='sim random seed')
@@ -396,7 +413,8 @@ def main(argv=None):
     print()
     print(format_table(result))
     print()
-    print(f'calibration: {demo.calibration_file}')
+    print(f'calibration: {demo.calibration_file}, report: {report_path(demo.calibration_file)}')
+    print(f'planned poses: {demo.poses_file}')
     print(f'samples journal: {demo.journal_file}; node logs: {out}/*.log')
     return 0
 
