@@ -51,8 +51,8 @@ def test_planned_poses_beat_as_many_random_poses(planned):
     robot, plan, ratios = planned
     assert all(o.identifiable for o in plan.outlook)
     ratio = ratios[40]
-    # Measured: median 0.85-0.88, worst 0.97-1.05 (every sensor, gamma, tilts, offsets).
-    assert np.median(ratio) < 0.92
+    # Measured: median 0.81 / 0.84, worst 1.04 / 0.95 (every sensor, gamma, tilts, offsets).
+    assert np.median(ratio) < 0.9
     assert ratio.max() < 1.15
 
 
@@ -62,7 +62,7 @@ def test_forty_planned_poses_against_four_hundred_random_ones(planned):
 
     Even a design for one sensor alone reaches only about 0.65 of 40 random poses' errors
     (about twice their information), so 40 planned poses cannot match 400 random ones
-    (sqrt(10) = 3.2 times smaller errors); measured median 2.6-2.8, worst 3.0-3.4.
+    (sqrt(10) = 3.2 times smaller errors); measured median 2.71 / 2.75, worst 3.31 / 3.20.
     """
     ratio = planned[2][400]
     assert 2.0 < np.median(ratio) < 3.2
@@ -153,3 +153,10 @@ def test_bad_planner_input_is_one_clear_error(kwargs, message):
     args.update(kwargs)
     with pytest.raises(InputError, match=message):
         plan_poses(robot, load_layout(SENSORS), **args)
+
+
+def test_every_load_group_starts_with_a_move(planned):
+    """After a load change the calibrate node samples only once the arm has moved."""
+    plan = planned[1]
+    for a, b in zip(plan.poses, plan.poses[1:]):
+        assert np.abs(a.positions - b.positions).max() > 0.05

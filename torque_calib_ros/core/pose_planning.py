@@ -40,6 +40,8 @@ NOMINAL_COMPLIANCE = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 1.0])
 # greedy start well defined, and a wall on a coefficient the fit fixes by a constraint.
 RIDGE = 1e-6
 FIXED = 1e6
+# The smallest move between two planned poses that a still detector notices [rad].
+MIN_MOVE = 0.05
 # A revolute joint at q and q + 2 pi is the same pose: candidates stay within one turn.
 HALF_TURN = math.pi
 
@@ -218,10 +220,17 @@ def expected_frame_std(rows, noise_torque, prior):
 
 
 def _order(poses, start):
-    """Visit poses nearest-first (largest joint move), starting from `start`."""
+    """
+    Visit poses nearest-first (largest joint move), starting from `start`.
+
+    The first pose is never `start` itself: after a load change the calibrate node samples
+    again only once the arm has moved, and the plan may hold one pose under two loads.
+    """
     left, order, here = list(range(len(poses))), [], np.asarray(start, dtype=float)
     while left:
-        k = min(left, key=lambda j: float(np.max(np.abs(poses[j] - here))))
+        moves = [j for j in left if float(np.max(np.abs(poses[j] - here))) > MIN_MOVE]
+        k = min(moves if moves and not order else left,
+                key=lambda j: float(np.max(np.abs(poses[j] - here))))
         order.append(k)
         left.remove(k)
         here = poses[k]
