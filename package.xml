@@ -25,9 +25,10 @@
   <exec_depend>pinocchio</exec_depend>
   <!-- The report PNG (report, and ~/compute of the calibrate node); Agg backend, no display. -->
   <exec_depend>python3-matplotlib</exec_depend>
-  <!-- fit bag=PATH reads mcap and sqlite3 bags with the pure-Python rosbags library; it has
-       no distribution package, rosdep installs it with pip. -->
-  <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- The bag option of `fit` reads mcap and sqlite3 bags with the pure-Python rosbags
+       library. It is installed with pip from requirements.txt: no rosdep key for it could be
+       confirmed, and an unknown key would make every `rosdep install` fail. Only that option
+       imports it. -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

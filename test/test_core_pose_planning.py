@@ -144,6 +144,7 @@ def test_keep_out_limits_are_respected():
     ({'limits': {'elbow_joint': (1.0, 0.0)}}, 'need lo < hi'),
     ({'limits': {'elbow_joint': (-4.0, 0.0)}}, 'reaches outside its URDF limits'),
     ({'count': 5}, '-n must be at least 12'),
+    ({'count': 51}, '-n must be at most 50'),
     ({'load_kg': 0.0}, '--load-kg must be > 0'),
     ({'noise_torque': float('nan')}, '--noise must be > 0'),
 ])

@@ -257,6 +257,8 @@ def plan_poses(robot, layout, count, load_kg, load_coms, limits=None,
     """Choose `count` static samples (pose and load case) and say what they will determine."""
     if count < 12:
         raise InputError(f'-n must be at least 12 (a fit needs 12 samples), got {count}')
+    if count > candidates:
+        raise InputError(f'-n must be at most {candidates} (the candidate poses), got {count}')
     if not (math.isfinite(load_kg) and load_kg > 0.0):
         raise InputError(f'--load-kg must be > 0 kg, got {load_kg:g}')
     if not (math.isfinite(noise_torque) and noise_torque > 0.0):
