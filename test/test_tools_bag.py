@@ -226,3 +226,7 @@ def test_bad_bags_are_one_line_errors(session, tmp_path, capsys):
     (tmp_path / 'junk').mkdir()
     code, _, err = fit_bag(tmp_path, tmp_path / 'junk', capsys)
     assert code == 2 and 'cannot read bag' in err and len(err.splitlines()) == 1
+    code = main(['fit', '--urdf', str(ARM_URDF), '--sensors', str(SENSORS), '--samples',
+                 str(tmp_path / 'bag.csv'), '--loads', 'x.yaml',
+                 '--out', str(tmp_path / 'o.yaml')])
+    assert code == 2 and '--loads and --samples-out go with --bag' in capsys.readouterr().err

@@ -76,6 +76,8 @@ def run_fit(args, out):
     layout = load_layout(args.sensors)
     if args.bag:
         samples = samples_from_bag(args, robot, layout, out)
+    elif args.loads or args.samples_out:
+        raise InputError('--loads and --samples-out go with --bag')
     else:
         samples = read_samples(args.samples, robot.joint_names, layout.names)
     cal = fit_calibration(robot, layout, samples, link_gravity=not args.no_link_gravity,
