@@ -23,6 +23,12 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>pinocchio</exec_depend>
+  <!-- The report PNG (report, and ~/compute of the calibrate node); Agg backend, no display. -->
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- The bag option of `fit` reads mcap and sqlite3 bags with the pure-Python rosbags
+       library. It is installed with pip from requirements.txt: no rosdep key for it could be
+       confirmed, and an unknown key would make every `rosdep install` fail. Only that option
+       imports it. -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
