@@ -14,6 +14,8 @@ from torque_calib_ros.core.actual_frame import ActualFrame
 from torque_calib_ros.core.atomic import write_atomic
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.layout import load_yaml, SensorLayout, SensorSpec
+from torque_calib_ros.core.link_inertia import LinkInertia
+from torque_calib_ros.core.link_inertia_file import link_inertia_document, read_link_inertia
 import yaml
 
 FORMAT = 'torque_calib_ros/calibration'
@@ -52,6 +54,14 @@ class Calibration:
     created: str = field(default_factory=lambda: datetime.datetime.now(
         datetime.timezone.utc).replace(microsecond=0).isoformat().replace('+00:00', 'Z'))
     held_out_force_rms: Dict[str, float] = field(default_factory=dict)
+    link_inertia: Optional[LinkInertia] = None   # what the links' weight came from
+    goodness_of_fit: Optional[dict] = None       # core.goodness_of_fit, as written
+    locked_joints: Dict[str, float] = field(default_factory=dict)
+
+    @property
+    def link_inertials(self):
+        """Return the identified link masses and CoMs for the load model, or None (the URDF's)."""
+        return None if self.link_inertia is None else self.link_inertia.identified_links
 
     def check_robot(self, robot):
         if robot.fingerprint != self.robot_fingerprint:
@@ -107,11 +117,14 @@ def calibration_document(cal):
         'created': cal.created,
         'model': cal.model,
         'robot': {'urdf_sha256': cal.robot_fingerprint, 'base_frame': cal.base_frame,
-                  'ee_frame': cal.ee_frame},
+                  'ee_frame': cal.ee_frame,
+                  'locked_joints': {k: float(v) for k, v in cal.locked_joints.items()}},
         'gravity': _floats(cal.gravity),
         'link_gravity': bool(cal.link_gravity),
         'samples': int(cal.samples),
         'held_out_force_rms': {k: float(v) for k, v in cal.held_out_force_rms.items()},
+        'goodness_of_fit': cal.goodness_of_fit,
+        **link_inertia_document(cal.link_inertia),
         'sensors': [_sensor_document(s) for s in cal.sensors],
     }
 
@@ -243,4 +256,13 @@ def read_calibration(path):
         gravity=r.vector_n('gravity', 3), link_gravity=r.get('link_gravity', bool),
         samples=int(r.get('samples', 'number')), sensors=sensors,
         created=str(r.get('created', str, optional=True) or ''),
-        held_out_force_rms={str(k): held_out.get(k, 'number') for k in held_out.doc})
+        held_out_force_rms={str(k): held_out.get(k, 'number') for k in held_out.doc},
+        link_inertia=read_link_inertia(r.doc, where),
+        goodness_of_fit=r.get('goodness_of_fit', dict, optional=True),
+        locked_joints=_locked_joints(robot))
+
+
+def _locked_joints(robot):
+    locked = _Reader(robot.get('locked_joints', dict, optional=True) or {},
+                     f'{robot.where}: locked_joints')
+    return {str(k): locked.get(k, 'number') for k in locked.doc}

@@ -21,6 +21,26 @@ class StaticSample:
     readings: np.ndarray    # mean gauge readings
     count: int              # gauge samples averaged
     speed: float            # largest joint speed seen in the window [rad/s or m/s]
+    noise: np.ndarray       # one sigma of each mean reading (see mean_uncertainty)
+
+
+def mean_uncertainty(values):
+    """
+    One sigma of the mean of each column of `values` (samples x sensors).
+
+    The window's standard deviation over the square root of an effective count: gauge
+    noise is rarely white (filters, slow drift), and with lag-1 autocorrelation rho an AR(1)
+    process has n (1 - rho) / (1 + rho) independent samples' worth of information.
+    """
+    values = np.asarray(values, dtype=float)
+    n = len(values)
+    centred = values - values.mean(axis=0)
+    variance = np.mean(centred**2, axis=0)
+    lagged = np.mean(centred[1:] * centred[:-1], axis=0)
+    rho = np.clip(np.divide(lagged, variance, out=np.zeros_like(variance),
+                            where=variance > 0), 0.0, 0.99)
+    effective = np.maximum(n * (1.0 - rho) / (1.0 + rho), 1.0)
+    return np.sqrt(variance * n / max(n - 1, 1) / effective)
 
 
 class StillDetector:
@@ -83,6 +103,7 @@ class AveragingWindow:
         return StaticSample(stamp=float(np.mean([i[1] for i in items])),
                             positions=np.mean([i[2] for i in items], axis=0),
                             readings=np.mean([i[3] for i in items], axis=0),
+                            noise=mean_uncertainty([i[3] for i in items]),
                             count=len(items), speed=max(i[4] for i in items))
 
 

@@ -104,7 +104,8 @@ class WrenchEstimator:
         used = [calibration.sensors[k] for k in self.usable]
         if link_gravity is None:
             link_gravity = calibration.link_gravity
-        self.loads = LoadModel(robot, calibration.layout_of(used), link_gravity)
+        self.loads = LoadModel(robot, calibration.layout_of(used), link_gravity,
+                               calibration.link_inertials)
         self.robot = robot
         if model == 'actual_frame':
             self.bias = np.array([s.bias_actual_frame for s in used])

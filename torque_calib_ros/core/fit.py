@@ -9,8 +9,11 @@ from torque_calib_ros.core.calibration_file import Calibration, SensorCalibratio
 from torque_calib_ros.core.compliance import crosstalk_percent, fit_compliance
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation import MODELS, WrenchEstimator
+from torque_calib_ros.core.goodness_of_fit import blame_mismatch, goodness_of_fit
 from torque_calib_ros.core.identifiability import (rank_deficiency_reason, uncertainty_reason,
                                                    unexcited_force_axis)
+from torque_calib_ros.core.link_inertia import (DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR,
+                                                identify_link_inertia)
 from torque_calib_ros.core.robot import LoadModel
 
 MIN_SAMPLES = 12
@@ -94,16 +97,17 @@ def fit_sensor(spec, loads, readings):
         bias_actual_frame=bias_af, residual_rms_actual_frame=residual_af, **common)
 
 
-def _calibration(robot, load_model, loads, samples, link_gravity, model):
+def _calibration(robot, load_model, loads, samples, link_gravity, model, inertia=None):
     sensors = [fit_sensor(spec, loads[:, k], samples.readings[:, k])
                for k, spec in enumerate(load_model.layout.sensors)]
     return Calibration(model=model, robot_fingerprint=robot.fingerprint,
                        base_frame=robot.base_frame, ee_frame=load_model.layout.ee_frame,
                        gravity=robot.gravity.copy(), link_gravity=link_gravity,
-                       samples=len(samples), sensors=sensors)
+                       samples=len(samples), sensors=sensors, link_inertia=inertia)
 
 
-def held_out_force_rms(robot, load_model, loads, samples, link_gravity, folds=FOLDS):
+def held_out_force_rms(robot, load_model, loads, samples, link_gravity, inertia=None,
+                       folds=FOLDS):
     """
     Force RMS [N] of each model on held-out calibration samples, against the known weight.
 
@@ -114,7 +118,7 @@ def held_out_force_rms(robot, load_model, loads, samples, link_gravity, folds=FO
     for k in range(folds):
         train, test = index % folds != k, index % folds == k
         cal = _calibration(robot, load_model, loads[train], samples.subset(train), link_gravity,
-                           MODELS[0])
+                           MODELS[0], inertia)
         force_only = sum(s.identifiable for s in cal.sensors) < FULL_WRENCH_SENSORS
         for model in MODELS:
             try:
@@ -137,19 +141,36 @@ def choose_model(held_out):
     return 'actual_frame'
 
 
-def fit_calibration(robot, layout, samples, link_gravity=True, model='auto'):
-    """Run the whole calibration process of the paper (Fig. 7), generalised."""
+def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
+                    link_inertia='identify', mass_prior=DEFAULT_MASS_PRIOR,
+                    com_prior=DEFAULT_COM_PRIOR):
+    """
+    Run the whole calibration process of the paper (Fig. 7), generalised.
+
+    link_inertia: 'identify' the links' mass and CoM jointly with the sensors when the
+    samples can (prior widths mass_prior, relative, and com_prior [m]), else 'urdf'.
+    """
     if model not in MODELS + ('auto',):
         raise InputError(f'model must be auto, actual_frame or compliance, got {model!r}')
     if len(samples) < MIN_SAMPLES:
         raise InputError(f'too few samples: {len(samples)} (need at least {MIN_SAMPLES}, '
                          'in varied poses)')
     load_model = LoadModel(robot, layout, link_gravity)
+    inertia = identify_link_inertia(load_model, samples, samples.noise, link_inertia,
+                                    mass_prior, com_prior)
+    if inertia.identified_links:
+        load_model = LoadModel(robot, layout, link_gravity, inertia.identified_links)
     loads = theoretical_loads(load_model, samples)
-    cal = _calibration(robot, load_model, loads, samples, link_gravity, MODELS[0])
+    cal = _calibration(robot, load_model, loads, samples, link_gravity, MODELS[0], inertia)
+    fitness = goodness_of_fit(load_model, loads, samples, cal, inertia)
     if not any(s.identifiable for s in cal.sensors):
+        if fitness.mismatch:
+            raise InputError(f'no sensor could be calibrated: {fitness.text()}')
         reasons = '; '.join(f'{s.spec.name}: {s.reason}' for s in cal.sensors)
         raise InputError(f'no sensor could be calibrated ({reasons})')
-    cal.held_out_force_rms = held_out_force_rms(robot, load_model, loads, samples, link_gravity)
+    blame_mismatch(cal, fitness)
+    cal.goodness_of_fit = fitness.document()
+    cal.held_out_force_rms = held_out_force_rms(robot, load_model, loads, samples, link_gravity,
+                                                inertia)
     cal.model = choose_model(cal.held_out_force_rms) if model == 'auto' else model
     return cal

@@ -42,8 +42,9 @@ def kept_name(path, now=None):
 class CalibrationJournal:
     """Append-only samples file plus the readings so far (for the progress line)."""
 
-    def __init__(self, journal_file, output_file, robot, layout):
+    def __init__(self, journal_file, output_file, robot, layout, noise=False):
         self.path = journal_file or default_journal_path(output_file)
+        self.noise = noise   # record the s:<sensor> columns in a new journal
         self.joint_names, self.sensor_names = robot.joint_names, layout.names
         self.gravity = [float(g) for g in robot.gravity]
         self._open()
@@ -63,7 +64,8 @@ class CalibrationJournal:
 
     def _open(self):
         try:
-            self.journal = SampleJournal(self.path, self.joint_names, self.sensor_names)
+            self.journal = SampleJournal(self.path, self.joint_names, self.sensor_names,
+                                         self.noise)
             samples = self.journal.read()
         except InputError as e:
             raise InputError(f'{e}; it is left as it is: move it away or set journal_file '
@@ -80,8 +82,8 @@ class CalibrationJournal:
     def readings(self):
         return np.array([r[4] for r in self._rows])
 
-    def append(self, stamp, load_kg, load_com, positions, readings):
-        self.journal.append(stamp, load_kg, load_com, positions, readings)
+    def append(self, stamp, load_kg, load_com, positions, readings, noise=None):
+        self.journal.append(stamp, load_kg, load_com, positions, readings, noise)
         self._rows.append((stamp, load_kg, np.asarray(load_com), np.asarray(positions),
                            np.asarray(readings)))
 

@@ -247,20 +247,37 @@ class Kinematics:
         return np.concatenate([r @ wrench[:3], r @ wrench[3:]])
 
 
+def with_link_inertials(model, links):
+    """
+    Copy of a Pinocchio model with identified masses and CoMs (rotational inertia kept).
+
+    `links`: objects with .joint (the joint whose body it is), .mass and .com (link frame).
+    """
+    model = pin.Model(model)
+    for link in links:
+        jid = model.getJointId(link.joint)
+        if jid >= model.njoints:
+            raise InputError(f'link_inertials: unknown joint {link.joint!r}')
+        model.inertias[jid] = pin.Inertia(float(link.mass), np.asarray(link.com, dtype=float),
+                                          model.inertias[jid].inertia)
+    return model
+
+
 class LoadModel:
     """
     Sensor frames on a robot and the loads they carry.
 
     A sensor on link k carries everything distal to joint k, all of link k included, plus
     the external load: its gravity load is the weight of joint k's subtree at the subtree's
-    centre of mass.
+    centre of mass. `link_inertials` (identified masses and CoMs, core.link_inertia) replace
+    the URDF's for those links.
     """
 
-    def __init__(self, robot, layout, link_gravity=True):
+    def __init__(self, robot, layout, link_gravity=True, link_inertials=None):
         self.robot = robot
         self.layout = robot.resolve_sensors(layout)
         self.link_gravity = link_gravity
-        self.model = robot.model
+        self.model = with_link_inertials(robot.model, link_inertials or [])
         model = self.model
         ee = layout.ee_frame
         if not model.existFrame(ee):

@@ -75,7 +75,7 @@ class CalibrateNode(PairedInputs, Node):
         self.robot = Robot(urdf, gravity=self.p['gravity'])
         self.joints = JointStateReader(self.robot.joint_names, self.robot)
         self.journal = CalibrationJournal(self.p['journal_file'], self.p['output_file'],
-                                          self.robot, self.layout)
+                                          self.robot, self.layout, noise=True)
         self.progress = CalibrationProgress(self.robot, LoadModel(self.robot, self.layout))
         for stamp, mass, com, positions, readings in self.journal.rows():
             self.progress.add(mass, com, positions)
@@ -144,7 +144,7 @@ class CalibrateNode(PairedInputs, Node):
     def _record(self, sample):
         row = (sample.stamp, self.load_mass, self.load_com, sample.positions, sample.readings)
         try:
-            self.journal.append(*row)
+            self.journal.append(*row, noise=sample.noise)
         except OSError as e:
             # Not counted: what is not on disk would not survive a restart either.
             text = f'sample not recorded: cannot write journal {self.journal.path}: {e.strerror}'

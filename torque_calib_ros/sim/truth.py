@@ -128,7 +128,11 @@ def random_positions(robot, count, rng, span=np.pi):
 
 
 def calibration_samples(arm, positions, loads, rng):
-    """Simulate static samples: every pose once per (mass, com) in `loads` (0 = unloaded)."""
+    """
+    Simulate static samples: every pose once per (mass, com) in `loads` (0 = unloaded).
+
+    Each sample is one noisy reading, so its noise (the s:<sensor> columns) is the sensors'.
+    """
     rows = []
     for mass, com in loads:
         for q in positions:
@@ -137,7 +141,8 @@ def calibration_samples(arm, positions, loads, rng):
     return Samples(stamp=np.arange(m, dtype=float), load_kg=np.array([r[1] for r in rows]),
                    load_com=np.array([r[2] for r in rows], dtype=float),
                    positions=np.array([r[0] for r in rows]),
-                   readings=np.array([r[3] for r in rows]))
+                   readings=np.array([r[3] for r in rows]),
+                   noise=np.repeat(arm.noise[None, :], m, axis=0))
 
 
 def random_wrenches(count, rng, max_force=5.0, max_moment=0.0):

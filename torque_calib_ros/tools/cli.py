@@ -22,9 +22,11 @@ from torque_calib_ros.core.estimation import (DEFAULT_MAX_CONDITION, FRAMES, MOD
                                               WrenchEstimator)
 from torque_calib_ros.core.fit import fit_calibration
 from torque_calib_ros.core.layout import load_layout
+from torque_calib_ros.core.link_inertia import DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR, MODES
 from torque_calib_ros.core.robot import Robot, STANDARD_GRAVITY
 from torque_calib_ros.core.samples import read_samples, Samples, write_samples
 from torque_calib_ros.sim import truth
+from torque_calib_ros.tools.fit_report import print_goodness, print_link_table
 
 EXIT_INPUT = 2
 FULL_WRENCH, FORCE_ONLY = 6, 3
@@ -77,9 +79,12 @@ def run_fit(args, out):
     layout = load_layout(args.sensors)
     samples = read_samples(args.samples, robot.joint_names, layout.names)
     cal = fit_calibration(robot, layout, samples, link_gravity=not args.no_link_gravity,
-                          model=args.model)
+                          model=args.model, link_inertia=args.link_inertia,
+                          mass_prior=args.mass_prior, com_prior=args.com_prior)
     write_calibration(args.out, cal)
     print_fit_table(cal, out)
+    print_link_table(cal, out)
+    print_goodness(cal, out)
     out.write(f'wrote {args.out} ({len(samples)} samples)\n')
 
 
@@ -168,6 +173,15 @@ def _parser():
     fit.add_argument('--model', choices=('auto',) + MODELS, default='auto')
     fit.add_argument('--no-link-gravity', action='store_true',
                      help="ignore the links' own weight (URDF inertials)")
+    fit.add_argument('--link-inertia', choices=MODES, default='identify',
+                     help="identify the links' mass and CoM with the sensors when the samples "
+                     'can (unloaded plus the weight at two or more points), or keep the URDF')
+    fit.add_argument('--mass-prior', type=float, default=DEFAULT_MASS_PRIOR,
+                     help='one sigma of the prior on each link mass, relative to the URDF '
+                     '(default %(default)s)')
+    fit.add_argument('--com-prior', type=float, default=DEFAULT_COM_PRIOR,
+                     help='one sigma of the prior on each link CoM coordinate [m] '
+                     '(default %(default)s)')
     fit.set_defaults(run=run_fit)
     est = sub.add_parser('estimate', help='estimate the wrench on the tool for each sample')
     est.add_argument('--urdf', required=True)
