@@ -103,7 +103,8 @@ def _calibration(robot, load_model, loads, samples, link_gravity, model, inertia
     return Calibration(model=model, robot_fingerprint=robot.fingerprint,
                        base_frame=robot.base_frame, ee_frame=load_model.layout.ee_frame,
                        gravity=robot.gravity.copy(), link_gravity=link_gravity,
-                       samples=len(samples), sensors=sensors, link_inertia=inertia)
+                       samples=len(samples), sensors=sensors, link_inertia=inertia,
+                       locked_joints=dict(robot.locked_joints))
 
 
 def held_out_force_rms(robot, load_model, loads, samples, link_gravity, inertia=None,
@@ -155,6 +156,9 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
     if len(samples) < MIN_SAMPLES:
         raise InputError(f'too few samples: {len(samples)} (need at least {MIN_SAMPLES}, '
                          'in varied poses)')
+    if dict(layout.locked_joints) != robot.locked_joints:
+        raise InputError(f'the sensor layout locks {dict(layout.locked_joints)}, the robot '
+                         f'model {robot.locked_joints}: build it with the same locked_joints')
     load_model = LoadModel(robot, layout, link_gravity)
     inertia = identify_link_inertia(load_model, samples, samples.noise, link_inertia,
                                     mass_prior, com_prior)

@@ -6,6 +6,9 @@ Two forms per sensor, as in config/sensors.yaml:
   {name, link, xyz, rpy}   nominal frame fixed in a link; z is the sensing axis
 The robot model resolves joint sensors to the link form (robot.Robot.resolve_sensors), and
 the calibration file stores only the resolved, explicit form.
+
+`locked_joints: {<joint>: <position>}` (optional) fixes joints the data do not carry, such
+as the fingers of a gripper with its own driver, at a position [rad or m].
 """
 from dataclasses import dataclass
 import math
@@ -28,6 +31,7 @@ class SensorSpec:
 class SensorLayout:
     ee_frame: str
     sensors: Tuple[SensorSpec, ...]
+    locked_joints: Tuple[Tuple[str, float], ...] = ()   # (joint, position), see the module
 
     @property
     def names(self):
@@ -90,7 +94,27 @@ def parse_layout(data, where):
         if s.name in seen:
             raise InputError(f'{where}: duplicate sensor name {s.name!r}')
         seen.add(s.name)
-    return SensorLayout(ee_frame=ee_frame, sensors=sensors)
+    return SensorLayout(ee_frame=ee_frame, sensors=sensors,
+                        locked_joints=parse_locked_joints(data.get('locked_joints'), where))
+
+
+def parse_locked_joints(value, where):
+    """{joint: position} -> ((joint, position), ...), each position a finite number."""
+    if value is None:
+        return ()
+    if not isinstance(value, dict):
+        raise InputError(f'{where}: locked_joints must map joint names to positions, '
+                         f'got {value!r}')
+    out = []
+    for name, position in value.items():
+        if not isinstance(name, str):
+            raise InputError(f'{where}: locked_joints: {name!r} is not a joint name')
+        if isinstance(position, bool) or not isinstance(position, (int, float)) \
+                or not math.isfinite(position):
+            raise InputError(f'{where}: locked_joints: {name} must be a finite position '
+                             f'[rad or m], got {position!r}')
+        out.append((name, float(position)))
+    return tuple(out)
 
 
 def load_yaml(path):

@@ -81,17 +81,55 @@ def model_fingerprint(model):
     return hashlib.sha256('\n'.join(parts).encode()).hexdigest()
 
 
-class Robot:
-    """A serial or tree robot with revolute/prismatic joints, from URDF text."""
+def lock_joints(model, locked):
+    """
+    Pinocchio's reduced model with the joints in `locked` ({name: position}) fixed there.
 
-    def __init__(self, urdf_xml, gravity=STANDARD_GRAVITY):
+    Their bodies merge into their parents', as fixed joints do; what is not locked keeps
+    its place and order.
+    """
+    if not locked:
+        return model
+    names = [model.names[j] for j in range(1, model.njoints)]
+    q = pin.neutral(model)
+    ids = []
+    for name, position in locked.items():
+        jid = model.getJointId(name)
+        if jid >= model.njoints:
+            raise InputError(f'locked_joints: unknown joint {name!r} (the URDF has '
+                             f'{", ".join(names)})')
+        joint = model.joints[jid]
+        if joint.nq == 2:
+            q[joint.idx_q:joint.idx_q + 2] = np.cos(position), np.sin(position)
+        else:
+            low, high = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[
+                joint.idx_q]
+            if not low - 1e-9 <= position <= high + 1e-9:
+                raise InputError(f'locked_joints: {name} at {position:g} is outside its '
+                                 f'limits [{low:g}, {high:g}]')
+            q[joint.idx_q] = position
+        ids.append(jid)
+    return pin.buildReducedModel(model, ids, q)
+
+
+class Robot:
+    """
+    A serial or tree robot with revolute/prismatic joints, from URDF text.
+
+    locked_joints ({name: position}) are fixed at that position (core.robot.lock_joints):
+    they leave joint_names, so data need not carry them.
+    """
+
+    def __init__(self, urdf_xml, gravity=STANDARD_GRAVITY, locked_joints=None):
         if not isinstance(urdf_xml, str) or '<robot' not in urdf_xml:
             raise InputError('robot description is not URDF (no <robot> element)')
         try:
-            self.model = pin.buildModelFromXML(urdf_xml)
+            model = pin.buildModelFromXML(urdf_xml)
         except (RuntimeError, ValueError) as e:
             first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
             raise InputError(f'URDF cannot be parsed: {first}') from None
+        self.locked_joints = dict(locked_joints or {})
+        self.model = lock_joints(model, self.locked_joints)
         self.gravity = np.asarray(gravity, dtype=float).reshape(3)
         if not np.all(np.isfinite(self.gravity)):
             raise InputError(f'gravity must be finite, got {list(gravity)}')
@@ -116,7 +154,7 @@ class Robot:
         self._index_cos = np.array([joints[k].idx_q for k in self._unbounded], dtype=int)
 
     @classmethod
-    def from_file(cls, path, gravity=STANDARD_GRAVITY):
+    def from_file(cls, path, gravity=STANDARD_GRAVITY, locked_joints=None):
         try:
             with open(path, 'r', encoding='utf-8') as f:
                 text = f.read()
@@ -124,7 +162,7 @@ class Robot:
             raise InputError(f'cannot read URDF {path}: {e.strerror}') from None
         except UnicodeDecodeError:
             raise InputError(f'URDF {path} is not UTF-8 text') from None
-        return cls(text, gravity)
+        return cls(text, gravity, locked_joints)
 
     def position_limits(self):
         """(lower, upper) per joint, widened by LIMIT_MARGIN; +-inf for continuous joints."""
@@ -159,6 +197,9 @@ class Robot:
 
     def _joint_id(self, name, sensor):
         jid = self.model.getJointId(name)
+        if name in self.locked_joints:
+            raise InputError(f'sensor {sensor!r}: joint {name!r} is locked (locked_joints): '
+                             'a locked joint carries no sensor')
         if jid >= self.model.njoints:
             raise InputError(f'sensor {sensor!r}: unknown joint {name!r} '
                              f'(the URDF has {", ".join(self.joint_names)})')

@@ -72,7 +72,8 @@ class CalibrateNode(PairedInputs, Node):
         self.exit_code = EXIT_INPUT_ERROR
 
     def _start(self, urdf):
-        self.robot = Robot(urdf, gravity=self.p['gravity'])
+        self.robot = Robot(urdf, gravity=self.p['gravity'],
+                           locked_joints=dict(self.layout.locked_joints))
         self.joints = JointStateReader(self.robot.joint_names, self.robot)
         self.journal = CalibrationJournal(self.p['journal_file'], self.p['output_file'],
                                           self.robot, self.layout, noise=True)

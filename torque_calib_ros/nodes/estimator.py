@@ -105,7 +105,7 @@ class EstimatorNode(PairedInputs, Node):
 
     def _start(self, urdf):
         p, cal = self.p, self.calibration
-        robot = Robot(urdf, gravity=cal.gravity)
+        robot = Robot(urdf, gravity=cal.gravity, locked_joints=cal.locked_joints)
         try:
             self.estimator = WrenchEstimator(robot, cal, model=p['model'] or None,
                                              frame=p['frame'], force_only=p['force_only'],

@@ -75,8 +75,9 @@ def print_fit_table(cal, out):
 
 
 def run_fit(args, out):
-    robot = Robot.from_file(args.urdf, gravity=args.gravity)
     layout = load_layout(args.sensors)
+    robot = Robot.from_file(args.urdf, gravity=args.gravity,
+                            locked_joints=dict(layout.locked_joints))
     samples = read_samples(args.samples, robot.joint_names, layout.names)
     cal = fit_calibration(robot, layout, samples, link_gravity=not args.no_link_gravity,
                           model=args.model, link_inertia=args.link_inertia,
@@ -102,7 +103,7 @@ def _truth_columns(path):
 
 def run_estimate(args, out):
     cal = read_calibration(args.calibration)
-    robot = Robot.from_file(args.urdf, gravity=cal.gravity)
+    robot = Robot.from_file(args.urdf, gravity=cal.gravity, locked_joints=cal.locked_joints)
     estimator = WrenchEstimator(robot, cal, model=args.model, frame=args.frame,
                                 force_only=args.force_only, max_condition=args.max_condition)
     for name, reason in estimator.dropped.items():
@@ -131,8 +132,10 @@ def run_estimate(args, out):
 
 def run_simulate(args, out):
     """Write samples of the truth model (Table 1 sensors), for examples and experiments."""
-    robot = Robot.from_file(args.urdf, gravity=args.gravity)
-    layout = robot.resolve_sensors(load_layout(args.sensors))
+    layout = load_layout(args.sensors)
+    robot = Robot.from_file(args.urdf, gravity=args.gravity,
+                            locked_joints=dict(layout.locked_joints))
+    layout = robot.resolve_sensors(layout)
     # The sensors are the same in every file (fixed seed); poses and noise follow --seed.
     arm = truth.TruthArm(robot, layout, truth.table1_sensors())
     rng = np.random.default_rng(args.seed)
