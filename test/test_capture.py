@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from torque_calib_ros.core.capture import AutoCapture, MIN_AVERAGED, StillDetector
+from torque_calib_ros.core.capture import (AutoCapture, mean_uncertainty, MIN_AVERAGED,
+                                           StillDetector)
 
 RATE = 100.0   # Hz of the synthetic streams
 STILL_VELOCITY = 0.01
@@ -74,3 +75,22 @@ def test_capture_now_takes_the_last_window_even_when_moving():
     feed(capture, 0.0, 0.5, [0, 0], speed=0.5)
     sample = capture.capture_now(0.5)
     assert sample.count >= MIN_AVERAGED and sample.speed == pytest.approx(0.5)
+
+
+def test_mean_uncertainty_of_white_noise_is_sigma_over_root_n():
+    rng = np.random.default_rng(3)
+    values = rng.normal(0.0, [1.0, 0.1], (400, 2))
+    np.testing.assert_allclose(mean_uncertainty(values), [1.0 / 20, 0.1 / 20], rtol=0.1)
+
+
+def test_mean_uncertainty_counts_correlated_noise_fewer_times():
+    rng = np.random.default_rng(4)
+    rho, n = 0.9, 4000
+    noise = np.zeros(n)
+    for k in range(1, n):
+        noise[k] = rho * noise[k - 1] + rng.normal()
+    # The AR(1) mean has variance sigma^2 / n * (1 + rho) / (1 - rho).
+    sigma = 1.0 / np.sqrt(1 - rho**2)
+    expected = sigma / np.sqrt(n) * np.sqrt((1 + rho) / (1 - rho))
+    assert mean_uncertainty(noise[:, None])[0] == pytest.approx(expected, rel=0.25)
+    assert mean_uncertainty(np.ones((10, 1)))[0] == 0.0

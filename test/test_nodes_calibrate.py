@@ -130,11 +130,16 @@ def test_auto_capture_load_parameters_and_services(operator, tmp_path):
         assert len(samples) == 14
         assert samples.load_kg.tolist() == [0.0] * 7 + [0.5] * 7
         assert samples.load_com[-1] == pytest.approx([0.0, 0.0, 0.05])
+        # Each sample's noise: the gauges' own, shrunk by the averaging.
+        per_sample = np.median(samples.noise, axis=0) / operator.arm.noise
+        assert np.all((per_sample > 0.01) & (per_sample < 1.0)), per_sample
 
         # One load point only: the last wrist sensor cannot be separated; compute says so.
         answer = operator.call('compute')
         assert answer.success, answer.message
         assert re.search(r's6: NOT identifiable: .*two or more points', answer.message)
+        assert ('link inertials from the URDF: identifying them needs unloaded samples and the '
+                'weight at two or more points') in answer.message
         assert os.path.exists(tmp_path / 'calibration.yaml')
 
         operator.stream(HOLD)

@@ -1,4 +1,5 @@
 """Samples CSV and the journal: crash safety, and errors that name the column."""
+import dataclasses
 import os
 
 import numpy as np
@@ -6,7 +7,7 @@ import pytest
 
 from torque_calib_ros.core.atomic import write_atomic
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.samples import read_samples, SampleJournal
+from torque_calib_ros.core.samples import read_samples, SampleJournal, Samples, write_samples
 
 JOINTS = ['a', 'b']
 SENSORS = ['s1', 's2', 's3']
@@ -72,3 +73,45 @@ def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path, monkeypatc
         write_atomic(path, 'new\n')
     assert path.read_text() == 'old\n'
     assert os.listdir(tmp_path) == ['calibration.yaml']
+
+
+def test_noise_columns_round_trip_and_stay_optional(tmp_path):
+    path = tmp_path / 'noisy.csv'
+    samples = Samples(np.array([0.0, 1.0]), np.array([0.0, 0.5]), np.zeros((2, 3)),
+                      np.array([[0.1, 0.2], [0.3, 0.4]]), np.arange(6.0).reshape(2, 3),
+                      np.array([[0.01, 0.02, 0.03], [0.04, 0.05, 0.06]]))
+    write_samples(path, samples, JOINTS, SENSORS)
+    assert path.read_text().splitlines()[0].endswith('z:s3,s:s1,s:s2,s:s3')
+    back = read_samples(path, JOINTS, SENSORS)
+    np.testing.assert_array_equal(back.noise, samples.noise)
+    assert read_samples(path, JOINTS, SENSORS, loads=False).noise is None
+    plain = tmp_path / 'plain.csv'
+    write_samples(plain, dataclasses.replace(samples, noise=None), JOINTS, SENSORS)
+    assert read_samples(plain, JOINTS, SENSORS).noise is None
+
+
+@pytest.mark.parametrize('text, message', [
+    ('stamp,load_kg,q:a,q:b,z:s1,z:s2,z:s3,s:s1\n0,0,0,0,1,2,3,0.1\n',
+     'noise columns for some sensors only \\(missing s:s2, s:s3\\)'),
+    ('stamp,load_kg,q:a,q:b,z:s1,z:s2,z:s3,s:s1,s:s2,s:s3\n0,0,0,0,1,2,3,0.1,-0.1,0.1\n',
+     'row 2, column s:s2: noise is negative'),
+])
+def test_bad_noise_columns_are_named(tmp_path, text, message):
+    path = tmp_path / 'bad.csv'
+    path.write_text(text)
+    with pytest.raises(InputError, match=message):
+        read_samples(path, JOINTS, SENSORS)
+
+
+def test_a_journal_without_noise_columns_is_resumed_without_them(tmp_path):
+    path = tmp_path / 'old.csv'
+    SampleJournal(path, JOINTS, SENSORS).append(0.0, 0.0, (0, 0, 0), [0, 0], [1, 2, 3])
+    resumed = SampleJournal(path, JOINTS, SENSORS, noise=True)
+    assert not resumed.has_noise
+    resumed.append(1.0, 0.0, (0, 0, 0), [0, 0], [1, 2, 3], noise=[0.1, 0.1, 0.1])
+    assert len(resumed.read()) == 2 and resumed.read().noise is None
+    fresh = SampleJournal(tmp_path / 'new.csv', JOINTS, SENSORS, noise=True)
+    fresh.append(0.0, 0.0, (0, 0, 0), [0, 0], [1, 2, 3], noise=[0.1, 0.2, 0.3])
+    np.testing.assert_allclose(fresh.read().noise, [[0.1, 0.2, 0.3]])
+    with pytest.raises(InputError, match='a row needs its noise'):
+        fresh.append(1.0, 0.0, (0, 0, 0), [0, 0], [1, 2, 3])

@@ -58,4 +58,10 @@ def summary(cal, path):
                      f'offset ({MM * f.l_x:.1f}, {MM * f.l_y:.1f}) mm, '
                      f'crosstalk {s.crosstalk_percent:.0f} %, '
                      f'residual {s.residual_rms:.3g}')
+    if cal.link_inertia is not None:
+        lines.append(f'link inertials: {cal.link_inertia.note}')
+        lines += [f'  not determined by the data: {w.text()}' for w in cal.link_inertia.weak]
+    if cal.goodness_of_fit:
+        warning = 'WARNING: ' if cal.goodness_of_fit['mismatch'] else ''
+        lines.append(warning + cal.goodness_of_fit['summary'])
     return '\n'.join(lines)

@@ -47,6 +47,7 @@ class CalibrateNode(PairedInputs, Node):
         if not p['sensors_file']:
             raise InputError('parameter sensors_file is required (the sensor layout YAML)')
         check_changed_parameter('model', p['model'])
+        check_changed_parameter('link_inertia', p['link_inertia'])
         gravity = list(p['gravity'])
         if len(gravity) != 3 or not all(math.isfinite(g) for g in gravity):
             raise InputError(f'gravity must be 3 finite numbers, got {gravity}')
@@ -108,7 +109,8 @@ class CalibrateNode(PairedInputs, Node):
             elif param.name == 'load_com':
                 self.load_com = check_load_com(param.value)
                 self.capture.load_changed(now)
-            elif param.name in ('model', 'auto_capture'):
+            elif param.name in ('model', 'auto_capture', 'link_inertia', 'mass_prior',
+                                'com_prior'):
                 self.p[param.name] = param.value
         if any(p.name in ('load_mass', 'load_com') for p in params):
             self.get_logger().info(f'load now {self.load_mass:.3f} kg at '
@@ -192,7 +194,9 @@ class CalibrateNode(PairedInputs, Node):
                                 f'{self.p["min_samples"]}')
             return response
         try:
-            cal = fit_calibration(self.robot, self.layout, samples, model=self.p['model'])
+            cal = fit_calibration(self.robot, self.layout, samples, model=self.p['model'],
+                                  link_inertia=self.p['link_inertia'],
+                                  mass_prior=self.p['mass_prior'], com_prior=self.p['com_prior'])
             write_calibration(self.p['output_file'], cal)
         except InputError as e:
             response.success = False

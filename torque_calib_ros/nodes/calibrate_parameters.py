@@ -6,6 +6,7 @@ import numpy as np
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation import MODELS
 from torque_calib_ros.core.fit import MIN_SAMPLES
+from torque_calib_ros.core.link_inertia import DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR, MODES
 from torque_calib_ros.core.robot import STANDARD_GRAVITY
 from torque_calib_ros.nodes.parameters import (ParameterSpec, ROBOT_SOURCE_PARAMETERS,
                                                SYNC_PARAMETERS)
@@ -35,6 +36,14 @@ def parameters():
         ParameterSpec('model', 'auto', 'model ~/compute chooses: auto picks the one with '
                       'the lower held-out force error.', read_only=False,
                       constraints='One of: ' + ', '.join(FIT_MODELS) + '.'),
+        ParameterSpec('link_inertia', 'identify', "identify: ~/compute fits the links' mass "
+                      'and CoM with the sensors when the samples can (unloaded plus the '
+                      'weight at two or more points); urdf: keep the URDF inertials.',
+                      read_only=False, constraints='One of: ' + ', '.join(MODES) + '.'),
+        ParameterSpec('mass_prior', DEFAULT_MASS_PRIOR, 'one sigma of the prior on each '
+                      'link mass, relative to the URDF.', read_only=False, limits=(1e-6, 1.0)),
+        ParameterSpec('com_prior', DEFAULT_COM_PRIOR, 'one sigma of the prior on each link '
+                      'CoM coordinate [m].', read_only=False, limits=(1e-6, 0.5)),
         ParameterSpec('auto_capture', True, 'take a sample whenever the joints have been '
                       'still for still_time.', read_only=False),
         ParameterSpec('still_time', 0.5, 'joints still this long make a still period '
@@ -63,3 +72,5 @@ def check_changed_parameter(name, value):
         raise InputError(f'load_mass must be >= 0 kg, got {value}')
     elif name == 'model' and value not in FIT_MODELS:
         raise InputError(f'model must be one of {", ".join(FIT_MODELS)}, got {value!r}')
+    elif name == 'link_inertia' and value not in MODES:
+        raise InputError(f'link_inertia must be one of {", ".join(MODES)}, got {value!r}')
