@@ -138,7 +138,7 @@ def test_auto_capture_load_parameters_and_services(operator, tmp_path):
         answer = operator.call('compute')
         assert answer.success, answer.message
         assert re.search(r's6: NOT identifiable: .*two or more points', answer.message)
-        assert ('link inertials from the URDF: identifying them needs unloaded samples and the '
+        assert ('link inertials: from the URDF: identifying them needs unloaded samples and the '
                 'weight at two or more points') in answer.message
         assert os.path.exists(tmp_path / 'calibration.yaml')
 

@@ -1,7 +1,7 @@
 """The estimator node over DDS: signs and frames, bad messages, stale inputs, diagnostics."""
 import math
 
-from conftest import ARM_URDF, MIXED_AXES_URDF, SENSORS
+from conftest import ARM_URDF, MIXED_AXES_URDF, ROOT, SENSORS
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
@@ -12,11 +12,13 @@ from std_msgs.msg import Float64MultiArray, String
 
 from torque_calib_ros.core.calibration_file import write_calibration
 from torque_calib_ros.core.layout import load_layout
+from torque_calib_ros.core.link_inertia import LinkInertia, LinkInertial
 from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.nodes.messages import GAUGE_MESSAGE
 from torque_calib_ros.nodes.robot_description import ROBOT_DESCRIPTION_QOS
 from torque_calib_ros.nodes.stamps import clock_seconds, stamp_seconds, time_message
-from torque_calib_ros.sim.truth import table1_sensors, TruthArm
+from torque_calib_ros.sim.truth import random_sensor, table1_sensors, TruthArm
+from torque_calib_ros.sim.urdf_errors import perturb_inertials
 from torque_calib_ros.tools.orchestrate import NodeProcess, Session
 
 pytestmark = pytest.mark.ros
@@ -283,3 +285,60 @@ def test_a_calibration_for_another_robot_is_refused_at_start(arm, tmp_path):
         assert node.wait(STARTUP) == 2
         assert 'calibration is for another robot' in node.log()
         assert 'Traceback' not in node.log()
+
+
+class LockedArm(Arm):
+    """
+    A 7-DOF arm whose gripper fingers are locked, and whose real links are not the URDF's.
+
+    The oracle calibration carries the real links as identified link_inertials, so the
+    estimate is exact only if the node locks the fingers and uses those inertials.
+    """
+
+    URDF = ROOT / 'test' / 'data' / 'panda7.urdf'
+    POSE = np.array([0.2, -0.5, 0.3, -2.0, 0.4, 1.6, 0.7])
+
+    def __init__(self, folder):
+        self.layout = load_layout(ROOT / 'test' / 'data' / 'panda7_sensors.yaml')
+        locked = dict(self.layout.locked_joints)
+        self.robot = Robot.from_file(self.URDF, locked_joints=locked)
+        rng = np.random.default_rng(5)
+        real = Robot(perturb_inertials(self.URDF.read_text(), rng), locked_joints=locked)
+        self.truth = TruthArm(real, self.layout, [random_sensor(rng) for _ in self.layout.names])
+        cal = self.truth.oracle_calibration()
+        cal.robot_fingerprint, cal.locked_joints = self.robot.fingerprint, locked
+        nominal, links = self.robot.model, []
+        for j in range(1, real.model.njoints):
+            mine, theirs = nominal.inertias[j], real.model.inertias[j]
+            links.append(LinkInertial(
+                link=f'link{j}', joint=real.model.names[j], urdf_mass=mine.mass,
+                urdf_com=np.array(mine.lever), mass=theirs.mass, com=np.array(theirs.lever),
+                mass_std=0.0, com_std=np.zeros(3)))
+        cal.link_inertia = LinkInertia('identified', links=links)
+        self.calibration = str(folder / 'locked.yaml')
+        write_calibration(self.calibration, cal)
+
+    def gauges(self, wrench_ee, q=POSE):
+        return super().gauges(wrench_ee, q)
+
+
+class LockedFeed(Feed):
+    """Joint states of the 7-DOF arm's pose: no finger joints."""
+
+    def joints(self, stamp, q=LockedArm.POSE, names=None):
+        super().joints(stamp, q, names)
+
+
+def test_locked_fingers_and_identified_links_are_used(tmp_path):
+    arm = LockedArm(tmp_path)
+    assert len(arm.robot.joint_names) == 7   # no finger joints in the joint states
+    with Session('probe_locked') as session, NodeProcess(
+            'nodes.estimator', str(tmp_path / 'estimator.log'), {
+                'calibration_file': arm.calibration, 'urdf_file': str(arm.URDF),
+                'gauge_type': 'joint_state'}) as node:
+        node.wait_for_log('wrench ON the tool', STARTUP)
+        feed = LockedFeed(session, arm, 'joint_state')
+        msg = feed.wrench_for(arm.gauges([1.0, -2.0, 3.0, 0.1, 0.0, -0.2]))
+        assert msg.header.frame_id == 'panda_hand_tcp'
+        assert force(msg) == pytest.approx([1.0, -2.0, 3.0], abs=TOLERANCE)
+        assert moment(msg) == pytest.approx([0.1, 0.0, -0.2], abs=TOLERANCE)

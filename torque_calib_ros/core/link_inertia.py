@@ -196,7 +196,7 @@ def identification_gap(samples):
         lacks.append(f'the weight at {len(points)} point{"s" * (len(points) != 1)}')
     if not lacks:
         return None
-    return (f'link inertials from the URDF: identifying them needs unloaded samples and the '
+    return (f'from the URDF: identifying them needs unloaded samples and the '
             f'weight at two or more points (these samples have {" and ".join(lacks)})')
 
 
@@ -290,22 +290,22 @@ def identify_link_inertia(load_model, samples, noise=None, mode='identify',
     check_prior(mass_prior, com_prior)
     result = LinkInertia('urdf', mass_prior=mass_prior, com_prior=com_prior)
     if not load_model.link_gravity:
-        result.note = "links' own weight not modelled (link gravity off)"
+        result.note = 'not modelled (link gravity off)'
         return result
     if mode == 'urdf':
-        result.note = 'link inertials from the URDF (link inertia mode urdf)'
+        result.note = 'from the URDF (link inertia mode urdf)'
         return result
     gap = identification_gap(samples)
     bodies = identified_bodies(load_model)
     if gap is not None or not bodies:
-        result.note = gap or 'no sensor carries a link with mass in the URDF'
+        result.note = gap or 'from the URDF: no sensor carries a link with mass in the URDF'
         return result
     model = load_model.model
     regressor = GravityRegressor.build(load_model, samples, bodies)
     fit, factor = fit_links(load_model, regressor, samples, noise, mass_prior, com_prior)
     masses = fit.phi[0::4]
     if not fit.converged or np.any(masses <= 0.0):
-        result.note = ('link inertials from the URDF: the joint fit did not reach physical '
+        result.note = ('from the URDF: the joint fit did not reach physical '
                        'values (a mass <= 0 or no convergence); check the load records')
         return result
     names = [(_child_link(model, j), p) for j in bodies for p in PARAMETERS]
