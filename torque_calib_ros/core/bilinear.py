@@ -23,8 +23,7 @@ STEP_TOLERANCE = 1e-9
 class SensorBlocks:
     """Per sensor (n, P, P): the data's information about phi, by what else is unknown."""
 
-    known: np.ndarray      # C_i and b_i known
-    bias_free: np.ndarray  # only b_i unknown
+    bias_free: np.ndarray  # only b_i unknown (C_i known)
     free: np.ndarray       # C_i and b_i unknown (what the joint fit has)
 
 
@@ -37,7 +36,6 @@ class BilinearFit:
     chi_square: float         # sum of (residual / sigma)^2, data only
     covariance: np.ndarray    # (P, P) of phi: prior and data
     blocks: SensorBlocks
-    iterations: int
     converged: bool
 
 
@@ -75,9 +73,8 @@ def _blocks(loads, regressor, weights, betas, pinvs):
     """Return the data information about phi per sensor and each sensor's d prediction/d phi."""
     n = loads.shape[1]
     size = regressor.shape[-1]
-    known = np.zeros((n, size, size))
-    bias_free = np.zeros_like(known)
-    free = np.zeros_like(known)
+    bias_free = np.zeros((n, size, size))
+    free = np.zeros_like(bias_free)
     gs = []
     for i in range(n):
         g = np.einsum('mkp,k->mp', regressor[:, i], betas[i, :6])   # d prediction / d phi
@@ -85,11 +82,10 @@ def _blocks(loads, regressor, weights, betas, pinvs):
         phi_i = np.hstack([loads[:, i], np.ones((len(w), 1))])
         d = g.T @ (g * w[:, None])
         b = phi_i.T @ (g * w[:, None])           # (7, P)
-        known[i] = d
         bias_free[i] = d - np.outer(b[6], b[6]) / w.sum()
         free[i] = d - b.T @ pinvs[i] @ b
         gs.append(g)
-    return SensorBlocks(known, bias_free, free), gs
+    return SensorBlocks(bias_free, free), gs
 
 
 def solve_bilinear(base, regressor, readings, sigma, phi0, prior_mean=None, prior_info=None,
@@ -117,7 +113,7 @@ def solve_bilinear(base, regressor, readings, sigma, phi0, prior_mean=None, prio
     state = _solve_sensors(base, regressor, readings, weights, phi)
     current = cost(phi, state[3])
     converged = False
-    for iteration in range(1, MAX_ITERATIONS + 1):
+    for _ in range(MAX_ITERATIONS):
         loads, betas, pinvs, residual = state
         blocks, gs = _blocks(loads, regressor, weights, betas, pinvs)
         # The sensors' own normal equations hold at their optimum, so the reduced gradient
@@ -149,4 +145,4 @@ def solve_bilinear(base, regressor, readings, sigma, phi0, prior_mean=None, prio
         scale, scale)
     return BilinearFit(phi=phi, compliance=betas[:, :6], bias=betas[:, 6], residual=residual,
                        chi_square=float(np.sum(weights * residual**2)), covariance=covariance,
-                       blocks=blocks, iterations=iteration, converged=converged)
+                       blocks=blocks, converged=converged)
