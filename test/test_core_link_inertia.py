@@ -22,6 +22,7 @@ from torque_calib_ros.core.link_inertia import (GravityRegressor, identified_bod
 from torque_calib_ros.core.robot import LoadModel, Robot
 from torque_calib_ros.sim import truth
 from torque_calib_ros.sim.urdf_errors import perturb_inertials
+import yaml
 
 GRAVITY = (0.0, -3.354072, -9.215237)
 BAR = [(0.0, (0.0, 0.0, 0.0))] + [(0.5, c) for c in truth.CALIBRATION_BAR]
@@ -199,3 +200,35 @@ def test_bad_prior_widths_are_refused(seed1, mass, com, message):
 def test_unknown_link_inertia_mode_is_refused(seed1):
     with pytest.raises(InputError, match='link inertia must be identify or urdf'):
         fit_calibration(seed1['wrong'], seed1['layout'], seed1['samples'], link_inertia='cad')
+
+
+def test_a_calibration_without_link_sections_uses_the_urdf(seed1, tmp_path):
+    path = tmp_path / 'old.yaml'
+    write_calibration(path, seed1['urdf'])
+    text = path.read_text()
+    assert 'link_inertials: []' in text
+    start, end = text.index('link_inertia:'), text.index('sensors:')
+    path.write_text(text[:start] + text[end:])   # as written before link identification
+    back = read_calibration(path)
+    assert back.link_inertia is None and back.link_inertials is None
+    assert back.locked_joints == {}
+
+
+@pytest.mark.parametrize('edit, message', [
+    (lambda d: d['link_inertials'][0]['identified'].update(mass=-1.0),
+     r'link_inertials\[0\] \(shoulder_link\): identified mass must be positive'),
+    (lambda d: d['link_inertials'][1]['identified'].update(com=[0.0, 0.1]),
+     'identified: com must be a list of 3 finite numbers'),
+    (lambda d: d['link_inertia'].update(source='cad'),
+     'link_inertia source must be identified or urdf'),
+    (lambda d: d.update(link_inertials=[]),
+     'link_inertia source is identified but link_inertials is empty'),
+])
+def test_malformed_link_sections_are_named(seed1, tmp_path, edit, message):
+    path = tmp_path / 'cal.yaml'
+    write_calibration(path, seed1['identified'])
+    doc = yaml.safe_load(path.read_text())
+    edit(doc)
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(InputError, match=message):
+        read_calibration(path)

@@ -115,6 +115,9 @@ class EstimatorNode(PairedInputs, Node):
             raise InputError(f'{self.calibration_file}: {e}') from None
         for name, reason in self.estimator.dropped.items():
             self.get_logger().warning(f'sensor {name} is not used: {reason}')
+        if cal.link_inertials:
+            self.get_logger().info(f"links' weight: the calibration's identified inertials "
+                                   f'({len(cal.link_inertials)} links)')
         self.gauges.required = self.estimator.usable
         self.joints = JointStateReader(robot.joint_names, robot)
         self.out.header.frame_id = cal.ee_frame if p['frame'] == 'ee' else robot.base_frame

@@ -108,6 +108,9 @@ def run_estimate(args, out):
                                 force_only=args.force_only, max_condition=args.max_condition)
     for name, reason in estimator.dropped.items():
         sys.stderr.write(f'warning: sensor {name} not used: {reason}\n')
+    if cal.link_inertials:
+        out.write(f"links' weight: the calibration's identified inertials "
+                  f'({len(cal.link_inertials)} links)\n')
     samples = read_samples(args.samples, robot.joint_names, estimator.sensor_names,
                            loads=False)
     reference = _truth_columns(args.samples)
