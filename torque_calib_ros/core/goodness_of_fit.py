@@ -19,8 +19,8 @@ from typing import List
 import numpy as np
 
 from torque_calib_ros.core.bilinear import solve_bilinear, weighted_sensor_fit
-from torque_calib_ros.core.link_inertia import (fit_links, GravityRegressor, identified_bodies,
-                                                urdf_theta)
+from torque_calib_ros.core.link_inertia import (fit_links, floored_noise, GravityRegressor,
+                                                identified_bodies, urdf_theta)
 
 # Residuals this many times what the noise explains, and (chi-square test) at least this
 # many standard deviations of the statistic above its mean, are a model mismatch.
@@ -28,8 +28,6 @@ MISMATCH_RATIO = 2.0
 MISMATCH_Z = 5.0
 # Joint positions within this [rad or m] are the same pose.
 SAME_POSE = 1e-3
-# A sensor's noise column below this fraction of its median is quantisation, not zero noise.
-NOISE_FLOOR = 1e-3
 WIDER_PRIOR = 5.0
 WORST_SAMPLES = 3
 CAUSES = ('gravity vector', 'URDF inertials', 'load records', 'sensor layout')
@@ -82,11 +80,6 @@ def _free_residuals(loads, readings, weights):
     return out, np.array(betas)
 
 
-def noise_columns(noise):
-    floor = NOISE_FLOOR * np.median(noise, axis=0, keepdims=True)
-    return np.maximum(noise, np.maximum(floor, 1e-300))
-
-
 def repeated_pose_noise(positions, residual):
     """(n,) noise per sensor from the spread of residuals within repeated poses, or None."""
     keys = np.round(positions / SAME_POSE).astype(np.int64)
@@ -115,7 +108,7 @@ def goodness_of_fit(load_model, loads, samples, cal, inertia):
     linked = len(inertia.identified_links or [])
     dof = m * n - sum(s.rank for s in cal.sensors) - 4 * linked
     if samples.noise is not None:
-        test, sigma = 'chi_square', noise_columns(samples.noise)
+        test, sigma = 'chi_square', floored_noise(samples.noise, readings)
     else:
         per_sensor = repeated_pose_noise(samples.positions, residual)
         if per_sensor is None:

@@ -32,6 +32,8 @@ WEAK_INFORMATION = 1.0
 NAMED_COMPONENT = 0.3
 # Load points closer than this [m] count as one.
 POINT_TOLERANCE = 1e-6
+# A sensor's noise column below this fraction of its median is quantisation, not zero noise.
+NOISE_FLOOR = 1e-3
 # Re-estimations of each sensor's noise from the joint residuals (no noise columns).
 NOISE_ROUNDS = 2
 PARAMETERS = ('mass', 'CoM x', 'CoM y', 'CoM z')
@@ -200,10 +202,22 @@ def identification_gap(samples):
             f'weight at two or more points (these samples have {" and ".join(lacks)})')
 
 
+def floored_noise(noise, readings):
+    """
+    Noise columns with zeros lifted: a quantised gauge can sit still for a whole window.
+
+    The floor is NOISE_FLOOR of the sensor's median noise, and never below a billionth of
+    the spread of its readings.
+    """
+    floor = np.maximum(NOISE_FLOOR * np.median(noise, axis=0),
+                       1e-9 * np.std(readings, axis=0) + 1e-300)
+    return np.maximum(noise, floor[None, :])
+
+
 def sensor_noise(load_model, regressor, theta, samples, noise):
     """(M, n) one sigma per reading: the noise columns, or each sensor's fit residual."""
     if noise is not None:
-        return noise
+        return floored_noise(noise, samples.readings)
     loads = regressor.loads(theta, load_model.robot.gravity)
     return residual_noise(loads, samples.readings)
 
