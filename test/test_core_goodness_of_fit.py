@@ -154,3 +154,9 @@ def test_cli_warns_of_a_mismatch_and_refuses_in_one_line(data, tmp_path, capsys)
                      str(csv), '--out', str(out)])
     err = capsys.readouterr().err
     assert code == 2 and err.count('\n') == 1 and '1. gravity vector' in err
+
+
+def test_links_left_out_are_named_as_the_inertials(data):
+    cal = fit_calibration(data['robot'], data['layout'], data['samples'], link_gravity=False)
+    assert cal.goodness_of_fit['mismatch'] and causes(cal)[0] == 'URDF inertials'
+    assert 'drop --no-link-gravity' in cal.goodness_of_fit['causes'][0]['advice']

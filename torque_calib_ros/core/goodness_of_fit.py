@@ -170,7 +170,10 @@ def _inertia_cause(load_model, regressor, samples, sigma, chi_square, excess, in
     fit, _ = fit_links(load_model, regressor, samples, sigma, widen * inertia.mass_prior,
                        min(widen * inertia.com_prior, 0.5))
     share = _share(chi_square - fit.chi_square, 4 * len(regressor.bodies), excess)
-    if inertia.source == 'identified':
+    if not load_model.link_gravity:
+        advice = (f"modelling the links' weight explains {100 * share:.0f} % of the misfit; "
+                  'drop --no-link-gravity (the link_gravity setting)')
+    elif inertia.source == 'identified':
         advice = (f'identified with a {WIDER_PRIOR:g}x wider prior they explain '
                   f'{100 * share:.0f} % of the misfit; widen the prior (--mass-prior, '
                   '--com-prior) if the URDF is far off')
