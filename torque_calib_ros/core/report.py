@@ -66,7 +66,8 @@ def load_labels(samples):
 
 def report_data(robot, cal, samples, validation=None):
     """Compute the numbers behind the report; validation = (Samples, true ee wrenches)."""
-    loads = theoretical_loads(LoadModel(robot, cal.layout_of(), cal.link_gravity), samples)
+    loads = theoretical_loads(LoadModel(robot, cal.layout_of(), cal.link_gravity,
+                                        cal.link_inertials), samples)
     sensors = []
     for k, s in enumerate(cal.sensors):
         if not s.identifiable:

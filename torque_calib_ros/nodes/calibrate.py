@@ -48,6 +48,7 @@ class CalibrateNode(PairedInputs, Node):
         if not p['sensors_file']:
             raise InputError('parameter sensors_file is required (the sensor layout YAML)')
         check_changed_parameter('model', p['model'])
+        check_changed_parameter('link_inertia', p['link_inertia'])
         gravity = list(p['gravity'])
         if len(gravity) != 3 or not all(math.isfinite(g) for g in gravity):
             raise InputError(f'gravity must be 3 finite numbers, got {gravity}')
@@ -73,10 +74,11 @@ class CalibrateNode(PairedInputs, Node):
         self.exit_code = EXIT_INPUT_ERROR
 
     def _start(self, urdf):
-        self.robot = Robot(urdf, gravity=self.p['gravity'])
+        self.robot = Robot(urdf, gravity=self.p['gravity'],
+                           locked_joints=dict(self.layout.locked_joints))
         self.joints = JointStateReader(self.robot.joint_names, self.robot)
         self.journal = CalibrationJournal(self.p['journal_file'], self.p['output_file'],
-                                          self.robot, self.layout)
+                                          self.robot, self.layout, noise=True)
         self.progress = CalibrationProgress(self.robot, LoadModel(self.robot, self.layout))
         for stamp, mass, com, positions, readings in self.journal.rows():
             self.progress.add(mass, com, positions)
@@ -108,7 +110,8 @@ class CalibrateNode(PairedInputs, Node):
             elif param.name == 'load_com':
                 self.load_com = check_load_com(param.value)
                 self.capture.load_changed(now)
-            elif param.name in ('model', 'auto_capture', 'write_report'):
+            elif param.name in ('model', 'auto_capture', 'write_report', 'link_inertia',
+                                'mass_prior', 'com_prior'):
                 self.p[param.name] = param.value
         if any(p.name in ('load_mass', 'load_com') for p in params):
             self.get_logger().info(f'load now {self.load_mass:.3f} kg at '
@@ -145,7 +148,7 @@ class CalibrateNode(PairedInputs, Node):
     def _record(self, sample):
         row = (sample.stamp, self.load_mass, self.load_com, sample.positions, sample.readings)
         try:
-            self.journal.append(*row)
+            self.journal.append(*row, noise=sample.noise)
         except OSError as e:
             # Not counted: what is not on disk would not survive a restart either.
             text = f'sample not recorded: cannot write journal {self.journal.path}: {e.strerror}'
@@ -192,7 +195,9 @@ class CalibrateNode(PairedInputs, Node):
                                 f'{self.p["min_samples"]}')
             return response
         try:
-            cal = fit_calibration(self.robot, self.layout, samples, model=self.p['model'])
+            cal = fit_calibration(self.robot, self.layout, samples, model=self.p['model'],
+                                  link_inertia=self.p['link_inertia'],
+                                  mass_prior=self.p['mass_prior'], com_prior=self.p['com_prior'])
             write_calibration(self.p['output_file'], cal)
         except InputError as e:
             response.success = False

@@ -105,7 +105,7 @@ class EstimatorNode(PairedInputs, Node):
 
     def _start(self, urdf):
         p, cal = self.p, self.calibration
-        robot = Robot(urdf, gravity=cal.gravity)
+        robot = Robot(urdf, gravity=cal.gravity, locked_joints=cal.locked_joints)
         try:
             self.estimator = WrenchEstimator(robot, cal, model=p['model'] or None,
                                              frame=p['frame'], force_only=p['force_only'],
@@ -115,6 +115,9 @@ class EstimatorNode(PairedInputs, Node):
             raise InputError(f'{self.calibration_file}: {e}') from None
         for name, reason in self.estimator.dropped.items():
             self.get_logger().warning(f'sensor {name} is not used: {reason}')
+        if cal.link_inertials:
+            self.get_logger().info(f"links' weight: the calibration's identified inertials "
+                                   f'({len(cal.link_inertials)} links)')
         self.gauges.required = self.estimator.usable
         self.joints = JointStateReader(robot.joint_names, robot)
         self.out.header.frame_id = cal.ee_frame if p['frame'] == 'ee' else robot.base_frame

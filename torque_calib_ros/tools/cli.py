@@ -24,6 +24,7 @@ from torque_calib_ros.core.estimation import (DEFAULT_MAX_CONDITION, FRAMES, MOD
                                               WrenchEstimator)
 from torque_calib_ros.core.fit import fit_calibration
 from torque_calib_ros.core.layout import load_layout
+from torque_calib_ros.core.link_inertia import DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR, MODES
 from torque_calib_ros.core.robot import Robot, STANDARD_GRAVITY
 from torque_calib_ros.core.samples import read_samples, Samples, write_samples
 from torque_calib_ros.sim import truth
@@ -32,6 +33,7 @@ from torque_calib_ros.tools import report as report_tool
 from torque_calib_ros.tools.arguments import finite_triple
 from torque_calib_ros.tools.fit_bag import add_bag_arguments, samples_from_bag
 from torque_calib_ros.tools.validation import TRUTH_COLUMNS, truth_columns, WRENCH_COLUMNS
+from torque_calib_ros.tools.fit_report import print_goodness, print_link_table
 
 EXIT_INPUT = 2
 FULL_WRENCH, FORCE_ONLY = 6, 3
@@ -72,8 +74,9 @@ def print_fit_table(cal, out):
 
 
 def run_fit(args, out):
-    robot = Robot.from_file(args.urdf, gravity=args.gravity)
     layout = load_layout(args.sensors)
+    robot = Robot.from_file(args.urdf, gravity=args.gravity,
+                            locked_joints=dict(layout.locked_joints))
     if args.bag:
         samples = samples_from_bag(args, robot, layout, out)
     elif args.loads or args.samples_out:
@@ -81,19 +84,25 @@ def run_fit(args, out):
     else:
         samples = read_samples(args.samples, robot.joint_names, layout.names)
     cal = fit_calibration(robot, layout, samples, link_gravity=not args.no_link_gravity,
-                          model=args.model)
+                          model=args.model, link_inertia=args.link_inertia,
+                          mass_prior=args.mass_prior, com_prior=args.com_prior)
     write_calibration(args.out, cal)
     print_fit_table(cal, out)
+    print_link_table(cal, out)
+    print_goodness(cal, out)
     out.write(f'wrote {args.out} ({len(samples)} samples)\n')
 
 
 def run_estimate(args, out):
     cal = read_calibration(args.calibration)
-    robot = Robot.from_file(args.urdf, gravity=cal.gravity)
+    robot = Robot.from_file(args.urdf, gravity=cal.gravity, locked_joints=cal.locked_joints)
     estimator = WrenchEstimator(robot, cal, model=args.model, frame=args.frame,
                                 force_only=args.force_only, max_condition=args.max_condition)
     for name, reason in estimator.dropped.items():
         sys.stderr.write(f'warning: sensor {name} not used: {reason}\n')
+    if cal.link_inertials:
+        out.write(f"links' weight: the calibration's identified inertials "
+                  f'({len(cal.link_inertials)} links)\n')
     samples = read_samples(args.samples, robot.joint_names, estimator.sensor_names,
                            loads=False)
     reference = truth_columns(args.samples)
@@ -118,8 +127,10 @@ def run_estimate(args, out):
 
 def run_simulate(args, out):
     """Write samples of the truth model (Table 1 sensors), for examples and experiments."""
-    robot = Robot.from_file(args.urdf, gravity=args.gravity)
-    layout = robot.resolve_sensors(load_layout(args.sensors))
+    layout = load_layout(args.sensors)
+    robot = Robot.from_file(args.urdf, gravity=args.gravity,
+                            locked_joints=dict(layout.locked_joints))
+    layout = robot.resolve_sensors(layout)
     # The sensors are the same in every file (fixed seed); poses and noise follow --seed.
     arm = truth.TruthArm(robot, layout, truth.table1_sensors())
     rng = np.random.default_rng(args.seed)
@@ -164,6 +175,15 @@ def _parser():
     fit.add_argument('--no-link-gravity', action='store_true',
                      help="ignore the links' own weight (URDF inertials)")
     add_bag_arguments(fit)
+    fit.add_argument('--link-inertia', choices=MODES, default='identify',
+                     help="identify the links' mass and CoM with the sensors when the samples "
+                     'can (unloaded plus the weight at two or more points), or keep the URDF')
+    fit.add_argument('--mass-prior', type=float, default=DEFAULT_MASS_PRIOR,
+                     help='one sigma of the prior on each link mass, relative to the URDF '
+                     '(default %(default)s)')
+    fit.add_argument('--com-prior', type=float, default=DEFAULT_COM_PRIOR,
+                     help='one sigma of the prior on each link CoM coordinate [m] '
+                     '(default %(default)s)')
     fit.set_defaults(run=run_fit)
     est = sub.add_parser('estimate', help='estimate the wrench on the tool for each sample')
     est.add_argument('--urdf', required=True)

@@ -79,8 +79,9 @@ def compare_random(robot, layout, plan, count, load_kg, load_coms, limits, noise
 
 
 def run(args, out):
-    robot = Robot.from_file(args.urdf, gravity=args.gravity)
     layout = load_layout(args.sensors)
+    robot = Robot.from_file(args.urdf, gravity=args.gravity,
+                            locked_joints=dict(layout.locked_joints))
     coms = args.load_com or [(0.0, 0.0, 0.0)]
     limits = dict(args.limits)
     plan = plan_poses(robot, layout, args.poses, args.load_kg, coms, limits=limits,

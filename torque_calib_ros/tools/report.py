@@ -25,7 +25,7 @@ def add_arguments(p):
 
 def run(args, out):
     cal = read_calibration(args.calibration)
-    robot = Robot.from_file(args.urdf, gravity=cal.gravity)
+    robot = Robot.from_file(args.urdf, gravity=cal.gravity, locked_joints=cal.locked_joints)
     cal.check_robot(robot)
     samples = read_samples(args.samples, robot.joint_names, cal.sensor_names)
     validation = None
