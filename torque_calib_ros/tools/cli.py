@@ -32,8 +32,8 @@ from torque_calib_ros.tools import plan as plan_tool
 from torque_calib_ros.tools import report as report_tool
 from torque_calib_ros.tools.arguments import finite_triple
 from torque_calib_ros.tools.fit_bag import add_bag_arguments, samples_from_bag
-from torque_calib_ros.tools.validation import TRUTH_COLUMNS, truth_columns, WRENCH_COLUMNS
 from torque_calib_ros.tools.fit_report import print_goodness, print_link_table
+from torque_calib_ros.tools.validation import TRUTH_COLUMNS, truth_columns, WRENCH_COLUMNS
 
 EXIT_INPUT = 2
 FULL_WRENCH, FORCE_ONLY = 6, 3
