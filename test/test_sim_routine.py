@@ -36,6 +36,18 @@ def test_moves_are_smooth_and_holds_are_still():
     assert not hold.done and player.state(11.6).done
 
 
+def test_a_stalled_tick_still_holds_every_pose():
+    """A tick late by more than a hold must not skip it: every pose is seen still."""
+    a, b = np.array([1.0, 0.0]), np.array([2.0, 0.0])
+    steps = [Move(a, 0.1), Hold(0.1), Move(b, 0.1), Hold(0.1)]
+    player = RoutinePlayer(steps, start=[0.0, 0.0], t0=0.0)
+    stalled = player.state(0.5)             # 0.3 s late: past the first hold and move
+    assert stalled.positions == pytest.approx(a) and not stalled.velocities.any()
+    assert not stalled.done
+    assert player.state(0.56).velocities.any()   # then moves on to the next pose
+    assert player.state(0.7).positions == pytest.approx(b) and not player.state(0.7).done
+
+
 def test_a_load_change_waits_for_confirmation_with_the_weight_already_on():
     load = ChangeLoad(0.5, (0.0, 0.0, 0.05))
     player = RoutinePlayer([Hold(0.1), load, Move(np.ones(2), 1.0)], [0.0, 0.0], t0=0.0)

@@ -100,10 +100,17 @@ class RoutinePlayer:
                                        v * delta / step.duration, np.zeros(6))
                 return self._state(self.from_positions, self._zero,
                                    triangle(s) * np.asarray(step.peak_wrench))
-            # Carry the overshoot so a late tick does not stretch the routine.
-            self.step_start += step.duration
-            self._advance(self.step_start)
+            # Carry the overshoot so a late tick does not stretch the routine, but never so
+            # much that a stalled process skips the next step: each pose is still held.
+            self._advance(max(self.step_start + step.duration, t - self._next_half()))
         return self._state(self.from_positions, self._zero, np.zeros(6), done=True)
+
+    def _next_half(self):
+        """Half the duration of the step after the current one (0 if there is none)."""
+        k = self.index + 1
+        if k < len(self.steps) and not isinstance(self.steps[k], ChangeLoad):
+            return 0.5 * self.steps[k].duration
+        return 0.0
 
     def pending_load(self):
         step = self.steps[self.index] if self.index < len(self.steps) else None
