@@ -161,10 +161,14 @@ class WrenchEstimator:
             raise InputError('gauge readings contain NaN or inf')
         return positions, readings
 
-    def estimate(self, positions, readings):
+    def estimate(self, positions, readings, payload=None):
+        """Estimate the wrench ON the tool; with a payload (core.payload.Payload), contact only."""
         positions, readings = self.check_inputs(positions, readings)
         kin = self.loads.evaluate(self.robot.configuration(positions))
         a, y = self.system(kin, readings)
+        if payload is not None and payload.mass:
+            # What the payload's weight makes the gauges read is taken out before the solve.
+            y = y - a @ kin.weight_wrench(payload.mass, payload.com, self.robot.gravity)
         if self.force_only:
             cond = geometric_condition(a[:, :3], 1.0)
             f, cov3, damped = solve_weighted(a[:, :3], y, self.sigma, cond, self.max_condition)
