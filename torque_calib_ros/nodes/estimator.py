@@ -3,7 +3,10 @@ estimator: the external wrench on the tool from calibrated torque sensors, per g
 
 Publishes geometry_msgs/WrenchStamped on ee_wrench: the wrench the environment applies ON
 the tool, SI units, moment about the origin of header.frame_id (the ee frame, or the base
-frame with frame:=base), stamped with the gauge sample's time. Diagnostics on /diagnostics.
+frame with frame:=base), stamped with the gauge sample's time; with payload_mass set, the
+contact wrench only. The same low-pass filtered on ee_wrench_filtered, the payload on
+~/payload; services ~/zero and ~/identify_payload (nodes/contact.py). Diagnostics on
+/diagnostics.
 """
 import sys
 import time
@@ -11,13 +14,14 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 
 from torque_calib_ros.core.calibration_file import read_calibration
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation import FRAMES, MODELS, NOMINAL, WrenchEstimator
 from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.nodes.contact import ContactOutput
+from torque_calib_ros.nodes.contact_parameters import CONTACT_PARAMETERS
 from torque_calib_ros.nodes.diagnostics import (diagnostic_array, DIAGNOSTICS_QOS_DEPTH,
                                                 DIAGNOSTICS_TOPIC, EstimatorHealth)
 from torque_calib_ros.nodes.drops import DropCounter
@@ -25,6 +29,7 @@ from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader, Messa
 from torque_calib_ros.nodes.pairing import PairedInputs, PairingBuffer
 from torque_calib_ros.nodes.parameters import (declare_parameters, ParameterSpec, parse_help,
                                                ROBOT_SOURCE_PARAMETERS, SYNC_PARAMETERS)
+from torque_calib_ros.nodes.qos import create_publisher, SUBSCRIPTION_QOS
 from torque_calib_ros.nodes.robot_description import RobotDescription
 from torque_calib_ros.nodes.run import EXIT_INPUT_ERROR, run_node
 from torque_calib_ros.nodes.stamps import clock_seconds, time_message
@@ -61,7 +66,7 @@ def parameters(link_gravity=True):
         link_gravity_parameter(link_gravity),
         ParameterSpec('stale_timeout', 0.1, 'no output when the last joint state is '
                       'older than this [s].', read_only=False, limits=(1e-3, 60.0)),
-    )
+    ) + CONTACT_PARAMETERS
 
 
 class EstimatorNode(PairedInputs, Node):
@@ -69,8 +74,8 @@ class EstimatorNode(PairedInputs, Node):
     def __init__(self):
         super().__init__(NAME)
         self.exit_code = None
-        p = declare_parameters(
-            self, [s for s in parameters() if s.name != 'link_gravity'])
+        p = declare_parameters(self, [s for s in parameters() if s.name != 'link_gravity'
+                                      and s not in CONTACT_PARAMETERS])
         path = p['calibration_file']
         if not path:
             raise InputError('parameter calibration_file is required (the calibration YAML '
@@ -91,9 +96,10 @@ class EstimatorNode(PairedInputs, Node):
         self.estimator = None
         self.out = WrenchStamped()
         self.health = EstimatorHealth(clock_seconds(self.get_clock()))
-        self.pub = self.create_publisher(WrenchStamped, 'ee_wrench', qos_profile_sensor_data)
-        self.pub_diagnostics = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                                     DIAGNOSTICS_QOS_DEPTH)
+        self.pub = create_publisher(self, WrenchStamped, 'ee_wrench')
+        self.pub_diagnostics = create_publisher(self, DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                                DIAGNOSTICS_QOS_DEPTH)
+        self.contact = ContactOutput(self, self.calibration.ee_frame, self.pairing)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.robot_description = RobotDescription(
             self, p['robot_description'], p['urdf_file'], self._start)
@@ -118,10 +124,11 @@ class EstimatorNode(PairedInputs, Node):
         self.gauges.required = self.estimator.usable
         self.joints = JointStateReader(robot.joint_names, robot)
         self.out.header.frame_id = cal.ee_frame if p['frame'] == 'ee' else robot.base_frame
+        self.contact.start(self.estimator, self.out.header.frame_id)
         self.create_subscription(JointState, 'joint_states', self._on_joint_state,
-                                 qos_profile_sensor_data)
+                                 SUBSCRIPTION_QOS)
         self.create_subscription(self.gauges.message_type, 'gauges', self._on_gauges,
-                                 qos_profile_sensor_data)
+                                 SUBSCRIPTION_QOS)
         self.get_logger().info(
             f'{self.estimator.model} model, {len(self.estimator.usable)} of '
             f'{len(cal.sensors)} sensors, wrench ON the tool in {self.out.header.frame_id} '
@@ -131,6 +138,9 @@ class EstimatorNode(PairedInputs, Node):
         for param in params:
             if param.name == 'stale_timeout':
                 self.pairing.stale_timeout = param.value
+
+    def _joint_state_read(self, now, positions, velocities):
+        self.contact.joint_state(now, positions, velocities)
 
     def _on_gauges(self, msg):
         start = time.perf_counter()
@@ -155,7 +165,8 @@ class EstimatorNode(PairedInputs, Node):
                 self._drop(e, arrival, 'gauge message')
             return
         try:
-            estimate = self.estimator.estimate(joint.positions, readings)
+            estimate = self.estimator.estimate(joint.positions, readings,
+                                               self.contact.payload)
         except InputError as e:
             self._drop(MessageError('rejected by the estimator', str(e)), arrival,
                        'gauge message')
@@ -165,6 +176,7 @@ class EstimatorNode(PairedInputs, Node):
         f, m = out.wrench.force, out.wrench.torque
         f.x, f.y, f.z, m.x, m.y, m.z = estimate.wrench.tolist()
         self.pub.publish(out)
+        self.contact.estimated(out, stamp, arrival, joint.positions, readings, estimate)
         self.health.wrench_published(estimate, time.perf_counter() - start)
 
     def _publish_diagnostics(self):
@@ -175,7 +187,8 @@ class EstimatorNode(PairedInputs, Node):
             self.calibration.robot_fingerprint[:12], self.estimator is not None,
             None if latest is None else now - latest.arrival, self.pairing.stale_timeout,
             self.drops)
-        self.pub_diagnostics.publish(diagnostic_array([status], now))
+        contact = self.contact.status(now, f'{self.get_fully_qualified_name()}: zero and payload')
+        self.pub_diagnostics.publish(diagnostic_array([status, contact], now))
 
 
 def main(args=None):

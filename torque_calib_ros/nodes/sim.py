@@ -13,7 +13,6 @@ from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
@@ -24,6 +23,7 @@ from torque_calib_ros.nodes.messages import GaugeReader
 from torque_calib_ros.nodes.package_files import bundled_file
 from torque_calib_ros.nodes.parameters import (declare_parameters, ParameterSpec, parse_help,
                                                SYNC_PARAMETERS)
+from torque_calib_ros.nodes.qos import create_publisher
 from torque_calib_ros.nodes.remote_load import RemoteLoad
 from torque_calib_ros.nodes.robot_description import (ROBOT_DESCRIPTION_QOS,
                                                       ROBOT_DESCRIPTION_TOPIC,
@@ -115,16 +115,12 @@ class SimNode(Node):
         self.routine_done = False
         self._requested_routine = p['routine']
 
-        self.pub_joints = self.create_publisher(JointState, 'joint_states',
-                                                qos_profile_sensor_data)
-        self.pub_gauges = self.create_publisher(self.gauges.message_type, 'gauges',
-                                                qos_profile_sensor_data)
-        self.pub_truth = self.create_publisher(WrenchStamped, TRUE_WRENCH_TOPIC,
-                                               qos_profile_sensor_data)
-        self.pub_routine = self.create_publisher(String, ROUTINE_TOPIC,
-                                                 ROBOT_DESCRIPTION_QOS)
-        self.pub_urdf = self.create_publisher(String, ROBOT_DESCRIPTION_TOPIC,
-                                              ROBOT_DESCRIPTION_QOS)
+        self.pub_joints = create_publisher(self, JointState, 'joint_states')
+        self.pub_gauges = create_publisher(self, self.gauges.message_type, 'gauges')
+        self.pub_truth = create_publisher(self, WrenchStamped, TRUE_WRENCH_TOPIC)
+        self.pub_routine = create_publisher(self, String, ROUTINE_TOPIC, ROBOT_DESCRIPTION_QOS)
+        self.pub_urdf = create_publisher(self, String, ROBOT_DESCRIPTION_TOPIC,
+                                         ROBOT_DESCRIPTION_QOS)
         self.pub_urdf.publish(String(data=urdf))
         self.remote_load = RemoteLoad(self, p['calibrate_node'],
                                       lambda load, now: self.player.confirm_load(load, now))

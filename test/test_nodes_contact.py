@@ -1,0 +1,177 @@
+"""
+The estimator's real-arm features over DDS: QoS, ~/payload, zero, identification, filter.
+
+The quick tests use the oracle calibration at 100 Hz; the slow suite measures the issue's
+figures (tools/real_arm.py: a fitted calibration, 500 Hz) and checks each one.
+"""
+from conftest import ARM_URDF, SENSORS
+from geometry_msgs.msg import InertiaStamped, WrenchStamped
+import numpy as np
+import pytest
+from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, ReliabilityPolicy
+
+from torque_calib_ros.core.calibration_file import write_calibration
+from torque_calib_ros.nodes.qos import LATCHED_QOS
+from torque_calib_ros.tools import real_arm
+from torque_calib_ros.tools.arm_feed import ArmFeed, push_steps, SimulatedArm
+from torque_calib_ros.tools.orchestrate import NodeProcess, Session
+
+pytestmark = pytest.mark.ros
+
+STARTUP = 30.0
+WAIT = 10.0
+PAYLOAD = (0.25, [0.01, 0.02, 0.03])
+
+
+@pytest.fixture(scope='module')
+def running(tmp_path_factory):
+    """Start an estimator with the oracle calibration and a payload set, fed at 100 Hz."""
+    folder = tmp_path_factory.mktemp('contact')
+    arm = SimulatedArm(ARM_URDF, SENSORS)
+    calibration = str(folder / 'oracle.yaml')
+    write_calibration(calibration, arm.truth.oracle_calibration())
+    with NodeProcess('nodes.estimator', str(folder / 'estimator.log'), {
+            'calibration_file': calibration, 'urdf_file': str(ARM_URDF),
+            'gauge_type': 'joint_state', 'payload_mass': PAYLOAD[0],
+            'payload_com': PAYLOAD[1],
+            'qos_overrides./ee_wrench_filtered.publisher.reliability': 'best_effort'}) as node, \
+            Session('probe_contact') as session:
+        node.wait_for_log('wrench ON the tool', STARTUP)
+        feed = ArmFeed(session, arm, rate=100.0)
+        feed.wait_for_estimator(STARTUP)
+        feed.payload = (PAYLOAD[0], tuple(PAYLOAD[1]))
+        yield node, feed
+
+
+def test_a_default_and_a_best_effort_subscriber_both_receive_every_ee_wrench(running):
+    node, feed = running
+    session = feed.session
+    default, best_effort = [], []
+    # The everyday subscriptions a user, RViz or a controller would write.
+    session.node.create_subscription(WrenchStamped, 'ee_wrench', default.append, 10)
+    session.node.create_subscription(WrenchStamped, 'ee_wrench', best_effort.append,
+                                     qos_profile_sensor_data)
+    session.spin_until(lambda: len(session.node.get_subscriptions_info_by_topic(
+        '/ee_wrench')) >= 4, WAIT, 'the subscriptions')
+    before = feed.published(WAIT)
+    played = feed.play(push_steps(feed.arm.poses(3), 0.3, 0.7, 5.0, feed.arm.rng), 60.0)
+    published = feed.published(WAIT) - before
+    assert published >= 0.95 * played.ticks
+    assert len(default) == len(best_effort) == published
+    assert {m.header.frame_id for m in default} == {'tool0'}
+    # The payload (2.5 N) is compensated: the oracle calibration leaves the gauge noise.
+    assert played.force_rms() < 0.2
+
+
+def test_publishers_are_reliable_keep_last_and_take_qos_overrides(running):
+    node, feed = running
+    info = {topic: feed.session.node.get_publishers_info_by_topic(topic)[0].qos_profile
+            for topic in ('/ee_wrench', '/ee_wrench_filtered', '/estimator/payload')}
+    assert info['/ee_wrench'].reliability == ReliabilityPolicy.RELIABLE
+    assert info['/ee_wrench'].durability == DurabilityPolicy.VOLATILE
+    # Discovery does not carry history and depth: the override parameters say them.
+    overrides = [f'qos_overrides./ee_wrench.publisher.{p}' for p in ('history', 'depth')]
+    assert feed.get_parameters(*overrides) == ['keep_last', 10]
+    assert info['/ee_wrench_filtered'].reliability == ReliabilityPolicy.BEST_EFFORT
+    assert info['/estimator/payload'].durability == DurabilityPolicy.TRANSIENT_LOCAL
+
+
+def test_payload_topic_gives_a_late_subscriber_the_payload_in_force(running):
+    node, feed = running
+    session = feed.session
+    heard = []
+    session.node.create_subscription(InertiaStamped, '/estimator/payload', heard.append,
+                                     LATCHED_QOS)
+    session.spin_until(lambda: heard, WAIT, 'the latched payload')
+    assert heard[-1].header.frame_id == 'tool0'
+    assert heard[-1].inertia.m == PAYLOAD[0]
+    c = heard[-1].inertia.com
+    assert [c.x, c.y, c.z] == PAYLOAD[1]
+    # One set_parameters call changes both; ~/payload follows.
+    results = feed.set_parameters(payload_mass=0.5, payload_com=[0.0, 0.0, 0.1])
+    assert all(r.successful for r in results)
+    session.spin_until(lambda: heard[-1].inertia.m == 0.5, WAIT, 'the new payload')
+    assert heard[-1].inertia.com.z == 0.1
+    feed.set_parameters(payload_mass=PAYLOAD[0], payload_com=PAYLOAD[1])
+
+
+@pytest.mark.parametrize('values, reason', [
+    ({'payload_mass': -1.0}, 'payload_mass out of range'),
+    ({'payload_com': [0.0, 0.1]}, 'payload_com must be 3 finite numbers [x, y, z] in m'),
+    ({'payload_com': [float('nan'), 0.0, 0.0]}, 'got [nan, 0.0, 0.0]'),
+    ({'payload_mass': 'heavy'}, 'Wrong parameter type'),
+    ({'filter_cutoff': 0.0}, 'filter_cutoff out of range'),
+])
+def test_bad_payload_parameters_are_refused_with_the_reason(running, values, reason):
+    node, feed = running
+    result = feed.set_parameters(**values)[0]
+    assert not result.successful and reason in result.reason
+    assert feed.get_parameters('payload_mass', 'payload_com') == [PAYLOAD[0], PAYLOAD[1]]
+    assert node.alive()
+
+
+def test_services_refuse_on_stale_inputs_and_too_few_still_periods(running):
+    node, feed = running
+    feed.session.spin_for(0.3)   # nothing published: the inputs go stale
+    assert 'refused: the inputs are stale' in feed.call('zero').message
+    assert 'refused: the inputs are stale' in feed.call('identify_payload').message
+    assert 'Traceback' not in node.log()
+
+
+@pytest.fixture(scope='module')
+def figures(tmp_path_factory):
+    return real_arm.measure(str(tmp_path_factory.mktemp('real_arm')), log=lambda text: None)
+
+
+@pytest.mark.slow
+def test_every_ee_wrench_reaches_both_subscribers_at_500_hz(figures):
+    assert figures.published >= 0.95 * figures.ticks
+    # A loaded 2-core machine may make this process fall 10 messages behind for a moment:
+    # the keep-last depth of a default subscription, not a QoS mismatch.
+    assert figures.reliable >= 0.99 * figures.published
+    assert figures.best_effort >= 0.99 * figures.published
+    assert figures.filtered >= 0.99 * figures.published
+    assert figures.frames == {'tool0'}
+    assert figures.filter_error < 1e-9
+
+
+@pytest.mark.slow
+def test_payload_compensated_error_within_1_5x_of_no_payload(figures):
+    assert figures.unset_payload_rms > 5.0
+    assert figures.payload_rms < 1.5 * figures.baseline_rms
+
+
+@pytest.mark.slow
+def test_identified_payloads_within_2_percent_and_5_mm(figures):
+    assert len(figures.identified) == real_arm.IDENTIFY_CASES
+    for mass, com, fit_mass, fit_com, answer in figures.identified:
+        assert 'applied' in answer
+        assert abs(fit_mass - mass) < 0.02 * mass
+        assert np.linalg.norm(fit_com - com) < 0.005
+
+
+@pytest.mark.slow
+def test_zero_after_drift_restores_the_baseline(figures):
+    assert figures.drifted_rms > 10.0 * figures.drift_baseline_rms
+    assert figures.zeroed_rms < 1.5 * figures.drift_baseline_rms
+    assert 'payload 0.8 kg modelled' in figures.zero_answer
+
+
+@pytest.mark.slow
+def test_at_rest_check_warns_about_an_unset_payload_only(figures):
+    assert 'a payload not set' in figures.rest_warning
+    assert figures.rest_warning_with_payload_set == ''
+
+
+@pytest.mark.slow
+def test_bad_requests_are_refused_in_words(figures):
+    r = figures.refusals
+    assert r['zero while moving'].startswith('refused: the arm is moving')
+    assert r['identify while moving'].startswith('refused: the arm is moving')
+    assert r['zero with stale inputs'].startswith('refused: the inputs are stale')
+    assert 'out of range' in r['payload_mass := -1.0']
+    assert 'must be 3 finite numbers' in r['payload_com := [0.0, 0.0]']
+    assert 'must be 3 finite numbers' in r['payload_com := [nan, 0.0, 0.0]']
+    assert r['zero before any input'] == ('refused: no paired joint state and gauge sample '
+                                          'received yet')
+    assert r['identify before any input'] == r['zero before any input']

@@ -1,0 +1,207 @@
+"""
+The estimator's real-arm features: zero, payload, identification, filter, at-rest check.
+
+~/zero, payload_mass / payload_com and ~/payload, ~/identify_payload, ee_wrench_filtered
+and the at-rest diagnostics: ROS plumbing over core/ (tare, payload, still_periods, lowpass,
+rest_check). The node hands it every joint state and every estimate.
+"""
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from geometry_msgs.msg import InertiaStamped, WrenchStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.parameter import Parameter
+from std_srvs.srv import Trigger
+
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.lowpass import LowPass
+from torque_calib_ros.core.payload import (check_payload_com, check_payload_mass,
+                                           identify_payload, Payload, static_wrenches)
+from torque_calib_ros.core.rest_check import RestCheck
+from torque_calib_ros.core.still_periods import MIN_WINDOW_SAMPLES, StillPeriods
+from torque_calib_ros.core.tare import GaugeZero
+from torque_calib_ros.nodes.contact_parameters import CONTACT_PARAMETERS
+from torque_calib_ros.nodes.parameters import declare_parameters
+from torque_calib_ros.nodes.qos import create_publisher, LATCHED_QOS
+from torque_calib_ros.nodes.stamps import clock_seconds, time_message
+
+FILTERED_TOPIC = 'ee_wrench_filtered'
+PAYLOAD_TOPIC = '~/payload'
+
+
+class Refusal(Exception):
+    """A service request that cannot be served now; the text says why."""
+
+
+def fill_wrench(msg, wrench):
+    f, m = msg.wrench.force, msg.wrench.torque
+    f.x, f.y, f.z, m.x, m.y, m.z = (float(v) for v in wrench)
+
+
+class ContactOutput:
+    """Zero, payload, filter and at-rest check of one estimator node."""
+
+    def __init__(self, node, ee_frame, pairing):
+        self.node = node
+        self.ee_frame = ee_frame
+        self.pairing = pairing   # its stale_timeout also bounds the filter's gaps
+        p = declare_parameters(node, CONTACT_PARAMETERS)
+        self.p = p
+        self.payload = Payload(check_payload_mass(p['payload_mass']),
+                               tuple(check_payload_com(p['payload_com'])))
+        self.periods = StillPeriods(p['still_velocity'], p['zero_window'],
+                                    p['identify_periods'])
+        self.rest = RestCheck(p['rest_check_time'], p['rest_check_threshold'])
+        self.filter = LowPass(p['filter_cutoff'], pairing.stale_timeout)
+        self.estimator = None
+        self.zero = None
+        self.filtered = WrenchStamped()
+        node.add_on_set_parameters_callback(self._validate)
+        node.add_post_set_parameters_callback(self._apply)
+        self.pub_filtered = create_publisher(node, WrenchStamped, FILTERED_TOPIC)
+        self.pub_payload = create_publisher(node, InertiaStamped, PAYLOAD_TOPIC, LATCHED_QOS)
+        self._publish_payload()
+        node.create_service(Trigger, '~/zero', self._serve(self._zero))
+        node.create_service(Trigger, '~/identify_payload', self._serve(self._identify))
+
+    def start(self, estimator, frame_id):
+        self.estimator = estimator
+        self.zero = GaugeZero(estimator)
+        self.filtered.header.frame_id = frame_id
+
+    def joint_state(self, now, positions, velocities):
+        self.periods.joint_state(now, positions, velocities)
+
+    def estimated(self, out, stamp, arrival, positions, readings, estimate):
+        """One published ee_wrench `out` and its inputs: the rest of the outputs follow."""
+        self.periods.add(arrival, positions, readings)
+        self.rest.add(self.periods.still.still_since, estimate.wrench, estimate.covariance)
+        self.filter.max_gap = self.pairing.stale_timeout
+        smooth = self.filter.update(arrival if stamp is None else stamp, estimate.wrench)
+        self.filtered.header.stamp = out.header.stamp
+        fill_wrench(self.filtered, smooth)
+        self.pub_filtered.publish(self.filtered)
+
+    def _validate(self, params):
+        for param in params:
+            try:
+                if param.name == 'payload_mass':
+                    check_payload_mass(param.value)
+                elif param.name == 'payload_com':
+                    check_payload_com(param.value)
+            except InputError as e:
+                return SetParametersResult(successful=False, reason=str(e))
+        return SetParametersResult(successful=True)
+
+    def _apply(self, params):
+        changed = False
+        for param in params:
+            if param.name == 'payload_mass':
+                self.payload = Payload(float(param.value), self.payload.com)
+                changed = True
+            elif param.name == 'payload_com':
+                self.payload = Payload(self.payload.mass, tuple(float(c) for c in param.value))
+                changed = True
+            elif param.name == 'filter_cutoff':
+                self.filter.cutoff_hz = param.value
+            elif param.name == 'apply_identified_payload':
+                self.p[param.name] = param.value
+        if changed:
+            self.rest.restart()
+            self._publish_payload()
+            self.node.get_logger().info(f'payload now {self.payload.mass:.4g} kg at '
+                                        f'{list(self.payload.com)} m ({self.ee_frame})')
+
+    def _publish_payload(self):
+        msg = InertiaStamped()
+        msg.header.stamp = time_message(clock_seconds(self.node.get_clock()))
+        msg.header.frame_id = self.ee_frame
+        msg.inertia.m = self.payload.mass
+        c = msg.inertia.com
+        c.x, c.y, c.z = self.payload.com
+        self.pub_payload.publish(msg)
+
+    def _serve(self, handler):
+        def serve(request, response):
+            try:
+                response.message = handler()
+                response.success = True
+            except Refusal as e:
+                response.success, response.message = False, f'refused: {e}'
+            self.node.get_logger().info(response.message)
+            return response
+        return serve
+
+    def _check_at_rest(self, what):
+        if self.estimator is None:
+            raise Refusal('no robot model yet (waiting for robot_description)')
+        last = self.periods.last_sample
+        if last is None:
+            raise Refusal('no paired joint state and gauge sample received yet')
+        age = clock_seconds(self.node.get_clock()) - last
+        if age > self.pairing.stale_timeout:
+            raise Refusal(f'the inputs are stale: the last paired sample is {age:.3f} s old '
+                          f'(stale_timeout {self.pairing.stale_timeout:g} s)')
+        still = self.periods.still
+        if still.still_since is None:
+            raise Refusal(f'the arm is moving ({still.speed:.3g} rad/s, still_velocity '
+                          f'{still.still_velocity:g}): {what}')
+
+    def _zero(self):
+        self._check_at_rest('hold it still without contact and call again')
+        window = self.periods.recent()
+        window_s = self.p['zero_window']
+        if window is None:
+            still_for = self.periods.still_for(clock_seconds(self.node.get_clock()))
+            raise Refusal(f'the arm has been still for only {still_for:.2f} s; zero_window '
+                          f'is {window_s:g} s: call again when it has been still that long')
+        if window.count < MIN_WINDOW_SAMPLES:
+            raise Refusal(f'only {window.count} paired samples in the last {window_s:g} s '
+                          f'(at least {MIN_WINDOW_SAMPLES} needed)')
+        try:
+            self.zero.zero(window.positions, window.readings, self.payload)
+        except InputError as e:
+            raise Refusal(str(e)) from None
+        self.rest.restart()
+        return (f'zeroed on {window.count} samples over {window.end - window.start:.2f} s at '
+                f'rest, payload {self.payload.mass:g} kg modelled; offsets from the '
+                f'calibration [gauge units]: {self.zero.text()}')
+
+    def _identify(self):
+        self._check_at_rest('call it at rest, after the last still pose')
+        if self.estimator.force_only:
+            raise Refusal('force_only estimates no moment, so the centre of mass cannot be '
+                          'identified: restart without force_only')
+        try:
+            fit = identify_payload(*static_wrenches(self.estimator,
+                                                    self.periods.recent_periods()))
+        except InputError as e:
+            raise Refusal(str(e)) from None
+        text = fit.text()
+        if not self.p['apply_identified_payload']:
+            return text + '; not applied (apply_identified_payload is false)'
+        results = self.node.set_parameters([
+            Parameter('payload_mass', value=fit.mass),
+            Parameter('payload_com', value=[float(c) for c in fit.com])])
+        refused = [r.reason for r in results if not r.successful]
+        if refused:
+            return text + '; not applied: ' + '; '.join(refused)
+        return text + '; applied to payload_mass and payload_com'
+
+    def status(self, now, name):
+        """Return the zero, the payload and the at-rest check as one DiagnosticStatus."""
+        still_since = self.periods.still.still_since
+        finding = self.rest.finding(now, still_since)
+        level, message = DiagnosticStatus.OK, f'payload {self.payload.mass:g} kg'
+        if finding is not None:
+            level, message = DiagnosticStatus.WARN, finding.text()
+        values = {
+            'payload_mass_kg': f'{self.payload.mass:.6g}',
+            'payload_com_m': str(list(self.payload.com)),
+            'zero_offsets': (self.zero.text() if self.zero is not None
+                             and self.zero.offsets.any() else 'none (calibration biases)'),
+            'still_for_s': f'{self.periods.still_for(now):.2f}',
+            'still_periods': len(self.periods.recent_periods()),
+            'rest_wrench_sigma': f'{self.rest.distance():.3g}',
+        }
+        return DiagnosticStatus(level=level, name=name, message=message,
+                                hardware_id=self.ee_frame,
+                                values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
