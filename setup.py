@@ -18,6 +18,7 @@ setup(
         (os.path.join('share', package_name, 'config', 'example'),
             sorted(p for p in glob('config/example/*') if os.path.isfile(p))),
         (os.path.join('share', package_name, 'urdf'), sorted(glob('urdf/*.urdf'))),
+        (os.path.join('share', package_name, 'launch'), sorted(glob('launch/*.launch.xml'))),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -1,0 +1,31 @@
+<?xml version="1.0"?>
+<!-- The estimator on a real arm: the external wrench on the tool on ee_wrench.
+     ros2 launch torque_calib_ros estimator.launch.xml calibration_file:=my_arm.yaml \
+         gauges_topic:=/my_driver/torque_raw -->
+<launch>
+  <arg name="calibration_file" description="calibration YAML written by the calibrate node or fit (required)"/>
+  <arg name="urdf_file" default="" description="URDF of the robot; empty: take it from the robot_description topic"/>
+  <arg name="robot_description_topic" default="robot_description" description="topic serving the URDF (transient local, as robot_state_publisher)"/>
+  <arg name="gauges_topic" default="gauges" description="the raw gauge readings"/>
+  <arg name="joint_states_topic" default="joint_states" description="sensor_msgs/JointState of the arm"/>
+  <arg name="gauge_type" default="array" description="array (Float64MultiArray in the sensor order) or joint_state"/>
+  <arg name="namespace" default="" description="namespace of the node and its topics"/>
+  <arg name="params_file" default="$(find-pkg-share torque_calib_ros)/config/estimator.params.yaml" description="parameter file (ROS format); the arguments above override it"/>
+
+  <node pkg="torque_calib_ros" exec="estimator" name="estimator" namespace="$(var namespace)" output="screen" if="$(eval &quot;'$(var urdf_file)' != ''&quot;)">
+    <param from="$(var params_file)"/>
+    <param name="calibration_file" value="$(var calibration_file)"/>
+    <param name="urdf_file" value="$(var urdf_file)"/>
+    <param name="gauge_type" value="$(var gauge_type)"/>
+    <remap from="gauges" to="$(var gauges_topic)"/>
+    <remap from="joint_states" to="$(var joint_states_topic)"/>
+  </node>
+  <node pkg="torque_calib_ros" exec="estimator" name="estimator" namespace="$(var namespace)" output="screen" unless="$(eval &quot;'$(var urdf_file)' != ''&quot;)">
+    <param from="$(var params_file)"/>
+    <param name="calibration_file" value="$(var calibration_file)"/>
+    <param name="gauge_type" value="$(var gauge_type)"/>
+    <remap from="gauges" to="$(var gauges_topic)"/>
+    <remap from="joint_states" to="$(var joint_states_topic)"/>
+    <remap from="robot_description" to="$(var robot_description_topic)"/>
+  </node>
+</launch>
