@@ -54,6 +54,7 @@ class Played:
     filtered: dict        # stamp -> ee_wrench_filtered [f; m]
     truth: dict           # stamp -> true contact force (ee axes) of the ticks at rest
     frames: set           # header.frame_id seen on ee_wrench and ee_wrench_filtered
+    sent: set             # stamps of every tick published
 
     def force_rms(self, received=None):
         received = self.reliable if received is None else received
@@ -127,6 +128,7 @@ class ArmFeed:
         self.drift = np.zeros(len(arm.layout.names))
         self.positions = arm.poses(1)[0]
         self._truth = {}
+        self._sent = set()
         self._plan = []
         self._timer = None
         self._ticks = 0
@@ -157,7 +159,8 @@ class ArmFeed:
         Every tick's gauges are computed first, so the timer only publishes: this process
         then keeps up with its subscriptions too.
         """
-        for store in (self._reliable, self._best_effort, self._filtered, self.frames):
+        for store in (self._reliable, self._best_effort, self._filtered, self.frames,
+                      self._sent):
             store.clear()
         self._truth = {}
         player = RoutinePlayer(steps, self.positions, 0.0)
@@ -194,7 +197,8 @@ class ArmFeed:
             self._stop()
         self.session.spin_for(TAIL)
         return Played(self._ticks, dict(self._reliable), dict(self._best_effort),
-                      dict(self._filtered), dict(self._truth), set(self.frames))
+                      dict(self._filtered), dict(self._truth), set(self.frames),
+                      set(self._sent))
 
     def _stop(self):
         if self._timer is not None:
@@ -208,6 +212,7 @@ class ArmFeed:
         positions, velocities, gauges, contact = self._plan[self._ticks]
         self._ticks += 1
         stamp = time_message(clock_seconds(self.session.node.get_clock()))
+        self._sent.add(stamp_key(stamp))
         if contact is not None:
             self._truth[stamp_key(stamp)] = contact
         joints = JointState(name=self.arm.robot.joint_names, position=positions,

@@ -9,6 +9,7 @@ gauges drift, and the refusals of bad input. About three minutes on 2 cores.
 """
 import argparse
 from dataclasses import dataclass, field
+import json
 import math
 import os
 import sys
@@ -24,6 +25,7 @@ from torque_calib_ros.nodes.package_files import bundled_file
 from torque_calib_ros.sim.routine import Hold, Move
 from torque_calib_ros.tools.arm_feed import ArmFeed, push_steps, SimulatedArm, still_steps
 from torque_calib_ros.tools.orchestrate import NodeProcess, private_domain, Session
+from torque_calib_ros.tools.wrench_listener import READY
 
 RATE = 500.0             # Hz of joint states and gauges
 STARTUP = 30.0           # s for the estimator process to come up
@@ -41,12 +43,17 @@ ZERO_HOLD = 3.0          # s still without contact, ~/zero called after 1 s of i
 REST_HOLD = 5.0          # s at rest, longer than the at-rest check's default 3 s
 DEFAULTS = {s.name: s.default for s in CONTACT_PARAMETERS}
 STALE_TIMEOUT = 0.1      # s, the estimator's default
+# Samples after which a difference in the filter's past has decayed below 1e-9 of itself
+# (10 Hz at 500 Hz: 0.88 per sample).
+FILTER_MEMORY = 200
 
 
 @dataclass
 class Figures:
     ticks: int = 0
     published: int = 0                    # ee_wrench the estimator published in the run
+    listener_default: int = 0             # of those, received by the listener process's
+    listener_best_effort: int = 0         # default-QoS and best-effort subscriptions
     reliable: int = 0
     best_effort: int = 0
     baseline_rms: float = math.nan        # N, no payload
@@ -61,6 +68,7 @@ class Figures:
     frames: set = field(default_factory=set)
     filtered: int = 0                     # ee_wrench_filtered messages of the first run
     filter_error: float = math.nan        # largest |filtered - LowPass(ee_wrench)|
+    filter_compared: int = 0              # over this many samples
     rest_warning: str = ''                # at rest, payload hanging but not set
     rest_warning_with_payload_set: str = ''
 
@@ -84,17 +92,23 @@ def filter_error(played):
     """
     Largest difference between ee_wrench_filtered and the filter applied here to ee_wrench.
 
-    The raw stream of both subscriptions together, so that one missed here does not make
-    the reference differ.
+    Compared where the raw samples before were all heard here: after one is missed, the
+    reference differs from what the estimator filtered until that sample has decayed away
+    (FILTER_MEMORY samples).
     """
     raw = {**played.best_effort, **played.reliable}
     oracle = LowPass(DEFAULTS['filter_cutoff'], STALE_TIMEOUT)
-    worst = 0.0
-    for key in sorted(raw):
+    worst, clean, compared = 0.0, 0, 0
+    for key in sorted(played.sent):
+        if key not in raw:
+            clean = 0
+            continue
         expected = oracle.update(key[0] + key[1] * 1e-9, raw[key])
-        if key in played.filtered:
+        clean += 1
+        if clean > FILTER_MEMORY and key in played.filtered:
             worst = max(worst, float(np.max(np.abs(played.filtered[key] - expected))))
-    return worst
+            compared += 1
+    return worst, compared
 
 
 def rest_warning(feed):
@@ -104,6 +118,15 @@ def rest_warning(feed):
     warnings = [s.message for s in feed.statuses('zero and payload', start)
                 if s.level == DiagnosticStatus.WARN]
     return warnings[-1] if warnings else ''
+
+
+def listened(listener, path, played):
+    """Stop the listener process; -> how many of the run's ee_wrench each subscription got."""
+    listener.stop()
+    with open(path, encoding='utf-8') as f:
+        heard = json.load(f)
+    return [len({tuple(k) for k in heard[kind]} & played.sent)
+            for kind in ('default', 'best_effort')]
 
 
 def identify(feed, arm, mass, com, figures):
@@ -144,30 +167,40 @@ def measure(folder, seed=0, log=print):
     parameters = {'calibration_file': calibration, 'urdf_file': bundled_file('urdf', 'arm6.urdf'),
                   'gauge_type': 'joint_state'}
     figures = Figures()
+    heard = os.path.join(folder, 'listener.json')
     with NodeProcess('nodes.estimator', os.path.join(folder, 'estimator.log'),
                      parameters) as node, \
             NodeProcess('nodes.estimator', os.path.join(folder, 'estimator_fresh.log'),
                         parameters, ros_args=['-r', '__ns:=/fresh']) as fresh, \
+            NodeProcess('tools.wrench_listener', os.path.join(folder, 'listener.log'),
+                        args=['--out', heard]) as listener, \
             Session('real_arm') as session:
         node.wait_for_log('wrench ON the tool', STARTUP)
         fresh.wait_for_log('wrench ON the tool', STARTUP)
+        listener.wait_for_log(READY, STARTUP)
         feed = ArmFeed(session, arm, RATE)
         feed.wait_for_estimator(STARTUP)
+        session.spin_until(lambda: len(session.node.get_subscriptions_info_by_topic(
+            '/ee_wrench')) >= 4, STARTUP, 'the listener subscribing')
         pushes = push_steps(arm.poses(PUSH_POSES), MOVE_TIME, PUSH_TIME, MAX_FORCE, arm.rng)
         published = feed.published(STARTUP)
         played = feed.play(pushes, timeout_for(pushes))
         figures.published = feed.published(STARTUP) - published
+        figures.listener_default, figures.listener_best_effort = listened(listener, heard,
+                                                                          played)
         figures.ticks, figures.reliable = played.ticks, len(played.reliable)
         figures.best_effort = len(played.best_effort)
         figures.baseline_rms = played.force_rms()
         figures.frames = played.frames
         figures.filtered = len(played.filtered)
-        figures.filter_error = filter_error(played)
+        figures.filter_error, figures.filter_compared = filter_error(played)
         log(f'no payload: {played.ticks} gauge samples sent, {figures.published} ee_wrench '
-            f'published, {figures.reliable} received on the default-QoS subscription, '
-            f'{figures.best_effort} best effort, {figures.filtered} ee_wrench_filtered; force '
-            f'RMS {figures.baseline_rms:.4f} N; filtered vs the filter here: '
-            f'{figures.filter_error:.2g}')
+            f'published; received by a listener process: {figures.listener_default} with '
+            f'default QoS, {figures.listener_best_effort} best effort; here (with the arm): '
+            f'{figures.reliable} default QoS, {figures.best_effort} best effort, '
+            f'{figures.filtered} ee_wrench_filtered; force RMS {figures.baseline_rms:.4f} N; '
+            f'ee_wrench_filtered vs the filter here: {figures.filter_error:.2g} at most over '
+            f'{figures.filter_compared} samples')
 
         feed.payload = PAYLOAD
         figures.unset_payload_rms = feed.play(pushes, timeout_for(pushes)).force_rms()
@@ -182,8 +215,10 @@ def measure(folder, seed=0, log=print):
 
         for mass, com in identify_cases(np.random.default_rng([seed, 7])):
             identify(feed, arm, mass, com, figures)
-            log(f'identify {mass:.3f} kg at {np.round(com, 4).tolist()}: '
-                f'{figures.identified[-1][-1]}')
+            _, _, fit_mass, fit_com, answer = figures.identified[-1]
+            log(f'identify {mass:.3f} kg at {np.round(com, 4).tolist()} m: mass error '
+                f'{100 * (fit_mass - mass) / mass:+.2f} %, CoM error '
+                f'{1000 * np.linalg.norm(fit_com - com):.2f} mm ({answer})')
 
         feed.payload = PAYLOAD
         feed.set_parameters(payload_mass=PAYLOAD[0], payload_com=list(PAYLOAD[1]))
@@ -204,6 +239,8 @@ def measure(folder, seed=0, log=print):
         refusals(feed, arm, pushes, figures, '/fresh/estimator')
         for what, text in figures.refusals.items():
             log(f'{what}: {text}')
+        log('load average (1, 5, 15 min) at the end: '
+            + ', '.join(f'{v:.1f}' for v in os.getloadavg()) + f' on {os.cpu_count()} cores')
         if 'Traceback' in node.log() + fresh.log():
             raise RuntimeError(f'the estimator logged a traceback: {node.log_path}')
     return figures
