@@ -1,19 +1,20 @@
 """
-The estimator's real-arm features over DDS: QoS, ~/payload, zero, identification, filter.
+The estimator's real-arm features over DDS: QoS, ~/payload, identification, refusals.
 
-The quick tests use the oracle calibration at 100 Hz; the slow suite measures the issue's
-figures (tools/real_arm.py: a fitted calibration, 500 Hz) and checks each one.
+The oracle calibration, fed at 100 Hz; the figures at 500 Hz with a fitted calibration are
+in test_tools_real_arm.py.
 """
+import re
+
 from conftest import ARM_URDF, SENSORS
 from geometry_msgs.msg import InertiaStamped, WrenchStamped
-import numpy as np
 import pytest
 from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, ReliabilityPolicy
 
 from torque_calib_ros.core.calibration_file import write_calibration
 from torque_calib_ros.nodes.qos import LATCHED_QOS
-from torque_calib_ros.tools import real_arm
-from torque_calib_ros.tools.arm_feed import ArmFeed, push_steps, SimulatedArm
+from torque_calib_ros.sim.routine import Hold
+from torque_calib_ros.tools.arm_feed import ArmFeed, push_steps, SimulatedArm, still_steps
 from torque_calib_ros.tools.orchestrate import NodeProcess, Session
 
 pytestmark = pytest.mark.ros
@@ -55,7 +56,7 @@ def test_a_default_and_a_best_effort_subscriber_both_receive_every_ee_wrench(run
         '/ee_wrench')) >= 4, WAIT, 'the subscriptions')
     before = feed.published(WAIT)
     played = feed.play(push_steps(feed.arm.poses(3), 0.3, 0.7, 5.0, feed.arm.rng), 60.0)
-    published = feed.published(WAIT) - before
+    published = feed.published(WAIT, after=max(played.sent)) - before
     assert published >= 0.95 * played.ticks
     assert len(default) == len(best_effort) == published
     assert {m.header.frame_id for m in default} == {'tool0'}
@@ -110,69 +111,26 @@ def test_bad_payload_parameters_are_refused_with_the_reason(running, values, rea
     assert node.alive()
 
 
-def test_services_refuse_on_stale_inputs_and_too_few_still_periods(running):
+def test_identify_without_applying_leaves_the_payload_parameters(running):
+    node, feed = running
+    assert feed.set_parameters(apply_identified_payload=False)[0].successful
+    # As many poses as identify_periods: the still periods of the pushes before had contact.
+    steps = still_steps(feed.arm.poses(8), 0.3, 0.7)
+    feed.start(steps + [Hold(2.0)])
+    feed.wait_until(8 * 1.0, 60.0)
+    answer = feed.call('identify_payload')
+    feed.finish(60.0)
+    assert answer.success, answer.message
+    mass = float(re.match(r'mass (\S+) \+- ', answer.message).group(1))
+    assert mass == pytest.approx(PAYLOAD[0], rel=0.02)
+    assert answer.message.endswith('not applied (apply_identified_payload is false)')
+    assert feed.get_parameters('payload_mass', 'payload_com') == [PAYLOAD[0], PAYLOAD[1]]
+    feed.set_parameters(apply_identified_payload=True)
+
+
+def test_services_refuse_on_stale_inputs(running):
     node, feed = running
     feed.session.spin_for(0.3)   # nothing published: the inputs go stale
     assert 'refused: the inputs are stale' in feed.call('zero').message
     assert 'refused: the inputs are stale' in feed.call('identify_payload').message
     assert 'Traceback' not in node.log()
-
-
-@pytest.fixture(scope='module')
-def figures(tmp_path_factory):
-    return real_arm.measure(str(tmp_path_factory.mktemp('real_arm')), log=lambda text: None)
-
-
-@pytest.mark.slow
-def test_ee_wrench_reaches_both_subscribers_at_500_hz(figures):
-    assert figures.published >= 0.9 * figures.ticks
-    # Both subscriptions match (a mismatch gets nothing). On a loaded 2-core machine a
-    # subscriber may fall more than its depth behind for a moment and lose the oldest
-    # samples: keep-last, not QoS; the quick test above asserts every one at 100 Hz.
-    for received in (figures.listener_default, figures.listener_best_effort,
-                     figures.reliable, figures.best_effort, figures.filtered):
-        assert received >= 0.95 * figures.published
-    assert figures.frames == {'tool0'}
-    assert figures.filter_error < 1e-9 and figures.filter_compared > 1000
-
-
-@pytest.mark.slow
-def test_payload_compensated_error_within_1_5x_of_no_payload(figures):
-    assert figures.unset_payload_rms > 5.0
-    assert figures.payload_rms < 1.5 * figures.baseline_rms
-
-
-@pytest.mark.slow
-def test_identified_payloads_within_2_percent_and_5_mm(figures):
-    assert len(figures.identified) == real_arm.IDENTIFY_CASES
-    for mass, com, fit_mass, fit_com, answer in figures.identified:
-        assert 'applied' in answer
-        assert abs(fit_mass - mass) < 0.02 * mass
-        assert np.linalg.norm(fit_com - com) < 0.005
-
-
-@pytest.mark.slow
-def test_zero_after_drift_restores_the_baseline(figures):
-    assert figures.drifted_rms > 10.0 * figures.drift_baseline_rms
-    assert figures.zeroed_rms < 1.5 * figures.drift_baseline_rms
-    assert 'payload 0.8 kg modelled' in figures.zero_answer
-
-
-@pytest.mark.slow
-def test_at_rest_check_warns_about_an_unset_payload_only(figures):
-    assert 'a payload not set' in figures.rest_warning
-    assert figures.rest_warning_with_payload_set == ''
-
-
-@pytest.mark.slow
-def test_bad_requests_are_refused_in_words(figures):
-    r = figures.refusals
-    assert r['zero while moving'].startswith('refused: the arm is moving')
-    assert r['identify while moving'].startswith('refused: the arm is moving')
-    assert r['zero with stale inputs'].startswith('refused: the inputs are stale')
-    assert 'out of range' in r['payload_mass := -1.0']
-    assert 'must be 3 finite numbers' in r['payload_com := [0.0, 0.0]']
-    assert 'must be 3 finite numbers' in r['payload_com := [nan, 0.0, 0.0]']
-    assert r['zero before any input'] == ('refused: no paired joint state and gauge sample '
-                                          'received yet')
-    assert r['identify before any input'] == r['zero before any input']

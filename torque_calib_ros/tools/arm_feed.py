@@ -231,19 +231,31 @@ class ArmFeed:
             Parameter(name, value=value).to_parameter_msg() for name, value in values.items()])
         return self.session.call(self.parameters, request, SERVICE_TIMEOUT).results
 
-    def published(self, timeout):
-        """Return the estimator's count of published ee_wrench, from its next /diagnostics."""
+    def published(self, timeout, after=None):
+        """
+        Return the estimator's count of published ee_wrench, from its /diagnostics.
+
+        From the first report stamped more than TAIL after the stamp key `after` (so every
+        output of the ticks up to then is counted), or the next one.
+        """
         start = len(self.diagnostics)
-        name = f'{self.estimator}: external wrench'
-        self.session.spin_until(lambda: self.statuses('external wrench', start), timeout,
-                                f'diagnostics {name!r}')
-        last = self.statuses('external wrench', start)[-1]
-        return int({kv.key: kv.value for kv in last.values}['published'])
+        later = None if after is None else after[0] + after[1] * 1e-9 + TAIL
+
+        def report():
+            found = [s for d in self.diagnostics[start:] if later is None
+                     or d.header.stamp.sec + d.header.stamp.nanosec * 1e-9 > later
+                     for s in self.named(d, 'external wrench')]
+            return found[-1] if found else None
+        self.session.spin_until(report, timeout, f'diagnostics of {self.estimator}')
+        return int({kv.key: kv.value for kv in report().values}['published'])
+
+    def named(self, array, suffix):
+        """Return the statuses of this estimator named '<node>: <suffix>' in one array."""
+        return [s for s in array.status if s.name == f'{self.estimator}: {suffix}']
 
     def statuses(self, suffix, start=0):
         """Return this estimator's statuses named '<node>: <suffix>', from index `start`."""
-        name = f'{self.estimator}: {suffix}'
-        return [s for d in self.diagnostics[start:] for s in d.status if s.name == name]
+        return [s for d in self.diagnostics[start:] for s in self.named(d, suffix)]
 
     def get_parameters(self, *names):
         answer = self.session.call(self.get_client, GetParameters.Request(names=list(names)),

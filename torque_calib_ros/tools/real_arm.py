@@ -185,7 +185,7 @@ def measure(folder, seed=0, log=print):
         pushes = push_steps(arm.poses(PUSH_POSES), MOVE_TIME, PUSH_TIME, MAX_FORCE, arm.rng)
         published = feed.published(STARTUP)
         played = feed.play(pushes, timeout_for(pushes))
-        figures.published = feed.published(STARTUP) - published
+        figures.published = feed.published(STARTUP, after=max(played.sent)) - published
         figures.listener_default, figures.listener_best_effort = listened(listener, heard,
                                                                           played)
         figures.ticks, figures.reliable = played.ticks, len(played.reliable)
