@@ -37,6 +37,16 @@
     # model ~/compute chooses: auto picks the one with the lower held-out force error. One of:
     # auto, actual_frame, compliance. (changeable at run time)
     model: 'auto'
+    # identify: ~/compute fits the links' mass and CoM with the sensors when the samples can
+    # (unloaded plus the weight at two or more points); urdf: keep the URDF inertials. One of:
+    # identify, urdf. (changeable at run time)
+    link_inertia: 'identify'
+    # one sigma of the prior on each link mass, relative to the URDF. (range 1e-06..1.0,
+    # changeable at run time)
+    mass_prior: 0.2
+    # one sigma of the prior on each link CoM coordinate [m]. (range 1e-06..0.5, changeable at
+    # run time)
+    com_prior: 0.02
     # take a sample whenever the joints have been still for still_time. (changeable at run time)
     auto_capture: true
     # joints still this long make a still period [s]. (range 0.0..600.0, read only)
@@ -48,3 +58,6 @@
     average_window: 0.3
     # ~/compute refuses with fewer samples. (range 12..1000000000, read only)
     min_samples: 12
+    # ~/compute also writes a report PNG beside output_file (<output>.report.png: residuals,
+    # crosstalk, predicted vs measured). (changeable at run time)
+    write_report: true
