@@ -37,6 +37,7 @@ class SensorCalibration:
     residual_rms_actual_frame: Optional[float] = None
     note: Optional[str] = None                 # a limit of an identifiable sensor's fit
     bias_actual_frame: Optional[float] = None  # bias of the 5-parameter fit
+    reading_range: Optional[np.ndarray] = None  # (2,) lowest, highest gauge in the samples
 
 
 @dataclass
@@ -97,6 +98,8 @@ def _sensor_document(s):
     doc['residual_rms_actual_frame'] = (None if s.residual_rms_actual_frame is None
                                         else float(s.residual_rms_actual_frame))
     doc['rank'] = int(s.rank)
+    if s.reading_range is not None:
+        doc['reading_range'] = _floats(s.reading_range)
     return doc
 
 
@@ -193,7 +196,8 @@ def _read_sensor(doc, where):
     s = SensorCalibration(spec=spec, identifiable=identifiable,
                           reason=r.get('reason', str, optional=True),
                           residual_rms=_positive(r, 'residual_rms'),
-                          rank=int(r.get('rank', 'number')))
+                          rank=int(r.get('rank', 'number')),
+                          reading_range=r.vector_n('reading_range', 2, optional=True))
     if not identifiable:
         return s
     s.note = r.get('note', str, optional=True)

@@ -21,11 +21,25 @@ DEFAULT_MAX_CONDITION = 1e3
 
 
 @dataclass
+class LinearSystem:
+    """A F = y of one sample (a row per usable sensor), F at the ee in base axes."""
+
+    kin: object
+    a: np.ndarray            # (m, n), n = 3 with force_only
+    y: np.ndarray            # (m,)
+    sigma: np.ndarray        # (m,) noise of each row
+
+
+@dataclass
 class WrenchEstimate:
     wrench: np.ndarray       # (6,) [f; m] ON the tool in the requested axes and reference
     covariance: np.ndarray   # (6, 6) same axes
     condition: float         # geometric (see geometric_condition), before damping
     damped: bool
+    system: LinearSystem = None       # what was solved, for the fault monitor
+    active: np.ndarray = None         # (m,) bool: the rows used
+    solution: np.ndarray = None       # (n,) F in base axes, before any change of frame
+    solution_covariance: np.ndarray = None   # (n, n)
 
 
 def actual_frame_jacobian(axis_direction, axis_point, ee_position):
@@ -120,6 +134,8 @@ class WrenchEstimator:
             if model == NOMINAL:
                 self.rows[:, :5] = 0.0
             self.sigma = np.array([s.residual_rms for s in used])
+        # Gauge units whatever the model: what the fault monitor's per-gauge checks compare to.
+        self.gauge_noise = np.array([s.residual_rms for s in used])
         if not np.all(self.sigma > 0):
             raise InputError('every sensor needs a positive residual_rms (its noise level)')
         kin = self.loads.evaluate(robot.configuration(np.zeros(len(robot.joint_names))))
@@ -161,19 +177,33 @@ class WrenchEstimator:
             raise InputError('gauge readings contain NaN or inf')
         return positions, readings
 
-    def estimate(self, positions, readings):
+    def linear_system(self, positions, readings):
+        """Check one sample and build its LinearSystem (every usable sensor's row)."""
         positions, readings = self.check_inputs(positions, readings)
         kin = self.loads.evaluate(self.robot.configuration(positions))
         a, y = self.system(kin, readings)
+        return LinearSystem(kin, a[:, :3] if self.force_only else a, y, self.sigma)
+
+    def estimate(self, positions, readings, active=None):
+        """Wrench from one sample; `active` (bool per usable sensor) masks excluded rows."""
+        return self.solve(self.linear_system(positions, readings), active)
+
+    def solve(self, system, active=None):
+        """Weighted solve of `system` on the active rows (all when None)."""
+        kin = system.kin
+        active = np.ones(len(system.y), dtype=bool) if active is None else active
+        a, y, sigma = system.a[active], system.y[active], system.sigma[active]
         if self.force_only:
-            cond = geometric_condition(a[:, :3], 1.0)
-            f, cov3, damped = solve_weighted(a[:, :3], y, self.sigma, cond, self.max_condition)
+            cond = geometric_condition(a, 1.0)
+            f, cov3, damped = solve_weighted(a, y, sigma, cond, self.max_condition)
+            x, x_cov = f, cov3
             wrench = np.concatenate([f, np.zeros(3)])
             cov = np.zeros((6, 6))
             cov[:3, :3] = cov3
         else:
             cond = geometric_condition(a, self._column_scale)
-            wrench, cov, damped = solve_weighted(a, y, self.sigma, cond, self.max_condition)
+            wrench, cov, damped = solve_weighted(a, y, sigma, cond, self.max_condition)
+            x, x_cov = wrench, cov
         if self.frame == 'ee':
             rot = np.zeros((6, 6))
             rot[:3, :3] = rot[3:, 3:] = kin.ee_rotation.T
@@ -183,4 +213,4 @@ class WrenchEstimator:
             shift = np.eye(6)
             shift[3:, :3] = skew_stack(kin.ee_position[None, :])[0]
             wrench, cov = shift @ wrench, shift @ cov @ shift.T
-        return WrenchEstimate(wrench, cov, cond, damped)
+        return WrenchEstimate(wrench, cov, cond, damped, system, active, x, x_cov)

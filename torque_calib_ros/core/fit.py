@@ -97,6 +97,9 @@ def fit_sensor(spec, loads, readings):
 def _calibration(robot, load_model, loads, samples, link_gravity, model):
     sensors = [fit_sensor(spec, loads[:, k], samples.readings[:, k])
                for k, spec in enumerate(load_model.layout.sensors)]
+    for k, s in enumerate(sensors):
+        # The fault monitor's saturation check compares live readings to this range.
+        s.reading_range = np.array([samples.readings[:, k].min(), samples.readings[:, k].max()])
     return Calibration(model=model, robot_fingerprint=robot.fingerprint,
                        base_frame=robot.base_frame, ee_frame=load_model.layout.ee_frame,
                        gravity=robot.gravity.copy(), link_gravity=link_gravity,

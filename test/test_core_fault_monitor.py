@@ -1,0 +1,175 @@
+"""Fault monitor against known truth: a simulated arm at 500 Hz, moving and pushed."""
+import dataclasses
+import math
+
+from conftest import ARM_URDF, SENSORS
+import numpy as np
+import pytest
+
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.estimation import WrenchEstimator
+from torque_calib_ros.core.fault_monitor import (chi2_threshold, FaultMonitor,
+                                                 MonitorSettings)
+from torque_calib_ros.core.fit import fit_calibration
+from torque_calib_ros.core.layout import load_layout
+from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.sim import routine, truth
+from torque_calib_ros.sim.faults import GaugeFault
+
+RATE = 500.0
+FAULT_AT = 1.5   # s
+
+
+@pytest.fixture(scope='module')
+def setup():
+    robot = Robot.from_file(ARM_URDF, gravity=routine.mount_gravity(20))
+    layout = load_layout(SENSORS)
+    rng = np.random.default_rng(0)
+    arm = truth.TruthArm(robot, layout, truth.table1_sensors(0.005, rng))
+    loads = [(0.0, (0, 0, 0))] + [(0.5, c) for c in truth.CALIBRATION_BAR]
+    samples = truth.calibration_samples(arm, truth.random_positions(robot, 100, rng), loads,
+                                        rng)
+    cal = fit_calibration(robot, layout, samples)
+    steps = routine.validation_steps(robot, rng, 40, 5.0, 1.0, 1.0)
+    return robot, arm, cal, steps
+
+
+def play(setup, seconds, fault=None, settings=None, force_only=False, seed=1):
+    """Run the monitor on the moving arm; -> per-sample records and the estimator."""
+    robot, arm, cal, steps = setup
+    est = WrenchEstimator(robot, cal, force_only=force_only)
+    monitor = FaultMonitor(est, cal, settings)
+    player = routine.RoutinePlayer(steps, np.zeros(6), 0.0)
+    rng = np.random.default_rng(seed)
+    records = []
+    for k in range(int(seconds * RATE)):
+        t = k / RATE
+        state = player.state(t)
+        z, external = arm.measure(state.positions, wrench_ee=state.wrench, rng=rng)
+        if fault is not None:
+            z = fault.apply(t, z)
+        result = monitor.update(t, z, est.linear_system(state.positions, z))
+        error = result.estimate.wrench[:3] - external[:3] if result.publish else None
+        records.append((t, result, error))
+    return records, est
+
+
+def rms(errors):
+    return float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1))))
+
+
+def named_after(records, name):
+    return next(t for t, r, _ in records if name in r.suspects) - FAULT_AT
+
+
+def chi2_survival_even(dof, x):
+    """Exact P(chi2(dof) > x) for even dof: exp(-x/2) sum_{i < dof/2} (x/2)^i / i!."""
+    half = x / 2.0
+    return sum(math.exp(-half + i * math.log(half) - math.lgamma(i + 1))
+               for i in range(dof // 2))
+
+
+@pytest.mark.parametrize('dof', [2, 10, 100, 400])
+def test_chi2_threshold_against_the_exact_law(dof):
+    tail = chi2_survival_even(dof, float(chi2_threshold(dof)))
+    # Within a factor 3 of the asked 1e-9 for large dof; conservative (smaller) for small.
+    assert tail < 3e-9
+    if dof >= 100:
+        assert tail > 1e-10
+
+
+def test_no_false_alarm_in_a_clean_minute(setup):
+    records, _ = play(setup, 60.0)
+    assert all(r.publish and not r.suspects for _, r, _ in records)
+
+
+@pytest.mark.parametrize('kind', ['stuck', 'bias', 'saturate', 'absurd'])
+@pytest.mark.parametrize('sensor', [1, 4, 7])
+def test_fault_named_within_a_second_and_excluded(setup, kind, sensor):
+    _, arm, cal, _ = setup
+    size = {'bias': 60.0 * arm.noise[sensor],
+            'saturate': cal.sensors[sensor].reading_range[1]}.get(kind, 0.0)
+    records, est = play(setup, 4.0, GaugeFault(kind, sensor, FAULT_AT, size))
+    name = est.sensor_names[sensor]
+    assert named_after(records, name) < 1.0
+    assert all(set(r.suspects) <= {name} for _, r, _ in records)
+    # The same ticks (same poses, pushes and noise) without the fault.
+    clean_records, _ = play(setup, 4.0)
+    ticks = [k for k, (_, r, _) in enumerate(records) if r.publish and name in r.excluded]
+    assert len(ticks) > 0.5 * RATE * (4.0 - FAULT_AT)
+    excluded = rms([records[k][2] for k in ticks])
+    assert excluded < 2.0 * rms([clean_records[k][2] for k in ticks])
+
+
+def test_residual_test_names_a_drifting_gauge_with_redundancy(setup):
+    # No jump (the per-sample check is off): only the windowed residual test can see it.
+    _, arm, _, _ = setup
+    settings = MonitorSettings(jump_sigma=1e9)
+    records, est = play(setup, 4.0, GaugeFault('bias', 3, FAULT_AT, 60.0 * arm.noise[3]),
+                        settings, force_only=True)
+    assert named_after(records, 's4') < 0.1
+    assert 'disagrees with the other sensors' in records[-1][1].suspects['s4']
+    assert all(set(r.suspects) <= {'s4'} for _, r, _ in records)
+
+
+def test_one_redundant_row_detects_without_naming(setup):
+    # Without s6: 7 usable sensors for 6 unknowns, one redundant row.
+    robot, arm, cal, steps = setup
+    seven = dataclasses.replace(cal, sensors=list(cal.sensors))
+    seven.sensors[5] = dataclasses.replace(cal.sensors[5], identifiable=False)
+    settings = MonitorSettings(jump_sigma=1e9)
+    records, _ = play((robot, arm, seven, steps), 2.5,
+                      GaugeFault('bias', 3, FAULT_AT, 60.0 * arm.noise[3]), settings)
+    after = [r for t, r, _ in records if t >= FAULT_AT + 0.1]
+    assert all(not r.publish and not r.suspects for r in after)
+    assert 'the sensors disagree' in after[-1].message
+
+
+def test_transient_fault_is_readmitted_after_the_hold_time(setup):
+    _, arm, _, _ = setup
+
+    class Transient(GaugeFault):
+        def apply(self, t, readings):
+            return super().apply(t, readings) if t < FAULT_AT + 0.2 else np.array(readings)
+
+    settings = MonitorSettings(hold_time=0.5)
+    records, _ = play(setup, 3.5, Transient('bias', 1, FAULT_AT, 60.0 * arm.noise[1]),
+                      settings)
+    excluded = [t for t, r, _ in records if 's2' in r.excluded]
+    assert excluded[0] == pytest.approx(FAULT_AT)
+    # Agreeing again from FAULT_AT + 0.2: back after the hold time, within a window.
+    assert FAULT_AT + 0.7 <= excluded[-1] < FAULT_AT + 0.9
+    assert not records[-1][1].suspects
+
+
+def test_exclusion_that_leaves_too_few_sensors_publishes_nothing(setup):
+    # Three of eight gauges absurd: five left for six unknowns.
+    faults = [GaugeFault('absurd', k, FAULT_AT) for k in range(3)]
+
+    class Several(GaugeFault):
+        def apply(self, t, readings):
+            for fault in faults:
+                readings = fault.apply(t, readings)
+            return readings
+
+    records, _ = play(setup, 2.0, Several('absurd', 0, FAULT_AT))
+    after = [r for t, r, _ in records if t >= FAULT_AT]
+    assert all(not r.publish for r in after)
+    assert set(after[0].suspects) == {'s1', 's2', 's3'}
+    assert 'too few trustworthy sensors' in after[0].message
+
+
+def test_without_exclusion_the_suspect_is_named_and_still_used(setup):
+    records, _ = play(setup, 2.0, GaugeFault('stuck', 1, FAULT_AT),
+                      MonitorSettings(exclude_faulty=False))
+    last = records[-1][1]
+    assert 's2' in last.suspects and not last.excluded and last.publish
+    assert 'exclude_faulty is false' in last.message
+
+
+@pytest.mark.parametrize('field,value', [('window', 1), ('hold_time', -1.0),
+                                         ('jump_sigma', float('nan'))])
+def test_bad_settings_are_refused_with_the_name(setup, field, value):
+    robot, _, cal, _ = setup
+    with pytest.raises(InputError, match=field):
+        FaultMonitor(WrenchEstimator(robot, cal), cal, MonitorSettings(**{field: value}))

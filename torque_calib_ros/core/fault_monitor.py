@@ -1,0 +1,267 @@
+"""
+Sensor fault monitor of the wrench estimator: which gauges can be trusted, per sample.
+
+Two kinds of evidence, combined per sample:
+
+- per-sensor checks that need no redundancy: a reading far outside the range seen in
+  calibration (saturation, absurd values), a reading that stops changing while the other
+  gauges change (stuck), a jump far beyond the noise that no other gauge shares;
+- the residual test of the weighted solve: with m rows and n unknowns, r^T W r follows
+  chi-square with m - n degrees of freedom while every sensor is healthy. Summed over a
+  short window (so one noisy sample does not trip it) it detects; the leave-one-out sums
+  (a generalized likelihood ratio per sensor, r_i^2 / P_ii removed) say which sensor's
+  removal restores consistency. Over a window in which the arm moves the fault signatures
+  of different sensors separate; when several removals restore consistency, every
+  candidate is named and none is guessed.
+
+A named sensor is excluded from the solve (when allowed and the rest keep it determined)
+and re-admitted after its prediction from the others has agreed for `hold_time`.
+"""
+from dataclasses import dataclass, field
+from statistics import NormalDist
+from typing import Dict, Tuple
+
+import numpy as np
+
+from torque_calib_ros.core.errors import InputError
+
+# False-alarm probability of one windowed test. Tested at every sample (500-1000 per
+# second, strongly correlated windows): 1e-9 keeps a clean hour free of alarms.
+FALSE_ALARM = 1e-9
+# A solve whose geometric condition exceeds this is no longer determined by its rows.
+DETERMINED_CONDITION = 1e6
+# A reading that changed by less than this fraction of its noise has not changed.
+STUCK_FRACTION = 1e-3
+# Other rows off the last wrench by more than this many sigmas: a shared jump (a contact).
+SHARED_JUMP_SIGMA = 6.0
+# Without a calibration range: readings this many noise sigmas from the bias are absurd.
+NO_RANGE_SIGMA = 1e6
+
+
+def chi2_threshold(dof, false_alarm=FALSE_ALARM):
+    """
+    Upper quantile of chi-square(dof), Wilson-Hilferty (no scipy on the sample path).
+
+    Accurate to a few percent for dof >= 10 and conservative (too high) below, where the
+    windowed test seldom lives.
+    """
+    z = NormalDist().inv_cdf(1.0 - false_alarm)
+    k = np.asarray(dof, dtype=float)
+    return k * (1.0 - 2.0 / (9.0 * k) + z * np.sqrt(2.0 / (9.0 * k)))**3
+
+
+def reading_range(calibration, usable):
+    """(low, high) gauge readings seen in calibration per usable sensor; NaN when unknown."""
+    ranges = [calibration.sensors[k].reading_range for k in usable]
+    return tuple(np.array([np.nan if r is None else r[j] for r in ranges]) for j in (0, 1))
+
+
+@dataclass
+class MonitorSettings:
+    window: int = 50            # samples of the residual test (0.1 s at 500 Hz)
+    hold_time: float = 1.0      # s an excluded sensor must agree before re-admission
+    stuck_time: float = 0.05    # s without change (while others change) = stuck
+    jump_sigma: float = 30.0    # one-sample change, in noise sigmas, that is a jump
+    range_margin: float = 1.0   # beyond the calibration range by this fraction of its span
+    exclude_faulty: bool = True
+
+    def check(self):
+        for name, low in (('window', 2), ('hold_time', 0.0), ('stuck_time', 0.0),
+                          ('jump_sigma', 1.0), ('range_margin', 0.0)):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= low):
+                raise InputError(f'fault monitor: {name} must be at least {low}, got {value!r}')
+
+
+@dataclass
+class MonitorResult:
+    publish: bool                      # the estimate may be published
+    estimate: object                   # the WrenchEstimate to publish (re-solved if needed)
+    suspects: Dict[str, str] = field(default_factory=dict)   # name -> reason in words
+    excluded: Tuple[str, ...] = ()
+    changed: bool = False              # suspects or exclusions changed at this sample
+    message: str = 'all sensors agree'
+
+
+class FaultMonitor:
+    """Per-sample sensor checks and residual test for one WrenchEstimator."""
+
+    def __init__(self, estimator, calibration, settings=None):
+        self.settings = settings or MonitorSettings()
+        self.settings.check()
+        self.estimator = estimator
+        self.names = [estimator.sensor_names[k] for k in estimator.usable]
+        self.unknowns = 3 if estimator.force_only else 6
+        m = len(self.names)
+        # Noise of each gauge in its own units (the full-compliance fit's residual).
+        self.noise = np.asarray(estimator.gauge_noise, dtype=float)
+        lo, hi = reading_range(calibration, estimator.usable)
+        span = np.maximum(hi - lo, self.noise)
+        margin = self.settings.range_margin * span
+        self.low = np.where(np.isfinite(lo), lo - margin, estimator.bias - NO_RANGE_SIGMA
+                            * self.noise)
+        self.high = np.where(np.isfinite(hi), hi + margin, estimator.bias + NO_RANGE_SIGMA
+                             * self.noise)
+        n = self.settings.window
+        self._thresholds = {dof: chi2_threshold(np.arange(1, n + 1) * dof)
+                            for dof in range(1, m)}
+        self.active = np.ones(m, dtype=bool)
+        self.last_bad = np.full(m, -np.inf)
+        self.reasons = {}
+        self._previous = None
+        self._solution = None
+        self._last_change = np.full(m, np.nan)
+        self._reset_window()
+
+    def _reset_window(self):
+        m, n = len(self.names), self.settings.window
+        self._total = np.zeros(n)
+        self._leave_out = np.zeros((n, m))
+        self._agree = np.zeros((n, m))
+        self._count = 0
+
+    def _threshold(self, dof, count):
+        return self._thresholds[dof][count - 1]
+
+    def _sensor_checks(self, t, z, system):
+        """Per-sensor faults of this sample that need no redundancy: index -> reason."""
+        s = self.settings
+        bad = {}
+        out = (z < self.low) | (z > self.high)
+        for k in np.flatnonzero(out):
+            bad[k] = (f'reading {z[k]:.6g} outside the range seen in calibration '
+                      f'[{self.low[k]:.6g}, {self.high[k]:.6g}] (saturated or absurd)')
+        previous = self._previous
+        self._previous = z.copy()
+        if previous is None:
+            self._last_change[:] = t
+            return bad
+        changed = np.abs(z - previous) > STUCK_FRACTION * self.noise
+        self._last_change[changed] = t
+        others_changed = self._last_change.max()
+        for k in np.flatnonzero(~changed):
+            if t - self._last_change[k] >= s.stuck_time and others_changed > self._last_change[k]:
+                bad.setdefault(k, f'reading stuck at {z[k]:.6g} for '
+                                  f'{t - self._last_change[k]:.3f} s while the other gauges '
+                                  'change')
+        if self._solution is not None:
+            # Each row against the previous wrench at this pose: the arm's motion is in the
+            # model, a real contact moves several rows, a jumping gauge only its own.
+            with np.errstate(over='ignore', invalid='ignore'):
+                surprise = np.abs(system.y - system.a @ self._solution) / system.sigma
+            jumped = np.flatnonzero(surprise > s.jump_sigma)
+            if len(jumped) == 1 and np.sum(surprise > SHARED_JUMP_SIGMA) == 1:
+                k = jumped[0]
+                bad.setdefault(k, f'jumped by {surprise[k]:.0f} sigma while the other gauges '
+                                  'agree with the last wrench')
+        return bad
+
+    def _residual_stats(self, est):
+        """Per-sample chi-square statistic, leave-one-out statistics, excluded rows' errors."""
+        sys_, act = est.system, est.active
+        aw = sys_.a / sys_.sigma[:, None]
+        r = sys_.y / sys_.sigma - aw @ est.solution
+        cov = est.solution_covariance
+        leverage = np.einsum('ij,jk,ik->i', aw, cov, aw)
+        total = float(r[act] @ r[act])
+        leave_out = np.zeros(len(r))
+        leave_out[act] = total - r[act]**2 / np.maximum(1.0 - leverage[act], 1e-12)
+        agree = np.zeros(len(r))
+        with np.errstate(over='ignore'):   # an absurd excluded reading gives inf: disagrees
+            agree[~act] = r[~act]**2 / (1.0 + leverage[~act])
+        return total, leave_out, agree
+
+    def update(self, t, readings, system):
+        """
+        Return the MonitorResult of one sample.
+
+        readings: every gauge in sensor order; system: its LinearSystem (of all usable rows).
+        """
+        s = self.settings
+        z = np.asarray(readings, dtype=float)[self.estimator.usable]
+        before = (set(self.reasons), tuple(self.active))
+        bad = self._sensor_checks(t, z, system)
+        self.last_bad[list(bad)] = t
+        reasons = {k: r for k, r in self.reasons.items() if not self.active[k] or k in bad}
+        reasons.update(bad)
+        for k in bad:
+            self._exclude(k)
+        est = self._solve(system)
+        if est is None:
+            return self._result(t, None, reasons, before, 'too few trustworthy sensors to '
+                                'determine the wrench: nothing published')
+        dof = int(self.active.sum()) - self.unknowns
+        message = 'all sensors agree' if dof else 'no redundant sensor: residual test off'
+        if est.damped:
+            self._reset_window()
+            message = 'near a singularity: residual test paused'
+        else:
+            total, leave_out, agree = self._residual_stats(est)
+            n = s.window
+            k = self._count % n
+            self._total[k], self._leave_out[k], self._agree[k] = total, leave_out, agree
+            self._count += 1
+            count = min(self._count, n)
+            for j in np.flatnonzero(~self.active):
+                # An excluded sensor's reading against its prediction from the others.
+                if j in bad or self._agree[:count, j].sum() > self._threshold(1, count):
+                    self.last_bad[j] = t
+                elif t - self.last_bad[j] >= s.hold_time:
+                    self.active[j] = True
+                    reasons.pop(j, None)
+                    self._reset_window()
+            if dof >= 1 and self._total[:count].sum() > self._threshold(dof, count):
+                est, message = self._isolate(t, system, est, dof, count, reasons)
+        return self._result(t, est, reasons, before, message)
+
+    def _isolate(self, t, system, est, dof, count, reasons):
+        """
+        The window is inconsistent: name the sensor(s) whose removal restores it.
+
+        -> (the estimate to publish or None, message). Without exclusion the estimate of
+        every sensor is still published (the operator's choice), with the finding.
+        """
+        names = self.names
+        keep = est if not self.settings.exclude_faulty else None
+        withheld = '' if keep is not None else ': nothing published'
+        if dof < 2:
+            return keep, ('the sensors disagree (one redundant row: the faulty one cannot be '
+                          f'named){withheld}')
+        limit = self._threshold(dof - 1, count)
+        sums = self._leave_out[:count].sum(axis=0)
+        candidates = [k for k in np.flatnonzero(self.active) if sums[k] <= limit]
+        if len(candidates) != 1:
+            which = (', '.join(names[k] for k in candidates) if candidates
+                     else 'no single sensor explains it')
+            return keep, f'the sensors disagree (candidates: {which}){withheld}'
+        k = candidates[0]
+        reasons[k] = (f'disagrees with the other sensors (windowed residual '
+                      f'{self._total[:count].sum():.0f} > {self._threshold(dof, count):.0f}; '
+                      f'consistent without it)')
+        self.last_bad[k] = t
+        self._exclude(k)
+        return self._solve(system), 'a sensor disagreed and was named'
+
+    def _exclude(self, k):
+        if self.settings.exclude_faulty and self.active[k]:
+            self.active[k] = False
+            self._reset_window()
+
+    def _solve(self, system):
+        """Solve on the active rows; None when they no longer determine the wrench."""
+        if self.active.sum() < self.unknowns:
+            return None
+        est = self.estimator.solve(system, self.active.copy())
+        return None if est.condition > DETERMINED_CONDITION else est
+
+    def _result(self, t, est, reasons, before, message):
+        self.reasons = reasons
+        self._solution = None if est is None else est.solution
+        suspects = {self.names[k]: r for k, r in sorted(reasons.items())}
+        excluded = tuple(self.names[k] for k in np.flatnonzero(~self.active))
+        changed = (set(reasons), tuple(self.active)) != before
+        if est is not None and suspects and not excluded:
+            message = 'suspect sensors still used (exclude_faulty is false)'
+        elif est is not None and excluded:
+            message = f'excluded: {", ".join(excluded)}; the others determine the wrench'
+        return MonitorResult(est is not None, est, suspects, excluded, changed, message)
