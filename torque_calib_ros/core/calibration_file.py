@@ -53,6 +53,8 @@ class Calibration:
     created: str = field(default_factory=lambda: datetime.datetime.now(
         datetime.timezone.utc).replace(microsecond=0).isoformat().replace('+00:00', 'Z'))
     held_out_force_rms: Dict[str, float] = field(default_factory=dict)
+    # Samples the fit left out (core/outliers.py): [{'row': line, 'reason': text}].
+    excluded_samples: List[Dict] = field(default_factory=list)
 
     def check_robot(self, robot):
         if robot.fingerprint != self.robot_fingerprint:
@@ -116,6 +118,8 @@ def calibration_document(cal):
         'samples': int(cal.samples),
         'held_out_force_rms': {k: float(v) for k, v in cal.held_out_force_rms.items()},
         'sensors': [_sensor_document(s) for s in cal.sensors],
+        'excluded_samples': [{'row': int(e['row']), 'reason': str(e['reason'])}
+                             for e in cal.excluded_samples],
     }
 
 
@@ -247,4 +251,14 @@ def read_calibration(path):
         gravity=r.vector_n('gravity', 3), link_gravity=r.get('link_gravity', bool),
         samples=int(r.get('samples', 'number')), sensors=sensors,
         created=str(r.get('created', str, optional=True) or ''),
-        held_out_force_rms={str(k): held_out.get(k, 'number') for k in held_out.doc})
+        held_out_force_rms={str(k): held_out.get(k, 'number') for k in held_out.doc},
+        excluded_samples=_excluded_samples(r))
+
+
+def _excluded_samples(r):
+    entries = r.get('excluded_samples', list, optional=True) or []
+    out = []
+    for k, doc in enumerate(entries):
+        e = _Reader(doc, f'{r.where}: excluded_samples[{k}]')
+        out.append({'row': int(e.get('row', 'number')), 'reason': e.get('reason', str)})
+    return out

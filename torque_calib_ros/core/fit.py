@@ -11,6 +11,7 @@ from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation import MODELS, WrenchEstimator
 from torque_calib_ros.core.identifiability import (rank_deficiency_reason, uncertainty_reason,
                                                    unexcited_force_axis)
+from torque_calib_ros.core.outliers import find_outliers
 from torque_calib_ros.core.robot import LoadModel
 
 MIN_SAMPLES = 12
@@ -140,7 +141,8 @@ def choose_model(held_out):
     return 'actual_frame'
 
 
-def fit_calibration(robot, layout, samples, link_gravity=True, model='auto'):
+def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
+                    exclude_outliers=True):
     """Run the whole calibration process of the paper (Fig. 7), generalised."""
     if model not in MODELS + ('auto',):
         raise InputError(f'model must be auto, actual_frame or compliance, got {model!r}')
@@ -149,7 +151,14 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto'):
                          'in varied poses)')
     load_model = LoadModel(robot, layout, link_gravity)
     loads = theoretical_loads(load_model, samples)
+    excluded = (find_outliers(loads, samples.readings, samples.file_rows(), layout.names)
+                if exclude_outliers else [])
+    if excluded:
+        keep = np.ones(len(samples), dtype=bool)
+        keep[[e.index for e in excluded]] = False
+        samples, loads = samples.subset(keep), loads[keep]
     cal = _calibration(robot, load_model, loads, samples, link_gravity, MODELS[0])
+    cal.excluded_samples = [{'row': e.row, 'reason': e.reason} for e in excluded]
     if not any(s.identifiable for s in cal.sensors):
         reasons = '; '.join(f'{s.spec.name}: {s.reason}' for s in cal.sensors)
         raise InputError(f'no sensor could be calibrated ({reasons})')

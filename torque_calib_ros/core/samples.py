@@ -27,13 +27,17 @@ class Samples:
     load_com: np.ndarray   # (M, 3) in ee frame [m]
     positions: np.ndarray  # (M, joints) in the order asked for
     readings: np.ndarray   # (M, sensors) in the order asked for
+    rows: np.ndarray = None   # (M,) line in the file (header = 1); None: in order
 
     def __len__(self):
         return len(self.stamp)
 
     def subset(self, index):
         return Samples(self.stamp[index], self.load_kg[index], self.load_com[index],
-                       self.positions[index], self.readings[index])
+                       self.positions[index], self.readings[index], self.file_rows()[index])
+
+    def file_rows(self):
+        return np.arange(2, len(self) + 2) if self.rows is None else self.rows
 
 
 def header(joint_names, sensor_names):
@@ -89,7 +93,8 @@ def read_samples(path, joint_names, sensor_names, loads=True):
         if table[m, 1] < 0:
             raise InputError(f'{path}: row {r}: load_kg {table[m, 1]} is negative')
     nq = len(joint_names)
-    return Samples(table[:, 0], table[:, 1], table[:, 2:5], table[:, 5:5 + nq], table[:, 5 + nq:])
+    return Samples(table[:, 0], table[:, 1], table[:, 2:5], table[:, 5:5 + nq], table[:, 5 + nq:],
+                   np.array([r for r, _ in numbered], dtype=int))
 
 
 def format_row(stamp, load_kg, load_com, positions, readings):

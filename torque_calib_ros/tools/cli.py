@@ -64,6 +64,8 @@ def print_fit_table(cal, out):
         else:
             out.write(f'{s.spec.name:<16}{"-":>12}{"-":>13}{"-":>10}{s.residual_rms:>11.3g}'
                       f'  no: {s.reason}\n')
+    for e in cal.excluded_samples:
+        out.write(f'excluded sample row {e["row"]}: {e["reason"]}\n')
     held = ', '.join(f'{m} {v:.4f} N' for m, v in cal.held_out_force_rms.items())
     out.write(f'model: {cal.model} (held-out force RMS: {held or "n/a"})\n')
     usable = sum(s.identifiable for s in cal.sensors)

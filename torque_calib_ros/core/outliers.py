@@ -1,0 +1,102 @@
+"""
+Calibration samples that no consistent model explains: found, named, and left out.
+
+A wrong load on the record (the weight forgotten, the wrong centre of mass) moves every
+sensor's residual in the same sample; a bump or a glitch moves one or a few. Each sensor's
+compliance is fitted robustly (iteratively reweighted least squares with Tukey's
+redescending biweight, so gross errors get zero weight instead of being spread over the
+parameters); a sample is an outlier when one sensor's standardized residual is far beyond
+its robust noise, or when the sum across sensors is beyond the chi-square law of clean
+data. More than MAX_FRACTION of the samples is not excluded: that is a data problem for
+the operator, and the fit says so instead.
+"""
+from dataclasses import dataclass
+from statistics import NormalDist
+
+import numpy as np
+
+from torque_calib_ros.core.compliance import regressor
+from torque_calib_ros.core.errors import InputError
+
+# Never drop more than this fraction of the samples without the operator's say.
+MAX_FRACTION = 0.1
+# Tukey biweight tuning (95 % efficiency under Gaussian noise) and its IRLS iterations.
+TUKEY_C = 4.685
+IRLS_ITERATIONS = 30
+# MAD -> sigma for Gaussian noise.
+MAD_SCALE = 1.4826
+# One sensor this many robust sigmas off: a glitch, not noise (1 in 1e8 per value).
+SINGLE_CUTOFF = 6.0
+# Sum over sensors beyond the chi-square quantile at this probability: a wrong load.
+SAMPLE_FALSE_ALARM = 1e-6
+
+
+@dataclass(frozen=True)
+class Excluded:
+    index: int      # position in the Samples given
+    row: int        # line of the samples file (header = 1)
+    reason: str
+
+
+def _robust_fit(phi, z):
+    """Return (residuals, robust sigma) of the Tukey-IRLS fit of z on phi."""
+    weights = np.ones(len(z))
+    residual = z - phi @ np.linalg.lstsq(phi, z, rcond=None)[0]
+    sigma = 0.0
+    for _ in range(IRLS_ITERATIONS):
+        sigma = MAD_SCALE * np.median(np.abs(residual - np.median(residual)))
+        if sigma <= 0.0:
+            break
+        u = residual / (TUKEY_C * sigma)
+        weights = np.where(np.abs(u) < 1.0, (1.0 - u * u)**2, 0.0)
+        root = np.sqrt(weights)
+        beta = np.linalg.lstsq(phi * root[:, None], z * root, rcond=None)[0]
+        residual = z - phi @ beta
+    return residual, sigma
+
+
+def _chi2_quantile(dof, false_alarm):
+    """Wilson-Hilferty upper quantile (no scipy in the core)."""
+    z = NormalDist().inv_cdf(1.0 - false_alarm)
+    return dof * (1.0 - 2.0 / (9.0 * dof) + z * np.sqrt(2.0 / (9.0 * dof)))**3
+
+
+def find_outliers(loads, readings, rows=None, names=None):
+    """
+    Samples to exclude: loads (M, n, 6), readings (M, n); -> list of Excluded.
+
+    rows: the samples file's line of each sample (default: in order after the header);
+    names: the sensors' names, for the reasons. Raises InputError when more than
+    MAX_FRACTION of the samples would go.
+    """
+    m, n = readings.shape
+    rows = np.arange(2, m + 2) if rows is None else np.asarray(rows)
+    names = names or [f'sensor {k + 1}' for k in range(n)]
+    standardized = np.zeros((m, n))
+    for k in range(n):
+        residual, sigma = _robust_fit(regressor(loads[:, k]), readings[:, k])
+        if sigma > 0.0:
+            standardized[:, k] = residual / sigma
+    # Sensors whose robust fit has no spread (a constant reading) carry no evidence.
+    informative = np.any(standardized != 0.0, axis=0)
+    total = np.sum(standardized**2, axis=1)
+    limit = _chi2_quantile(max(int(informative.sum()), 1), SAMPLE_FALSE_ALARM)
+    excluded = []
+    for j in range(m):
+        off = np.flatnonzero(np.abs(standardized[j]) > SINGLE_CUTOFF)
+        if len(off) == 1 and total[j] - standardized[j, off[0]]**2 <= limit:
+            reason = (f'{names[off[0]]} is {abs(standardized[j, off[0]]):.0f} sigma off the '
+                      'model, the others agree: a bump or a glitch')
+        elif len(off) or total[j] > limit:
+            reason = (f'{len(off)} of {n} sensors beyond {SINGLE_CUTOFF:g} sigma, together '
+                      f'{total[j]:.0f} > {limit:.0f}: a wrong load on the record or a push')
+        else:
+            continue
+        excluded.append(Excluded(j, int(rows[j]), reason))
+    if len(excluded) > MAX_FRACTION * m:
+        listed = ', '.join(str(e.row) for e in excluded[:10])
+        raise InputError(f'{len(excluded)} of {m} samples look like outliers (rows {listed}'
+                         f'{", ..." if len(excluded) > 10 else ""}), more than the '
+                         f'{MAX_FRACTION:.0%} the fit excludes by itself: check the recorded '
+                         'loads and the gauges, then remove the bad samples')
+    return excluded
