@@ -20,6 +20,8 @@ import yaml
 
 JOURNAL_SUFFIX = '.samples.csv'
 META_SUFFIX = '.meta.yaml'
+# Samples taken back by the operator (~/drop_last) go here, never deleted.
+DROPPED_SUFFIX = '.dropped.csv'
 GRAVITY_TOLERANCE = 1e-6   # m/s^2
 
 
@@ -87,6 +89,29 @@ class CalibrationJournal:
 
     def read(self):
         return self.journal.read()
+
+    def drop_last(self):
+        """
+        Move the last sample to <journal>.dropped.csv; -> its (load_kg, samples left).
+
+        The side file is written first, so a crash in between leaves the sample in both
+        files, never in neither. None when the journal has no sample.
+        """
+        if not self._rows:
+            return None
+        with open(self.path, 'r', encoding='utf-8', newline='') as f:
+            lines = f.read().splitlines(keepends=True)
+        last = max(k for k, line in enumerate(lines) if line.strip())
+        side = self.path + DROPPED_SUFFIX
+        if os.path.exists(side):
+            with open(side, 'r', encoding='utf-8', newline='') as f:
+                kept = f.read()
+        else:
+            kept = lines[0]
+        write_atomic(side, kept + lines[last].rstrip('\r\n') + '\n')
+        write_atomic(self.path, ''.join(lines[:last] + lines[last + 1:]))
+        load_kg = float(self._rows.pop()[1])
+        return load_kg, len(self._rows)
 
     def start_over(self):
         """Keep the old journal under a timestamped name; None when it had no rows."""

@@ -3,7 +3,8 @@ calibrate: collect static samples of a known weight, fit the sensors, write the 
 
 Auto-captures one averaged sample per still period of the joints, appending it to the
 samples journal (crash safe, resumed on restart), and reports after each sample how many
-sensors the data already identify. Services ~/capture, ~/compute, ~/reset (std_srvs/Trigger).
+sensors the data already identify. Services ~/capture, ~/compute, ~/reset, ~/drop_last
+(std_srvs/Trigger).
 """
 import math
 import sys
@@ -18,7 +19,7 @@ from torque_calib_ros.core.calibration_file import write_calibration
 from torque_calib_ros.core.capture import AutoCapture
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.fit import fit_calibration
-from torque_calib_ros.core.journal import CalibrationJournal
+from torque_calib_ros.core.journal import CalibrationJournal, DROPPED_SUFFIX
 from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.progress import CalibrationProgress, summary
 from torque_calib_ros.core.robot import LoadModel, Robot
@@ -62,7 +63,8 @@ class CalibrateNode(PairedInputs, Node):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         for name, callback in (('~/capture', self._on_capture), ('~/compute', self._on_compute),
-                               ('~/reset', self._on_reset)):
+                               ('~/reset', self._on_reset),
+                               ('~/drop_last', self._on_drop_last)):
             self.create_service(Trigger, name, callback)
         self.robot_description = RobotDescription(
             self, p['robot_description'], p['urdf_file'], self._start)
@@ -219,6 +221,28 @@ class CalibrateNode(PairedInputs, Node):
         response.success = True
         response.message = (f'started over: the old journal is kept as {kept}' if kept
                             else 'started over (the journal was empty)')
+        self.get_logger().info(response.message)
+        return response
+
+
+    def _on_drop_last(self, request, response):
+        if self.journal is None:
+            return self._not_started(response)
+        try:
+            dropped = self.journal.drop_last()
+        except OSError as e:
+            response.success = False
+            response.message = f'cannot rewrite journal {self.journal.path}: {e.strerror}'
+            return response
+        response.success = dropped is not None
+        if dropped is None:
+            response.message = 'nothing to drop: the journal has no sample'
+            return response
+        self.progress.clear()
+        for _, mass, com, positions, _ in self.journal.rows():
+            self.progress.add(mass, com, positions)
+        response.message = (f'dropped the last sample (load {dropped[0]:.3g} kg), kept in '
+                            f'{self.journal.path}{DROPPED_SUFFIX}; {dropped[1]} samples left')
         self.get_logger().info(response.message)
         return response
 

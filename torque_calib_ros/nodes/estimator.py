@@ -17,10 +17,12 @@ from sensor_msgs.msg import JointState
 from torque_calib_ros.core.calibration_file import read_calibration
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation import FRAMES, MODELS, NOMINAL, WrenchEstimator
+from torque_calib_ros.core.fault_monitor import FaultMonitor
 from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.nodes.diagnostics import (diagnostic_array, DIAGNOSTICS_QOS_DEPTH,
                                                 DIAGNOSTICS_TOPIC, EstimatorHealth)
 from torque_calib_ros.nodes.drops import DropCounter
+from torque_calib_ros.nodes.fault_status import FAULT_PARAMETERS, fault_status, monitor_settings
 from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader, MessageError
 from torque_calib_ros.nodes.pairing import PairedInputs, PairingBuffer
 from torque_calib_ros.nodes.parameters import (declare_parameters, ParameterSpec, parse_help,
@@ -34,6 +36,7 @@ NAME = 'estimator'
 ESTIMATION_MODELS = MODELS + (NOMINAL,)
 DESCRIPTION = __doc__.strip().splitlines()[0]
 DIAGNOSTICS_PERIOD = 1.0   # s
+FAULT_LOG_PERIOD = 1.0     # s between fault warnings in the log
 
 
 def link_gravity_parameter(default):
@@ -61,7 +64,7 @@ def parameters(link_gravity=True):
         link_gravity_parameter(link_gravity),
         ParameterSpec('stale_timeout', 0.1, 'no output when the last joint state is '
                       'older than this [s].', read_only=False, limits=(1e-3, 60.0)),
-    )
+    ) + FAULT_PARAMETERS
 
 
 class EstimatorNode(PairedInputs, Node):
@@ -89,6 +92,8 @@ class EstimatorNode(PairedInputs, Node):
         self.pairing = PairingBuffer(p['max_sync_error'], p['stale_timeout'])
         self.drops = DropCounter()
         self.estimator = None
+        self.monitor = None
+        self.fault = None
         self.out = WrenchStamped()
         self.health = EstimatorHealth(clock_seconds(self.get_clock()))
         self.pub = self.create_publisher(WrenchStamped, 'ee_wrench', qos_profile_sensor_data)
@@ -113,6 +118,7 @@ class EstimatorNode(PairedInputs, Node):
                                              moment_about='frame')
         except InputError as e:
             raise InputError(f'{self.calibration_file}: {e}') from None
+        self.monitor = FaultMonitor(self.estimator, cal, monitor_settings(p))
         for name, reason in self.estimator.dropped.items():
             self.get_logger().warning(f'sensor {name} is not used: {reason}')
         self.gauges.required = self.estimator.usable
@@ -155,17 +161,40 @@ class EstimatorNode(PairedInputs, Node):
                 self._drop(e, arrival, 'gauge message')
             return
         try:
-            estimate = self.estimator.estimate(joint.positions, readings)
+            system = self.estimator.linear_system(joint.positions, readings)
         except InputError as e:
             self._drop(MessageError('rejected by the estimator', str(e)), arrival,
                        'gauge message')
             return
+        self.fault = self.monitor.update(arrival if stamp is None else stamp, readings, system)
+        if self.fault.changed or self.fault.suspects:
+            self._report_fault()
+        if not self.fault.publish:
+            self._drop(MessageError('withheld by the fault monitor', self.fault.message),
+                       arrival, 'gauge message')
+            return
+        estimate = self.fault.estimate
         out = self.out
         out.header.stamp = stamp_msg
         f, m = out.wrench.force, out.wrench.torque
         f.x, f.y, f.z, m.x, m.y, m.z = estimate.wrench.tolist()
         self.pub.publish(out)
         self.health.wrench_published(estimate, time.perf_counter() - start)
+
+    def _fault_status(self):
+        return fault_status(f'{self.get_fully_qualified_name()}: sensor faults',
+                            self.calibration.robot_fingerprint[:12], self.fault)
+
+    def _report_fault(self):
+        """Say it at once: a diagnostics message of its own, and the log (throttled)."""
+        if self.fault.changed:
+            self.pub_diagnostics.publish(diagnostic_array(
+                [self._fault_status()], clock_seconds(self.get_clock())))
+        if self.fault.suspects:
+            reasons = '; '.join(f'{n}: {r}' for n, r in self.fault.suspects.items())
+            self.get_logger().warning(f'{self.fault.message}' + (f' ({reasons})' if reasons
+                                                                  else ''),
+                                      throttle_duration_sec=FAULT_LOG_PERIOD)
 
     def _publish_diagnostics(self):
         now = clock_seconds(self.get_clock())
@@ -175,7 +204,7 @@ class EstimatorNode(PairedInputs, Node):
             self.calibration.robot_fingerprint[:12], self.estimator is not None,
             None if latest is None else now - latest.arrival, self.pairing.stale_timeout,
             self.drops)
-        self.pub_diagnostics.publish(diagnostic_array([status], now))
+        self.pub_diagnostics.publish(diagnostic_array([status, self._fault_status()], now))
 
 
 def main(args=None):

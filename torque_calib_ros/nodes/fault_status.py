@@ -1,0 +1,45 @@
+"""The estimator's fault monitor in ROS terms: its parameters and its DiagnosticStatus."""
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+from torque_calib_ros.core.fault_monitor import MonitorSettings
+from torque_calib_ros.nodes.parameters import ParameterSpec
+
+_DEFAULTS = MonitorSettings()
+FAULT_PARAMETERS = (
+    ParameterSpec('exclude_faulty', _DEFAULTS.exclude_faulty, 'leave a sensor the fault '
+                  'monitor names out of the solve while the others determine the wrench; '
+                  'false: report only.'),
+    ParameterSpec('fault_window', _DEFAULTS.window, 'samples summed by the residual '
+                  'chi-square test (50 = 0.1 s at 500 Hz).', limits=(2, 100000)),
+    ParameterSpec('fault_hold_time', _DEFAULTS.hold_time, 'an excluded sensor is re-admitted '
+                  'after agreeing with the others this long [s].', limits=(0.0, 3600.0)),
+    ParameterSpec('stuck_time', _DEFAULTS.stuck_time, 'a gauge unchanged this long while '
+                  'the others change is stuck [s].', limits=(1e-3, 60.0)),
+    ParameterSpec('jump_sigma', _DEFAULTS.jump_sigma, 'a one-sample change of one gauge, in '
+                  'noise sigmas, that the others do not share is a jump.',
+                  limits=(1.0, 1e9)),
+    ParameterSpec('range_margin', _DEFAULTS.range_margin, 'readings beyond the range seen in '
+                  'calibration by this fraction of its span are saturated or absurd.',
+                  limits=(0.0, 1e6)),
+)
+
+
+def monitor_settings(p):
+    return MonitorSettings(window=p['fault_window'], hold_time=p['fault_hold_time'],
+                           stuck_time=p['stuck_time'], jump_sigma=p['jump_sigma'],
+                           range_margin=p['range_margin'], exclude_faulty=p['exclude_faulty'])
+
+
+def fault_status(name, hardware_id, result):
+    """DiagnosticStatus of the last MonitorResult: ERROR while any sensor is suspect."""
+    suspects = result.suspects if result is not None else {}
+    trouble = result is not None and (suspects or not result.publish)
+    level = DiagnosticStatus.ERROR if trouble else DiagnosticStatus.OK
+    message = 'no sample yet' if result is None else result.message
+    values = [KeyValue(key='suspect_sensors', value=','.join(suspects) or 'none'),
+              KeyValue(key='excluded_sensors',
+                       value=','.join(result.excluded) if result and result.excluded
+                       else 'none')]
+    values += [KeyValue(key=sensor, value=reason) for sensor, reason in suspects.items()]
+    return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
+                            values=values)
