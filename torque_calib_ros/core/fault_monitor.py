@@ -144,7 +144,7 @@ class FaultMonitor:
                 bad.setdefault(k, f'reading stuck at {z[k]:.6g} for '
                                   f'{t - self._last_change[k]:.3f} s while the other gauges '
                                   'change')
-        if self._solution is not None:
+        if self._solution is not None and system is not None:
             # Each row against the previous wrench at this pose: the arm's motion is in the
             # model, a real contact moves several rows, a jumping gauge only its own.
             with np.errstate(over='ignore', invalid='ignore'):
@@ -171,16 +171,19 @@ class FaultMonitor:
             agree[~act] = r[~act]**2 / (1.0 + leverage[~act])
         return total, leave_out, agree
 
-    def update(self, t, readings, system):
+    def update(self, t, readings, system, synchronous=True):
         """
         Return the MonitorResult of one sample.
 
-        readings: every gauge in sensor order; system: its LinearSystem (of all usable rows).
+        readings: every gauge in sensor order; system: its LinearSystem (of all usable rows);
+        synchronous: the joint positions are of the gauges' own instant. When not, the arm's
+        motion in between is an error the noise model does not hold, so only the checks that
+        need no model (range, stuck) run.
         """
         s = self.settings
         z = np.asarray(readings, dtype=float)[self.estimator.usable]
         before = (set(self.reasons), tuple(self.active))
-        bad = self._sensor_checks(t, z, system)
+        bad = self._sensor_checks(t, z, system if synchronous else None)
         self.last_bad[list(bad)] = t
         reasons = {k: r for k, r in self.reasons.items() if not self.active[k] or k in bad}
         reasons.update(bad)
@@ -195,7 +198,7 @@ class FaultMonitor:
         if est.damped:
             self._reset_window()
             message = 'near a singularity: residual test paused'
-        else:
+        elif synchronous:
             total, leave_out, agree = self._residual_stats(est)
             n = s.window
             k = self._count % n

@@ -153,12 +153,14 @@ class EstimatorNode(PairedInputs, Node):
         self._use_gauge(readings, stamp, stamp_msg, now, start)
 
     def _use_gauge(self, readings, stamp, stamp_msg, arrival, start, may_hold=True):
+        held = (readings, stamp, stamp_msg, arrival, start)
         try:
             joint = self.pairing.pair(stamp, arrival)
         except MessageError as e:
-            held = (readings, stamp, stamp_msg, arrival, start)
             if not (may_hold and self.pairing.hold(held, stamp, e)):
                 self._drop(e, arrival, 'gauge message')
+            return
+        if may_hold and self.pairing.hold_for_own(held, stamp, joint):
             return
         try:
             system = self.estimator.linear_system(joint.positions, readings)
@@ -166,7 +168,9 @@ class EstimatorNode(PairedInputs, Node):
             self._drop(MessageError('rejected by the estimator', str(e)), arrival,
                        'gauge message')
             return
-        self.fault = self.monitor.update(arrival if stamp is None else stamp, readings, system)
+        gap = abs(arrival - joint.arrival) if stamp is None else abs(stamp - joint.stamp)
+        self.fault = self.monitor.update(arrival if stamp is None else stamp, readings, system,
+                                         gap <= self.p['fault_sync_tolerance'])
         if self.fault.changed or self.fault.suspects:
             self._report_fault()
         if not self.fault.publish:

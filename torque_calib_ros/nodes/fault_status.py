@@ -18,6 +18,9 @@ FAULT_PARAMETERS = (
     ParameterSpec('jump_sigma', _DEFAULTS.jump_sigma, 'a one-sample change of one gauge, in '
                   'noise sigmas, that the others do not share is a jump.',
                   limits=(1.0, 1e9)),
+    ParameterSpec('fault_sync_tolerance', 5e-4, 'the residual and jump checks use only gauge '
+                  'samples paired with a joint state at most this far in time [s] (the '
+                  "motion in between is not in the noise model).", limits=(0.0, 1.0)),
     ParameterSpec('range_margin', _DEFAULTS.range_margin, 'readings beyond the range seen in '
                   'calibration by this fraction of its span are saturated or absurd.',
                   limits=(0.0, 1e6)),

@@ -55,6 +55,20 @@ class PairingBuffer:
         self._held = item
         return True
 
+    def hold_for_own(self, item, gauge_stamp, joint):
+        """
+        Keep one stamped gauge item whose nearest joint state is of another instant.
+
+        When the gauge is newer than every joint state here, the joint state of its own
+        instant may still be on its way; pairing it with an older pose would put the arm's
+        motion into the estimate (and the fault monitor's residual). True when held.
+        """
+        if (gauge_stamp is None or self._held is not None or joint.stamp == gauge_stamp
+                or gauge_stamp <= self.latest.stamp):
+            return False
+        self._held = item
+        return True
+
     def pair(self, gauge_stamp, arrival):
         """-> the nearest JointSample; MessageError when there is none close enough."""
         if self.latest is None:
