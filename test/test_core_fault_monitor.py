@@ -129,6 +129,7 @@ def test_transient_fault_is_readmitted_after_the_hold_time(setup):
     _, arm, _, _ = setup
 
     class Transient(GaugeFault):
+
         def apply(self, t, readings):
             return super().apply(t, readings) if t < FAULT_AT + 0.2 else np.array(readings)
 
@@ -147,6 +148,7 @@ def test_exclusion_that_leaves_too_few_sensors_publishes_nothing(setup):
     faults = [GaugeFault('absurd', k, FAULT_AT) for k in range(3)]
 
     class Several(GaugeFault):
+
         def apply(self, t, readings):
             for fault in faults:
                 readings = fault.apply(t, readings)

@@ -48,7 +48,7 @@ def case():
     positions = truth.random_positions(robot, 300, rng)
     wrenches = truth.random_wrenches(300, rng)
     validation = [arm.measure(q, wrench_ee=w, rng=rng) for q, w in zip(positions, wrenches)]
-    return robot, layout, clean, bad, set(int(j) for j in index), positions, validation
+    return robot, layout, clean, bad, {int(j) for j in index}, positions, validation
 
 
 def force_error(robot, cal, positions, validation):

@@ -32,6 +32,8 @@ FALSE_ALARM = 1e-9
 DETERMINED_CONDITION = 1e6
 # A reading that changed by less than this fraction of its noise has not changed.
 STUCK_FRACTION = 1e-3
+# Gauges that must have changed meanwhile for a quiet one to count as stuck.
+STUCK_WITNESSES = 2
 # Other rows off the last wrench by more than this many sigmas: a shared jump (a contact).
 SHARED_JUMP_SIGMA = 6.0
 # Without a calibration range: readings this many noise sigmas from the bias are absurd.
@@ -138,12 +140,17 @@ class FaultMonitor:
             return bad
         changed = np.abs(z - previous) > STUCK_FRACTION * self.noise
         self._last_change[changed] = t
-        others_changed = self._last_change.max()
+        # Witnesses of change: gauges still trusted (in range, in the solve), so one faulty
+        # gauge cannot make its quiet neighbours look stuck.
+        witness = self.active & ~out
         for k in np.flatnonzero(~changed):
-            if t - self._last_change[k] >= s.stuck_time and others_changed > self._last_change[k]:
+            if t - self._last_change[k] < s.stuck_time:
+                continue
+            others = np.sum(witness & (self._last_change > self._last_change[k]))
+            if others >= STUCK_WITNESSES:
                 bad.setdefault(k, f'reading stuck at {z[k]:.6g} for '
-                                  f'{t - self._last_change[k]:.3f} s while the other gauges '
-                                  'change')
+                                  f'{t - self._last_change[k]:.3f} s while {others} other '
+                                  'gauges change')
         if self._solution is not None and system is not None:
             # Each row against the previous wrench at this pose: the arm's motion is in the
             # model, a real contact moves several rows, a jumping gauge only its own.
@@ -219,7 +226,7 @@ class FaultMonitor:
 
     def _isolate(self, t, system, est, dof, count, reasons):
         """
-        The window is inconsistent: name the sensor(s) whose removal restores it.
+        Name the sensor(s) whose removal makes an inconsistent window consistent.
 
         -> (the estimate to publish or None, message). Without exclusion the estimate of
         every sensor is still published (the operator's choice), with the finding.

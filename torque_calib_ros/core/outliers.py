@@ -63,7 +63,7 @@ def _chi2_quantile(dof, false_alarm):
 
 def find_outliers(loads, readings, rows=None, names=None):
     """
-    Samples to exclude: loads (M, n, 6), readings (M, n); -> list of Excluded.
+    Find the samples to exclude: loads (M, n, 6), readings (M, n); -> list of Excluded.
 
     rows: the samples file's line of each sample (default: in order after the header);
     names: the sensors' names, for the reasons. Raises InputError when more than

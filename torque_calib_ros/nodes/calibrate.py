@@ -224,7 +224,6 @@ class CalibrateNode(PairedInputs, Node):
         self.get_logger().info(response.message)
         return response
 
-
     def _on_drop_last(self, request, response):
         if self.journal is None:
             return self._not_started(response)

@@ -29,6 +29,7 @@ from torque_calib_ros.nodes.parameters import (declare_parameters, ParameterSpec
                                                ROBOT_SOURCE_PARAMETERS, SYNC_PARAMETERS)
 from torque_calib_ros.nodes.robot_description import RobotDescription
 from torque_calib_ros.nodes.run import EXIT_INPUT_ERROR, run_node
+from torque_calib_ros.nodes.stamp_order import StampOrder
 from torque_calib_ros.nodes.stamps import clock_seconds, time_message
 
 NAME = 'estimator'
@@ -91,6 +92,7 @@ class EstimatorNode(PairedInputs, Node):
         self.gauges = GaugeReader(self.calibration.sensor_names, p['gauge_type'])
         self.pairing = PairingBuffer(p['max_sync_error'], p['stale_timeout'])
         self.drops = DropCounter()
+        self.stamp_order = StampOrder()
         self.estimator = None
         self.monitor = None
         self.fault = None
@@ -155,6 +157,7 @@ class EstimatorNode(PairedInputs, Node):
     def _use_gauge(self, readings, stamp, stamp_msg, arrival, start, may_hold=True):
         held = (readings, stamp, stamp_msg, arrival, start)
         try:
+            self.stamp_order.check(stamp, arrival)
             joint = self.pairing.pair(stamp, arrival)
         except MessageError as e:
             if not (may_hold and self.pairing.hold(held, stamp, e)):
@@ -178,6 +181,7 @@ class EstimatorNode(PairedInputs, Node):
                        arrival, 'gauge message')
             return
         estimate = self.fault.estimate
+        self.stamp_order.used(stamp)
         out = self.out
         out.header.stamp = stamp_msg
         f, m = out.wrench.force, out.wrench.torque
@@ -196,8 +200,7 @@ class EstimatorNode(PairedInputs, Node):
                 [self._fault_status()], clock_seconds(self.get_clock())))
         if self.fault.suspects:
             reasons = '; '.join(f'{n}: {r}' for n, r in self.fault.suspects.items())
-            self.get_logger().warning(f'{self.fault.message}' + (f' ({reasons})' if reasons
-                                                                  else ''),
+            self.get_logger().warning(f'{self.fault.message} ({reasons})',
                                       throttle_duration_sec=FAULT_LOG_PERIOD)
 
     def _publish_diagnostics(self):

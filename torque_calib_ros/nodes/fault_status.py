@@ -20,7 +20,7 @@ FAULT_PARAMETERS = (
                   limits=(1.0, 1e9)),
     ParameterSpec('fault_sync_tolerance', 5e-4, 'the residual and jump checks use only gauge '
                   'samples paired with a joint state at most this far in time [s] (the '
-                  "motion in between is not in the noise model).", limits=(0.0, 1.0)),
+                  'motion in between is not in the noise model).', limits=(0.0, 1.0)),
     ParameterSpec('range_margin', _DEFAULTS.range_margin, 'readings beyond the range seen in '
                   'calibration by this fraction of its span are saturated or absurd.',
                   limits=(0.0, 1e6)),
@@ -34,7 +34,7 @@ def monitor_settings(p):
 
 
 def fault_status(name, hardware_id, result):
-    """DiagnosticStatus of the last MonitorResult: ERROR while any sensor is suspect."""
+    """Build the status of the last MonitorResult: ERROR while any sensor is suspect."""
     suspects = result.suspects if result is not None else {}
     trouble = result is not None and (suspects or not result.publish)
     level = DiagnosticStatus.ERROR if trouble else DiagnosticStatus.OK

@@ -41,6 +41,10 @@ class NameIndex:
 
     def index(self, names, allow_extra):
         if names != self._names:
+            if len(set(names)) != len(names):
+                twice = sorted({n for n in names if names.count(n) > 1})
+                raise MessageError('duplicate names',
+                                   f'{self.what} named twice: {", ".join(twice)}')
             where = {n: k for k, n in enumerate(names)}
             missing = [n for n in self.wanted if n not in where]
             if missing:

@@ -157,11 +157,11 @@ class NodeProcess:
 class Session:
     """An rclpy node in this process, with its own Context and executor."""
 
-    def __init__(self, name):
+    def __init__(self, name, namespace=''):
         private_domain()
         self.context = Context()
         rclpy.init(context=self.context)
-        self.node = Node(name, context=self.context)
+        self.node = Node(name, namespace=namespace, context=self.context)
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
 
