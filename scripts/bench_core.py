@@ -2,7 +2,9 @@
 Benchmark of the core estimator step (kinematics + link gravity + solve), no DDS.
 
     python scripts/bench_core.py [--calls 5000]
-Prints per-call latency percentiles for each model; the README quotes its output.
+Prints per-call latency percentiles for each model, alone and with the sensor fault monitor
+(core/fault_monitor.py) on every sample as the estimator node runs it; the README quotes its
+output.
 """
 import argparse
 import pathlib
@@ -16,6 +18,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from torque_calib_ros.core.estimation import WrenchEstimator  # noqa: E402
+from torque_calib_ros.core.fault_monitor import FaultMonitor  # noqa: E402
 from torque_calib_ros.core.fit import fit_calibration  # noqa: E402
 from torque_calib_ros.core.layout import load_layout  # noqa: E402
 from torque_calib_ros.core.robot import Robot  # noqa: E402
@@ -42,16 +45,21 @@ def main():
     print(f'python {platform.python_version()}, {platform.machine()}, '
           f'{len(samples)} samples, 8 sensors')
     print(f'fit_calibration (incl. 5-fold model choice): {fit_s:.2f} s')
-    print(f'{"model":<14}{"p50 us":>9}{"p99 us":>9}{"max rate Hz":>13}')
+    print(f'{"model":<29}{"p50 us":>9}{"p99 us":>9}{"max rate Hz":>13}')
     for model in ('actual_frame', 'compliance'):
         est = WrenchEstimator(robot, cal, model=model)
-        times = np.empty(args.calls)
-        for k in range(args.calls):
-            t0 = time.perf_counter()
-            est.estimate(positions[k], readings[k])
-            times[k] = time.perf_counter() - t0
-        p50, p99 = np.percentile(times, [50, 99]) * 1e6
-        print(f'{model:<14}{p50:>9.0f}{p99:>9.0f}{1e6 / p50:>13.0f}')
+        monitor = FaultMonitor(est, cal)
+        for name, step in ((model, lambda k: est.estimate(positions[k], readings[k])),
+                           (f'{model} + fault monitor', lambda k: monitor.update(
+                               k * 1e-3, readings[k], est.linear_system(positions[k],
+                                                                        readings[k])))):
+            times = np.empty(args.calls)
+            for k in range(args.calls):
+                t0 = time.perf_counter()
+                step(k)
+                times[k] = time.perf_counter() - t0
+            p50, p99 = np.percentile(times, [50, 99]) * 1e6
+            print(f'{name:<29}{p50:>9.0f}{p99:>9.0f}{1e6 / p50:>13.0f}')
 
 
 if __name__ == '__main__':

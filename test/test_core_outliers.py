@@ -1,4 +1,6 @@
 """Outlier-proof calibration: 16 bad samples of 400 against known truth."""
+import io
+
 from conftest import ARM_URDF, SENSORS, TILTED_GRAVITY, TWO_POINT_LOADS
 import numpy as np
 import pytest
@@ -9,8 +11,10 @@ from torque_calib_ros.core.estimation import WrenchEstimator
 from torque_calib_ros.core.fit import fit_calibration
 from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.outliers import find_outliers
+from torque_calib_ros.core.progress import summary
 from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.sim import truth
+from torque_calib_ros.tools.cli import print_fit_table
 
 POSES = 134   # x 3 loads = 402 samples
 BAD = 16
@@ -106,3 +110,14 @@ def test_a_constant_sensor_does_not_make_outliers():
     readings = np.stack([loads[:, 0] @ np.arange(1.0, 7.0) + rng.normal(0, 0.01, 50),
                          np.full(50, 3.0)], axis=1)
     assert find_outliers(loads, readings) == []
+
+
+def test_fit_table_and_compute_summary_list_the_excluded_rows(case):
+    robot, layout, _, bad, _, _, _ = case
+    cal = fit_calibration(robot, layout, bad)
+    out = io.StringIO()
+    print_fit_table(cal, out)
+    first = cal.excluded_samples[0]
+    line = f'excluded sample row {first["row"]}: {first["reason"]}'
+    assert line in out.getvalue()
+    assert line in summary(cal, 'c.yaml')

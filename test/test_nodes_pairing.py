@@ -67,3 +67,28 @@ def test_gauges_older_than_every_joint_state_are_not_held():
     assert not buffer.hold('item', 0.5, error)
     assert not buffer.hold('item', None, error)                # no stamp: nothing to wait for
     assert not buffer.hold('item', 2.0, MessageError('stale joint states', 'x'))
+
+
+def test_positions_between_two_joint_states_are_interpolated():
+    buffer = PairingBuffer(max_sync_error=0.01)
+    for k in range(5):
+        buffer.add(sample(stamp=100.0 + 0.002 * k, arrival=5.0, q=(0.01 * k, -0.02 * k)))
+    joint = buffer.pair(100.0051, arrival=5.0)
+    positions, interpolated = buffer.positions_at(100.0051, joint)
+    assert interpolated and positions == pytest.approx([0.0255, -0.051])
+    exact = buffer.pair(100.004, arrival=5.0)
+    assert buffer.positions_at(100.004, exact) == ([0.02, -0.04], True)
+    # Newer than every joint state: the nearest, and not of the gauge's instant.
+    newest = buffer.pair(100.0095, arrival=5.0)
+    assert buffer.positions_at(100.0095, newest) == ([0.04, -0.08], False)
+
+
+def test_no_interpolation_across_a_large_step_or_gap():
+    buffer = PairingBuffer(max_sync_error=0.01)
+    buffer.add(sample(stamp=100.0, arrival=5.0, q=(3.1, 0.0)))
+    buffer.add(sample(stamp=100.002, arrival=5.0, q=(-3.1, 0.0)))   # a continuous joint wraps
+    joint = buffer.pair(100.0012, arrival=5.0)
+    assert buffer.positions_at(100.0012, joint) == ([-3.1, 0.0], False)
+    buffer.add(sample(stamp=100.02, arrival=5.0, q=(-3.1, 0.0)))
+    joint = buffer.pair(100.011, arrival=5.0)
+    assert buffer.positions_at(100.011, joint)[1] is False

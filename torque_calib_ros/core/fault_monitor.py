@@ -36,6 +36,7 @@ STUCK_FRACTION = 1e-3
 STUCK_WITNESSES = 2
 # Other rows off the last wrench by more than this many sigmas: a shared jump (a contact).
 SHARED_JUMP_SIGMA = 6.0
+TOO_FEW = 'too few trustworthy sensors to determine the wrench: nothing published'
 # Without a calibration range: readings this many noise sigmas from the bias are absurd.
 NO_RANGE_SIGMA = 1e6
 
@@ -112,6 +113,7 @@ class FaultMonitor:
         self.reasons = {}
         self._previous = None
         self._solution = None
+        self.samples = self.checked = 0   # samples seen, and those the residual test used
         self._last_change = np.full(m, np.nan)
         self._reset_window()
 
@@ -189,6 +191,7 @@ class FaultMonitor:
         """
         s = self.settings
         z = np.asarray(readings, dtype=float)[self.estimator.usable]
+        self.samples += 1
         before = (set(self.reasons), tuple(self.active))
         bad = self._sensor_checks(t, z, system if synchronous else None)
         self.last_bad[list(bad)] = t
@@ -198,14 +201,14 @@ class FaultMonitor:
             self._exclude(k)
         est = self._solve(system)
         if est is None:
-            return self._result(t, None, reasons, before, 'too few trustworthy sensors to '
-                                'determine the wrench: nothing published')
+            return self._result(None, reasons, before, TOO_FEW)
         dof = int(self.active.sum()) - self.unknowns
         message = 'all sensors agree' if dof else 'no redundant sensor: residual test off'
         if est.damped:
             self._reset_window()
             message = 'near a singularity: residual test paused'
         elif synchronous:
+            self.checked += 1
             total, leave_out, agree = self._residual_stats(est)
             n = s.window
             k = self._count % n
@@ -222,7 +225,7 @@ class FaultMonitor:
                     self._reset_window()
             if dof >= 1 and self._total[:count].sum() > self._threshold(dof, count):
                 est, message = self._isolate(t, system, est, dof, count, reasons)
-        return self._result(t, est, reasons, before, message)
+        return self._result(est, reasons, before, message)
 
     def _isolate(self, t, system, est, dof, count, reasons):
         """
@@ -250,7 +253,9 @@ class FaultMonitor:
                       f'consistent without it)')
         self.last_bad[k] = t
         self._exclude(k)
-        return self._solve(system), 'a sensor disagreed and was named'
+        est = self._solve(system)
+        return est, ('a sensor disagreed and was named' if est is not None else
+                     f'{names[k]} disagreed; {TOO_FEW}')
 
     def _exclude(self, k):
         if self.settings.exclude_faulty and self.active[k]:
@@ -264,7 +269,7 @@ class FaultMonitor:
         est = self.estimator.solve(system, self.active.copy())
         return None if est.condition > DETERMINED_CONDITION else est
 
-    def _result(self, t, est, reasons, before, message):
+    def _result(self, est, reasons, before, message):
         self.reasons = reasons
         self._solution = None if est is None else est.solution
         suspects = {self.names[k]: r for k, r in sorted(reasons.items())}

@@ -58,4 +58,5 @@ def summary(cal, path):
                      f'offset ({MM * f.l_x:.1f}, {MM * f.l_y:.1f}) mm, '
                      f'crosstalk {s.crosstalk_percent:.0f} %, '
                      f'residual {s.residual_rms:.3g}')
+    lines += [f'excluded sample row {e["row"]}: {e["reason"]}' for e in cal.excluded_samples]
     return '\n'.join(lines)

@@ -165,15 +165,17 @@ class EstimatorNode(PairedInputs, Node):
             return
         if may_hold and self.pairing.hold_for_own(held, stamp, joint):
             return
+        positions, synchronous = self.pairing.positions_at(stamp, joint)
+        if stamp is None:
+            synchronous = abs(arrival - joint.arrival) <= self.p['fault_sync_tolerance']
         try:
-            system = self.estimator.linear_system(joint.positions, readings)
+            system = self.estimator.linear_system(positions, readings)
         except InputError as e:
             self._drop(MessageError('rejected by the estimator', str(e)), arrival,
                        'gauge message')
             return
-        gap = abs(arrival - joint.arrival) if stamp is None else abs(stamp - joint.stamp)
         self.fault = self.monitor.update(arrival if stamp is None else stamp, readings, system,
-                                         gap <= self.p['fault_sync_tolerance'])
+                                         synchronous)
         if self.fault.changed or self.fault.suspects:
             self._report_fault()
         if not self.fault.publish:
@@ -191,7 +193,7 @@ class EstimatorNode(PairedInputs, Node):
 
     def _fault_status(self):
         return fault_status(f'{self.get_fully_qualified_name()}: sensor faults',
-                            self.calibration.robot_fingerprint[:12], self.fault)
+                            self.calibration.robot_fingerprint[:12], self.fault, self.monitor)
 
     def _report_fault(self):
         """Say it at once: a diagnostics message of its own, and the log (throttled)."""

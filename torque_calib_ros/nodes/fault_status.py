@@ -18,9 +18,10 @@ FAULT_PARAMETERS = (
     ParameterSpec('jump_sigma', _DEFAULTS.jump_sigma, 'a one-sample change of one gauge, in '
                   'noise sigmas, that the others do not share is a jump.',
                   limits=(1.0, 1e9)),
-    ParameterSpec('fault_sync_tolerance', 5e-4, 'the residual and jump checks use only gauge '
-                  'samples paired with a joint state at most this far in time [s] (the '
-                  'motion in between is not in the noise model).', limits=(0.0, 1.0)),
+    ParameterSpec('fault_sync_tolerance', 5e-4, 'unstamped (array) gauges: the residual and '
+                  'jump checks use only samples that arrived at most this long after or '
+                  'before their joint state [s] (stamped ones: those of the same instant or '
+                  'interpolated between two joint states).', limits=(0.0, 1.0)),
     ParameterSpec('range_margin', _DEFAULTS.range_margin, 'readings beyond the range seen in '
                   'calibration by this fraction of its span are saturated or absurd.',
                   limits=(0.0, 1e6)),
@@ -33,7 +34,7 @@ def monitor_settings(p):
                            range_margin=p['range_margin'], exclude_faulty=p['exclude_faulty'])
 
 
-def fault_status(name, hardware_id, result):
+def fault_status(name, hardware_id, result, monitor=None):
     """Build the status of the last MonitorResult: ERROR while any sensor is suspect."""
     suspects = result.suspects if result is not None else {}
     trouble = result is not None and (suspects or not result.publish)
@@ -43,6 +44,10 @@ def fault_status(name, hardware_id, result):
               KeyValue(key='excluded_sensors',
                        value=','.join(result.excluded) if result and result.excluded
                        else 'none')]
+    if monitor is not None:
+        # Samples paired with joint states of another instant are not residual-tested.
+        values.append(KeyValue(key='residual_tested_samples',
+                               value=f'{monitor.checked} of {monitor.samples}'))
     values += [KeyValue(key=sensor, value=reason) for sensor, reason in suspects.items()]
     return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
                             values=values)

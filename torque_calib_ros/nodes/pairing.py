@@ -8,6 +8,9 @@ from torque_calib_ros.nodes.stamps import clock_seconds, stamp_seconds
 # Joint states kept for pairing: 0.1 s at 500 Hz, 0.05 s at 1 kHz; pairs further apart than
 # max_sync_error (default 10 ms) are refused anyway.
 PAIRING_CAPACITY = 64
+# Interpolating between two joint states further apart than this in any joint would cut a
+# corner (or wrap a continuous joint the long way round): the nearest one is used instead.
+MAX_INTERPOLATION_STEP = 0.5   # rad or m
 
 
 @dataclass
@@ -68,6 +71,32 @@ class PairingBuffer:
             return False
         self._held = item
         return True
+
+    def positions_at(self, gauge_stamp, joint):
+        """
+        Joint positions at a stamped gauge sample's instant; -> (positions, interpolated).
+
+        Between the two joint states around it (at most max_sync_error apart), linearly
+        interpolated, so the arm's motion between samples is not an error; otherwise the
+        nearest one, `joint`, with interpolated False (unless it is of the same instant).
+        """
+        if gauge_stamp is None or joint.stamp == gauge_stamp:
+            return joint.positions, gauge_stamp is not None
+        before = after = None
+        for s in self._ring:
+            if s is None:
+                continue
+            if s.stamp <= gauge_stamp and (before is None or s.stamp > before.stamp):
+                before = s
+            if s.stamp >= gauge_stamp and (after is None or s.stamp < after.stamp):
+                after = s
+        if before is None or after is None or after.stamp - before.stamp > self.max_sync_error:
+            return joint.positions, False
+        q0, q1 = before.positions, after.positions
+        if max(abs(b - a) for a, b in zip(q0, q1)) > MAX_INTERPOLATION_STEP:
+            return joint.positions, False
+        w = (gauge_stamp - before.stamp) / (after.stamp - before.stamp)
+        return [a + w * (b - a) for a, b in zip(q0, q1)], True
 
     def pair(self, gauge_stamp, arrival):
         """-> the nearest JointSample; MessageError when there is none close enough."""
