@@ -132,7 +132,7 @@ class FaultMonitor:
         s = self.settings
         bad = {}
         out = (z < self.low) | (z > self.high)
-        for k in np.flatnonzero(out):
+        for k in np.flatnonzero(out) if out.any() else ():
             bad[k] = (f'reading {z[k]:.6g} outside the range seen in calibration '
                       f'[{self.low[k]:.6g}, {self.high[k]:.6g}] (saturated or absurd)')
         previous = self._previous
@@ -145,9 +145,8 @@ class FaultMonitor:
         # Witnesses of change: gauges still trusted (in range, in the solve), so one faulty
         # gauge cannot make its quiet neighbours look stuck.
         witness = self.active & ~out
-        for k in np.flatnonzero(~changed):
-            if t - self._last_change[k] < s.stuck_time:
-                continue
+        quiet = t - self._last_change >= s.stuck_time
+        for k in np.flatnonzero(quiet) if quiet.any() else ():
             others = np.sum(witness & (self._last_change > self._last_change[k]))
             if others >= STUCK_WITNESSES:
                 bad.setdefault(k, f'reading stuck at {z[k]:.6g} for '
@@ -158,9 +157,9 @@ class FaultMonitor:
             # model, a real contact moves several rows, a jumping gauge only its own.
             with np.errstate(over='ignore', invalid='ignore'):
                 surprise = np.abs(system.y - system.a @ self._solution) / system.sigma
-            jumped = np.flatnonzero(surprise > s.jump_sigma)
-            if len(jumped) == 1 and np.sum(surprise > SHARED_JUMP_SIGMA) == 1:
-                k = jumped[0]
+            jumped = surprise > s.jump_sigma
+            if jumped.any() and jumped.sum() == 1 and np.sum(surprise > SHARED_JUMP_SIGMA) == 1:
+                k = int(np.argmax(jumped))
                 bad.setdefault(k, f'jumped by {surprise[k]:.0f} sigma while the other gauges '
                                   'agree with the last wrench')
         return bad
@@ -215,7 +214,7 @@ class FaultMonitor:
             self._total[k], self._leave_out[k], self._agree[k] = total, leave_out, agree
             self._count += 1
             count = min(self._count, n)
-            for j in np.flatnonzero(~self.active):
+            for j in np.flatnonzero(~self.active) if not self.active.all() else ():
                 # An excluded sensor's reading against its prediction from the others.
                 if j in bad or self._agree[:count, j].sum() > self._threshold(1, count):
                     self.last_bad[j] = t
@@ -272,8 +271,9 @@ class FaultMonitor:
     def _result(self, est, reasons, before, message):
         self.reasons = reasons
         self._solution = None if est is None else est.solution
-        suspects = {self.names[k]: r for k, r in sorted(reasons.items())}
-        excluded = tuple(self.names[k] for k in np.flatnonzero(~self.active))
+        suspects = {self.names[k]: r for k, r in sorted(reasons.items())} if reasons else {}
+        excluded = (() if self.active.all() else
+                    tuple(self.names[k] for k in np.flatnonzero(~self.active)))
         changed = (set(reasons), tuple(self.active)) != before
         if est is not None and suspects and not excluded:
             message = 'suspect sensors still used (exclude_faulty is false)'
