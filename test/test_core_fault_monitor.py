@@ -16,6 +16,9 @@ from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.sim import routine, truth
 from torque_calib_ros.sim.faults import GaugeFault
 
+# Minutes of simulated samples: run alone with -m fault_monitor.
+pytestmark = pytest.mark.fault_monitor
+
 RATE = 500.0
 FAULT_AT = 1.5   # s
 
@@ -54,6 +57,17 @@ def play(setup, seconds, fault=None, settings=None, force_only=False, seed=1):
     return records, est
 
 
+@pytest.fixture(scope='module')
+def clean_run():
+    runs = []
+
+    def run(setup):
+        if not runs:
+            runs.append(play(setup, 4.0)[0])
+        return runs[0]
+    return run
+
+
 def rms(errors):
     return float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1))))
 
@@ -85,7 +99,7 @@ def test_no_false_alarm_in_a_clean_minute(setup):
 
 @pytest.mark.parametrize('kind', ['stuck', 'bias', 'saturate', 'absurd'])
 @pytest.mark.parametrize('sensor', [1, 4, 7])
-def test_fault_named_within_a_second_and_excluded(setup, kind, sensor):
+def test_fault_named_within_a_second_and_excluded(setup, clean_run, kind, sensor):
     _, arm, cal, _ = setup
     size = {'bias': 60.0 * arm.noise[sensor],
             'saturate': cal.sensors[sensor].reading_range[1]}.get(kind, 0.0)
@@ -94,7 +108,7 @@ def test_fault_named_within_a_second_and_excluded(setup, kind, sensor):
     assert named_after(records, name) < 1.0
     assert all(set(r.suspects) <= {name} for _, r, _ in records)
     # The same ticks (same poses, pushes and noise) without the fault.
-    clean_records, _ = play(setup, 4.0)
+    clean_records = clean_run(setup)
     ticks = [k for k, (_, r, _) in enumerate(records) if r.publish and name in r.excluded]
     assert len(ticks) > 0.5 * RATE * (4.0 - FAULT_AT)
     excluded = rms([records[k][2] for k in ticks])
