@@ -189,3 +189,11 @@ def test_bad_settings_are_refused_with_the_name(setup, field, value):
     robot, _, cal, _ = setup
     with pytest.raises(InputError, match=field):
         FaultMonitor(WrenchEstimator(robot, cal), cal, MonitorSettings(**{field: value}))
+
+
+def test_the_paper_model_that_misfits_has_no_residual_test(setup):
+    # Table 1's sensor 6 has a large axial sensitivity the 5-parameter model cannot hold.
+    robot, arm, cal, steps = setup
+    monitor = FaultMonitor(WrenchEstimator(robot, cal, model='actual_frame'), cal)
+    assert 'does not fit' in monitor.residual_test_off and 's6' in monitor.residual_test_off
+    assert FaultMonitor(WrenchEstimator(robot, cal), cal).residual_test_off is None

@@ -24,6 +24,7 @@ from typing import Dict, Tuple
 import numpy as np
 
 from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.estimation import LinearSystem, NOMINAL
 
 # False-alarm probability of one windowed test. Tested at every sample (500-1000 per
 # second, strongly correlated windows): 1e-9 keeps a clean hour free of alarms.
@@ -37,6 +38,17 @@ STUCK_WITNESSES = 2
 # Other rows off the last wrench by more than this many sigmas: a shared jump (a contact).
 SHARED_JUMP_SIGMA = 6.0
 TOO_FEW = 'too few trustworthy sensors to determine the wrench: nothing published'
+# The residual test needs a model that explains the readings to their noise: the paper's
+# 5-parameter model within this factor of the full compliance fit's residual.
+MODEL_FIT_RATIO = 1.5
+# Live gauge noise: running mean of squared second differences (white noise: 6 sigma^2; the
+# arm's smooth motion adds little at the sample rates of joint torque sensing) over about
+# this many samples, each value clipped at NOISE_CLIP current variances so a jump does not
+# inflate it. Calibration samples are averages, so their residual understates the noise of
+# a single live sample; the live noise is never taken below it.
+NOISE_SAMPLES = 500
+NOISE_WARMUP = 100   # samples before the residual test starts
+NOISE_CLIP = 25.0
 # Without a calibration range: readings this many noise sigmas from the bias are absurd.
 NO_RANGE_SIGMA = 1e6
 
@@ -57,6 +69,20 @@ def reading_range(calibration, usable):
     """(low, high) gauge readings seen in calibration per usable sensor; NaN when unknown."""
     ranges = [calibration.sensors[k].reading_range for k in usable]
     return tuple(np.array([np.nan if r is None else r[j] for r in ranges]) for j in (0, 1))
+
+
+def residual_test_off(estimator, calibration):
+    """Say why the residual of this estimator's model is not chi-square; None when it is."""
+    if estimator.model == NOMINAL:
+        return 'the nominal model ignores the crosstalk'
+    if estimator.model != 'actual_frame':
+        return None
+    misfit = [s.spec.name for s in (calibration.sensors[k] for k in estimator.usable)
+              if s.residual_rms_actual_frame > MODEL_FIT_RATIO * s.residual_rms]
+    if misfit:
+        return (f'the actual_frame model does not fit {", ".join(misfit)} to its noise '
+                '(axial sensitivity): use the compliance model')
+    return None
 
 
 @dataclass
@@ -105,6 +131,7 @@ class FaultMonitor:
                             * self.noise)
         self.high = np.where(np.isfinite(hi), hi + margin, estimator.bias + NO_RANGE_SIGMA
                              * self.noise)
+        self.residual_test_off = residual_test_off(estimator, calibration)
         n = self.settings.window
         self._thresholds = {dof: chi2_threshold(np.arange(1, n + 1) * dof)
                             for dof in range(1, m)}
@@ -114,6 +141,9 @@ class FaultMonitor:
         self._previous = None
         self._solution = None
         self.samples = self.checked = 0   # samples seen, and those the residual test used
+        self._history = []                # the last two readings, for the live noise
+        self._noise_var = self.noise**2
+        self._noise_count = 0
         self._last_change = np.full(m, np.nan)
         self._reset_window()
 
@@ -123,6 +153,22 @@ class FaultMonitor:
         self._leave_out = np.zeros((n, m))
         self._agree = np.zeros((n, m))
         self._count = 0
+
+    def _live_system(self, z, system):
+        """Update the live noise with z; -> system weighted by it (each row's own units)."""
+        if len(self._history) == 2:
+            with np.errstate(over='ignore', invalid='ignore'):
+                d2 = (z - 2.0 * self._history[1] + self._history[0])**2 / 6.0
+            ok = np.isfinite(d2)
+            if self._noise_count >= NOISE_WARMUP:
+                d2 = np.minimum(d2, NOISE_CLIP * self._noise_var)
+            rate = max(1.0 / (self._noise_count + 1), 1.0 / NOISE_SAMPLES)
+            self._noise_var[ok] += rate * (d2[ok] - self._noise_var[ok])
+            self._noise_count += 1
+            self._history.pop(0)
+        self._history.append(z)
+        live = np.maximum(np.sqrt(self._noise_var), self.noise)
+        return LinearSystem(system.kin, system.a, system.y, system.sigma * live / self.noise)
 
     def _threshold(self, dof, count):
         return self._thresholds[dof][count - 1]
@@ -190,6 +236,7 @@ class FaultMonitor:
         """
         s = self.settings
         z = np.asarray(readings, dtype=float)[self.estimator.usable]
+        system = self._live_system(z, system)
         self.samples += 1
         before = (set(self.reasons), tuple(self.active))
         bad = self._sensor_checks(t, z, system if synchronous else None)
@@ -203,10 +250,13 @@ class FaultMonitor:
             return self._result(None, reasons, before, TOO_FEW)
         dof = int(self.active.sum()) - self.unknowns
         message = 'all sensors agree' if dof else 'no redundant sensor: residual test off'
-        if est.damped:
+        if self.residual_test_off:
+            message = f'residual test off: {self.residual_test_off}'
+            self._readmit(t, bad, reasons, agree=None)
+        elif est.damped:
             self._reset_window()
             message = 'near a singularity: residual test paused'
-        elif synchronous:
+        elif synchronous and self._noise_count >= NOISE_WARMUP:
             self.checked += 1
             total, leave_out, agree = self._residual_stats(est)
             n = s.window
@@ -214,17 +264,24 @@ class FaultMonitor:
             self._total[k], self._leave_out[k], self._agree[k] = total, leave_out, agree
             self._count += 1
             count = min(self._count, n)
-            for j in np.flatnonzero(~self.active) if not self.active.all() else ():
-                # An excluded sensor's reading against its prediction from the others.
-                if j in bad or self._agree[:count, j].sum() > self._threshold(1, count):
-                    self.last_bad[j] = t
-                elif t - self.last_bad[j] >= s.hold_time:
-                    self.active[j] = True
-                    reasons.pop(j, None)
-                    self._reset_window()
+            # An excluded sensor's reading against its prediction from the others.
+            self._readmit(t, bad, reasons, self._agree[:count].sum(axis=0)
+                          <= self._threshold(1, count))
             if dof >= 1 and self._total[:count].sum() > self._threshold(dof, count):
                 est, message = self._isolate(t, system, est, dof, count, reasons)
         return self._result(est, reasons, before, message)
+
+    def _readmit(self, t, bad, reasons, agree):
+        """Re-admit excluded sensors clear of faults (and agreeing, when known) for hold_time."""
+        if self.active.all():
+            return
+        for j in np.flatnonzero(~self.active):
+            if j in bad or (agree is not None and not agree[j]):
+                self.last_bad[j] = t
+            elif t - self.last_bad[j] >= self.settings.hold_time:
+                self.active[j] = True
+                reasons.pop(j, None)
+                self._reset_window()
 
     def _isolate(self, t, system, est, dof, count, reasons):
         """

@@ -25,10 +25,13 @@ TUKEY_C = 4.685
 IRLS_ITERATIONS = 30
 # MAD -> sigma for Gaussian noise.
 MAD_SCALE = 1.4826
-# One sensor this many robust sigmas off: a glitch, not noise (1 in 1e8 per value).
-SINGLE_CUTOFF = 6.0
+# One sensor this many robust sigmas off: a glitch, not noise (1 in 1e15 per value).
+SINGLE_CUTOFF = 8.0
 # Sum over sensors beyond the chi-square quantile at this probability: a wrong load.
 SAMPLE_FALSE_ALARM = 1e-6
+# Below this many samples per fitted parameter (7 per sensor) a robust scale is not
+# reliable and the search is not made.
+MIN_SAMPLES_PER_PARAMETER = 10
 
 
 @dataclass(frozen=True)
@@ -70,13 +73,17 @@ def find_outliers(loads, readings, rows=None, names=None):
     MAX_FRACTION of the samples would go.
     """
     m, n = readings.shape
+    if m < MIN_SAMPLES_PER_PARAMETER * loads.shape[2] + MIN_SAMPLES_PER_PARAMETER:
+        return []
     rows = np.arange(2, m + 2) if rows is None else np.asarray(rows)
     names = names or [f'sensor {k + 1}' for k in range(n)]
     standardized = np.zeros((m, n))
     for k in range(n):
-        residual, sigma = _robust_fit(regressor(loads[:, k]), readings[:, k])
+        phi = regressor(loads[:, k])
+        residual, sigma = _robust_fit(phi, readings[:, k])
         if sigma > 0.0:
-            standardized[:, k] = residual / sigma
+            # Residuals of a fit are smaller than the noise by the parameters it used up.
+            standardized[:, k] = residual / (sigma * np.sqrt(m / (m - phi.shape[1])))
     # Sensors whose robust fit has no spread (a constant reading) carry no evidence.
     informative = np.any(standardized != 0.0, axis=0)
     total = np.sum(standardized**2, axis=1)

@@ -121,6 +121,9 @@ class EstimatorNode(PairedInputs, Node):
         except InputError as e:
             raise InputError(f'{self.calibration_file}: {e}') from None
         self.monitor = FaultMonitor(self.estimator, cal, monitor_settings(p))
+        if self.monitor.residual_test_off:
+            self.get_logger().warning(f'fault monitor: residual test off: '
+                                      f'{self.monitor.residual_test_off}')
         for name, reason in self.estimator.dropped.items():
             self.get_logger().warning(f'sensor {name} is not used: {reason}')
         self.gauges.required = self.estimator.usable

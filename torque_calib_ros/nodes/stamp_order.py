@@ -4,10 +4,13 @@ from torque_calib_ros.nodes.messages import MessageError
 # A stamp further ahead of the node's clock than this is a broken clock, not a sample: were
 # it published, every later (correct) sample would look older than it.
 MAX_LEAD = 1.0   # s
+# Stamps going back by more than this are a new time base (a restarted simulation, a bag
+# played again), taken as it comes rather than refused until it catches up.
+RESET_JUMP = 1.0   # s
 
 
 class StampOrder:
-    """Refuses a stamped gauge sample that is not newer than the last one used."""
+    """Refuse stamped gauge samples that repeat, go back a little, or lead the clock."""
 
     def __init__(self, max_lead=MAX_LEAD):
         self.max_lead = max_lead
@@ -22,7 +25,7 @@ class StampOrder:
         if self.last is not None and stamp == self.last:
             raise MessageError('duplicate stamp', f'gauge stamp {stamp:.6f} repeats the last '
                                'one used')
-        if self.last is not None and stamp < self.last:
+        if self.last is not None and self.last - RESET_JUMP <= stamp < self.last:
             raise MessageError('out of order', f'gauge stamp {stamp:.6f} is not newer than the '
                                f'last one used ({self.last:.6f})')
 
