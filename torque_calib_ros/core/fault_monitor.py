@@ -17,6 +17,7 @@ Two kinds of evidence, combined per sample:
 A named sensor is excluded from the solve (when allowed and the rest keep it determined)
 and re-admitted after its prediction from the others has agreed for `hold_time`.
 """
+import contextlib
 from dataclasses import dataclass, field
 from statistics import NormalDist
 from typing import Dict, Tuple
@@ -139,9 +140,13 @@ class FaultMonitor:
         self.last_bad = np.full(m, -np.inf)
         self.reasons = {}
         self._previous = None
+        self._unchanged = STUCK_FRACTION * self.noise
         self._solution = None
         self.samples = self.checked = 0   # samples seen, and those the residual test used
-        self._history = []                # the last two readings, for the live noise
+        self._history = (None, None)      # the last two readings, for the live noise
+        # Row units per gauge unit (1 for the compliance model, 1 / gamma for actual_frame).
+        self._row_per_gauge = estimator.sigma / self.noise
+        self._absurd_until = -1
         self._noise_var = self.noise**2
         self._noise_count = 0
         self._last_change = np.full(m, np.nan)
@@ -156,43 +161,43 @@ class FaultMonitor:
 
     def _live_system(self, z, system):
         """Update the live noise with z; -> system weighted by it (each row's own units)."""
-        if len(self._history) == 2:
-            with np.errstate(over='ignore', invalid='ignore'):
-                d2 = (z - 2.0 * self._history[1] + self._history[0])**2 / 6.0
-            ok = np.isfinite(d2)
+        older, last = self._history
+        if older is not None:
+            var = self._noise_var
+            with self._quiet_overflow():
+                d2 = (z - 2.0 * last + older)**2 / 6.0
+            if self.samples <= self._absurd_until:
+                d2 = np.where(np.isfinite(d2), d2, var)
             if self._noise_count >= NOISE_WARMUP:
-                d2 = np.minimum(d2, NOISE_CLIP * self._noise_var)
-            rate = max(1.0 / (self._noise_count + 1), 1.0 / NOISE_SAMPLES)
-            self._noise_var[ok] += rate * (d2[ok] - self._noise_var[ok])
+                np.minimum(d2, NOISE_CLIP * var, out=d2)
+            var += max(1.0 / (self._noise_count + 1), 1.0 / NOISE_SAMPLES) * (d2 - var)
             self._noise_count += 1
-            self._history.pop(0)
-        self._history.append(z)
+        self._history = (last, z)
         live = np.maximum(np.sqrt(self._noise_var), self.noise)
-        return LinearSystem(system.kin, system.a, system.y, system.sigma * live / self.noise)
+        return LinearSystem(system.kin, system.a, system.y, live * self._row_per_gauge)
 
     def _threshold(self, dof, count):
         return self._thresholds[dof][count - 1]
 
-    def _sensor_checks(self, t, z, system):
+    def _sensor_checks(self, t, z, out, system):
         """Per-sensor faults of this sample that need no redundancy: index -> reason."""
         s = self.settings
         bad = {}
-        out = (z < self.low) | (z > self.high)
         for k in np.flatnonzero(out) if out.any() else ():
             bad[k] = (f'reading {z[k]:.6g} outside the range seen in calibration '
                       f'[{self.low[k]:.6g}, {self.high[k]:.6g}] (saturated or absurd)')
         previous = self._previous
-        self._previous = z.copy()
+        self._previous = z
         if previous is None:
             self._last_change[:] = t
             return bad
-        changed = np.abs(z - previous) > STUCK_FRACTION * self.noise
+        changed = np.abs(z - previous) > self._unchanged
         self._last_change[changed] = t
+        quiet = t - self._last_change >= s.stuck_time
         # Witnesses of change: gauges still trusted (in range, in the solve), so one faulty
         # gauge cannot make its quiet neighbours look stuck.
-        witness = self.active & ~out
-        quiet = t - self._last_change >= s.stuck_time
-        for k in np.flatnonzero(quiet) if quiet.any() else ():
+        witness = self.active & ~out if quiet.any() else None
+        for k in np.flatnonzero(quiet) if witness is not None else ():
             others = np.sum(witness & (self._last_change > self._last_change[k]))
             if others >= STUCK_WITNESSES:
                 bad.setdefault(k, f'reading stuck at {z[k]:.6g} for '
@@ -201,7 +206,7 @@ class FaultMonitor:
         if self._solution is not None and system is not None:
             # Each row against the previous wrench at this pose: the arm's motion is in the
             # model, a real contact moves several rows, a jumping gauge only its own.
-            with np.errstate(over='ignore', invalid='ignore'):
+            with self._quiet_overflow():
                 surprise = np.abs(system.y - system.a @ self._solution) / system.sigma
             jumped = surprise > s.jump_sigma
             if jumped.any() and jumped.sum() == 1 and np.sum(surprise > SHARED_JUMP_SIGMA) == 1:
@@ -214,16 +219,24 @@ class FaultMonitor:
         """Per-sample chi-square statistic, leave-one-out statistics, excluded rows' errors."""
         sys_, act = est.system, est.active
         aw = sys_.a / sys_.sigma[:, None]
-        r = sys_.y / sys_.sigma - aw @ est.solution
-        cov = est.solution_covariance
-        leverage = np.einsum('ij,jk,ik->i', aw, cov, aw)
-        total = float(r[act] @ r[act])
-        leave_out = np.zeros(len(r))
-        leave_out[act] = total - r[act]**2 / np.maximum(1.0 - leverage[act], 1e-12)
-        agree = np.zeros(len(r))
-        with np.errstate(over='ignore'):   # an absurd excluded reading gives inf: disagrees
-            agree[~act] = r[~act]**2 / (1.0 + leverage[~act])
+        with self._quiet_overflow():   # an absurd excluded reading gives inf: disagrees
+            r = sys_.y / sys_.sigma - aw @ est.solution
+            r2 = r * r
+        leverage = np.sum((aw @ est.solution_covariance) * aw, axis=1)
+        if act.all():
+            total = float(r2.sum())
+            return total, total - r2 / np.maximum(1.0 - leverage, 1e-12), np.zeros(len(r))
+        total = float(r2[act].sum())
+        leave_out = np.where(act, total - r2 / np.maximum(1.0 - leverage, 1e-12), 0.0)
+        with self._quiet_overflow():
+            agree = np.where(act, 0.0, r2 / (1.0 + leverage))
         return total, leave_out, agree
+
+    def _quiet_overflow(self):
+        """Absurd readings (1e300) overflow on squaring: expected then, and caught as such."""
+        if self.samples <= self._absurd_until:
+            return np.errstate(over='ignore', invalid='ignore')
+        return contextlib.nullcontext()
 
     def update(self, t, readings, system, synchronous=True):
         """
@@ -236,10 +249,14 @@ class FaultMonitor:
         """
         s = self.settings
         z = np.asarray(readings, dtype=float)[self.estimator.usable]
-        system = self._live_system(z, system)
         self.samples += 1
+        out = (z < self.low) | (z > self.high)
+        if out.any():
+            # Its square overflows until it has left the last readings kept.
+            self._absurd_until = self.samples + 3
+        system = self._live_system(z, system)
         before = (set(self.reasons), tuple(self.active))
-        bad = self._sensor_checks(t, z, system if synchronous else None)
+        bad = self._sensor_checks(t, z, out, system if synchronous else None)
         self.last_bad[list(bad)] = t
         reasons = {k: r for k, r in self.reasons.items() if not self.active[k] or k in bad}
         reasons.update(bad)
