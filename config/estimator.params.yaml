@@ -66,3 +66,25 @@
     # the at-rest check's limit, in standard deviations of the wrench (Mahalanobis distance).
     # (range 1.0..1000000.0, read only)
     rest_check_threshold: 5.0
+    # leave a sensor the fault monitor names out of the solve while the others determine the
+    # wrench; false: report only. (read only)
+    exclude_faulty: true
+    # samples summed by the residual chi-square test (50 = 0.1 s at 500 Hz). (range 2..100000,
+    # read only)
+    fault_window: 50
+    # an excluded sensor is re-admitted after agreeing with the others this long [s]. (range
+    # 0.0..3600.0, read only)
+    fault_hold_time: 1.0
+    # a gauge unchanged this long while the others change is stuck [s]. (range 0.001..60.0, read
+    # only)
+    stuck_time: 0.05
+    # a one-sample change of one gauge, in noise sigmas, that the others do not share is a jump.
+    # (range 1.0..1000000000.0, read only)
+    jump_sigma: 30.0
+    # unstamped (array) gauges: the residual and jump checks use only samples that arrived at
+    # most this long after or before their joint state [s] (stamped ones: those of the same
+    # instant or interpolated between two joint states). (range 0.0..1.0, read only)
+    fault_sync_tolerance: 0.0005
+    # readings beyond the range seen in calibration by this fraction of its span are saturated
+    # or absurd. (range 0.0..1000000.0, read only)
+    range_margin: 1.0

@@ -39,6 +39,7 @@ class SensorCalibration:
     residual_rms_actual_frame: Optional[float] = None
     note: Optional[str] = None                 # a limit of an identifiable sensor's fit
     bias_actual_frame: Optional[float] = None  # bias of the 5-parameter fit
+    reading_range: Optional[np.ndarray] = None  # (2,) lowest, highest gauge in the samples
 
 
 @dataclass
@@ -62,6 +63,8 @@ class Calibration:
     def link_inertials(self):
         """Return the identified link masses and CoMs for the load model, or None (the URDF's)."""
         return None if self.link_inertia is None else self.link_inertia.identified_links
+    # Samples the fit left out (core/outliers.py): [{'row': line, 'reason': text}].
+    excluded_samples: List[Dict] = field(default_factory=list)
 
     def check_robot(self, robot):
         if robot.fingerprint != self.robot_fingerprint:
@@ -107,6 +110,8 @@ def _sensor_document(s):
     doc['residual_rms_actual_frame'] = (None if s.residual_rms_actual_frame is None
                                         else float(s.residual_rms_actual_frame))
     doc['rank'] = int(s.rank)
+    if s.reading_range is not None:
+        doc['reading_range'] = _floats(s.reading_range)
     return doc
 
 
@@ -126,6 +131,8 @@ def calibration_document(cal):
         'goodness_of_fit': cal.goodness_of_fit,
         **link_inertia_document(cal.link_inertia),
         'sensors': [_sensor_document(s) for s in cal.sensors],
+        'excluded_samples': [{'row': int(e['row']), 'reason': str(e['reason'])}
+                             for e in cal.excluded_samples],
     }
 
 
@@ -206,7 +213,8 @@ def _read_sensor(doc, where):
     s = SensorCalibration(spec=spec, identifiable=identifiable,
                           reason=r.get('reason', str, optional=True),
                           residual_rms=_positive(r, 'residual_rms'),
-                          rank=int(r.get('rank', 'number')))
+                          rank=int(r.get('rank', 'number')),
+                          reading_range=r.vector_n('reading_range', 2, optional=True))
     if not identifiable:
         return s
     s.note = r.get('note', str, optional=True)
@@ -259,10 +267,20 @@ def read_calibration(path):
         held_out_force_rms={str(k): held_out.get(k, 'number') for k in held_out.doc},
         link_inertia=read_link_inertia(r.doc, where),
         goodness_of_fit=r.get('goodness_of_fit', dict, optional=True),
-        locked_joints=_locked_joints(robot))
+        locked_joints=_locked_joints(robot),
+        excluded_samples=_excluded_samples(r))
 
 
 def _locked_joints(robot):
     locked = _Reader(robot.get('locked_joints', dict, optional=True) or {},
                      f'{robot.where}: locked_joints')
     return {str(k): locked.get(k, 'number') for k in locked.doc}
+
+
+def _excluded_samples(r):
+    entries = r.get('excluded_samples', list, optional=True) or []
+    out = []
+    for k, doc in enumerate(entries):
+        e = _Reader(doc, f'{r.where}: excluded_samples[{k}]')
+        out.append({'row': int(e.get('row', 'number')), 'reason': e.get('reason', str)})
+    return out

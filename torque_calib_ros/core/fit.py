@@ -14,6 +14,7 @@ from torque_calib_ros.core.identifiability import (rank_deficiency_reason, uncer
                                                    unexcited_force_axis)
 from torque_calib_ros.core.link_inertia import (DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR,
                                                 identify_link_inertia)
+from torque_calib_ros.core.outliers import find_outliers
 from torque_calib_ros.core.robot import LoadModel
 
 MIN_SAMPLES = 12
@@ -100,6 +101,9 @@ def fit_sensor(spec, loads, readings):
 def _calibration(robot, load_model, loads, samples, link_gravity, model, inertia=None):
     sensors = [fit_sensor(spec, loads[:, k], samples.readings[:, k])
                for k, spec in enumerate(load_model.layout.sensors)]
+    for k, s in enumerate(sensors):
+        # The fault monitor's saturation check compares live readings to this range.
+        s.reading_range = np.array([samples.readings[:, k].min(), samples.readings[:, k].max()])
     return Calibration(model=model, robot_fingerprint=robot.fingerprint,
                        base_frame=robot.base_frame, ee_frame=load_model.layout.ee_frame,
                        gravity=robot.gravity.copy(), link_gravity=link_gravity,
@@ -142,14 +146,25 @@ def choose_model(held_out):
     return 'actual_frame'
 
 
+def _load_model(robot, layout, link_gravity, samples, link_inertia, mass_prior, com_prior):
+    """Return the load model, the links' mass and CoM identified from `samples` if they can."""
+    load_model = LoadModel(robot, layout, link_gravity)
+    inertia = identify_link_inertia(load_model, samples, samples.noise, link_inertia,
+                                    mass_prior, com_prior)
+    if inertia.identified_links:
+        load_model = LoadModel(robot, layout, link_gravity, inertia.identified_links)
+    return load_model, inertia
+
+
 def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
                     link_inertia='identify', mass_prior=DEFAULT_MASS_PRIOR,
-                    com_prior=DEFAULT_COM_PRIOR):
+                    com_prior=DEFAULT_COM_PRIOR, exclude_outliers=True):
     """
     Run the whole calibration process of the paper (Fig. 7), generalised.
 
     link_inertia: 'identify' the links' mass and CoM jointly with the sensors when the
     samples can (prior widths mass_prior, relative, and com_prior [m]), else 'urdf'.
+    exclude_outliers: leave out the samples no consistent model explains (core.outliers).
     """
     if model not in MODELS + ('auto',):
         raise InputError(f'model must be auto, actual_frame or compliance, got {model!r}')
@@ -159,13 +174,21 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
     if dict(layout.locked_joints) != robot.locked_joints:
         raise InputError(f'the sensor layout locks {dict(layout.locked_joints)}, the robot '
                          f'model {robot.locked_joints}: build it with the same locked_joints')
-    load_model = LoadModel(robot, layout, link_gravity)
-    inertia = identify_link_inertia(load_model, samples, samples.noise, link_inertia,
-                                    mass_prior, com_prior)
-    if inertia.identified_links:
-        load_model = LoadModel(robot, layout, link_gravity, inertia.identified_links)
+    load_model, inertia = _load_model(robot, layout, link_gravity, samples, link_inertia,
+                                      mass_prior, com_prior)
     loads = theoretical_loads(load_model, samples)
+    excluded = (find_outliers(loads, samples.readings, samples.file_rows(), layout.names)
+                if exclude_outliers else [])
+    if excluded:
+        keep = np.ones(len(samples), dtype=bool)
+        keep[[e.index for e in excluded]] = False
+        samples = samples.subset(keep)
+        # The bad samples pulled on the link parameters too: identify them again without.
+        load_model, inertia = _load_model(robot, layout, link_gravity, samples, link_inertia,
+                                          mass_prior, com_prior)
+        loads = theoretical_loads(load_model, samples)
     cal = _calibration(robot, load_model, loads, samples, link_gravity, MODELS[0], inertia)
+    cal.excluded_samples = [{'row': e.row, 'reason': e.reason} for e in excluded]
     fitness = goodness_of_fit(load_model, loads, samples, cal, inertia)
     if not any(s.identifiable for s in cal.sensors):
         if fitness.mismatch:

@@ -64,4 +64,5 @@ def summary(cal, path):
     if cal.goodness_of_fit:
         warning = 'WARNING: ' if cal.goodness_of_fit['mismatch'] else ''
         lines.append(warning + cal.goodness_of_fit['summary'])
+    lines += [f'excluded sample row {e["row"]}: {e["reason"]}' for e in cal.excluded_samples]
     return '\n'.join(lines)

@@ -31,6 +31,7 @@ class Samples:
     positions: np.ndarray  # (M, joints) in the order asked for
     readings: np.ndarray   # (M, sensors) in the order asked for
     noise: Optional[np.ndarray] = None   # (M, sensors) one sigma of each reading, if known
+    rows: Optional[np.ndarray] = None    # (M,) line in the file (header = 1); None: in order
 
     def __len__(self):
         return len(self.stamp)
@@ -38,7 +39,11 @@ class Samples:
     def subset(self, index):
         return Samples(self.stamp[index], self.load_kg[index], self.load_com[index],
                        self.positions[index], self.readings[index],
-                       None if self.noise is None else self.noise[index])
+                       None if self.noise is None else self.noise[index],
+                       self.file_rows()[index])
+
+    def file_rows(self):
+        return np.arange(2, len(self) + 2) if self.rows is None else self.rows
 
 
 def header(joint_names, sensor_names, noise=False):
@@ -114,7 +119,8 @@ def read_samples(path, joint_names, sensor_names, loads=True):
     nq, nz = len(joint_names), len(sensor_names)
     return Samples(table[:, 0], table[:, 1], table[:, 2:5], table[:, 5:5 + nq],
                    table[:, 5 + nq:5 + nq + nz],
-                   table[:, 5 + nq + nz:] if wanted_s else None)
+                   table[:, 5 + nq + nz:] if wanted_s else None,
+                   np.array([r for r, _ in numbered], dtype=int))
 
 
 def format_row(stamp, load_kg, load_com, positions, readings, noise=()):

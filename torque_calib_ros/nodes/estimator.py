@@ -19,12 +19,14 @@ from sensor_msgs.msg import JointState
 from torque_calib_ros.core.calibration_file import read_calibration
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation import FRAMES, MODELS, NOMINAL, WrenchEstimator
+from torque_calib_ros.core.fault_monitor import FaultMonitor
 from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.nodes.contact import ContactOutput
 from torque_calib_ros.nodes.contact_parameters import CONTACT_PARAMETERS
 from torque_calib_ros.nodes.diagnostics import (diagnostic_array, DIAGNOSTICS_QOS_DEPTH,
                                                 DIAGNOSTICS_TOPIC, EstimatorHealth)
 from torque_calib_ros.nodes.drops import DropCounter
+from torque_calib_ros.nodes.fault_status import FAULT_PARAMETERS, fault_status, monitor_settings
 from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader, MessageError
 from torque_calib_ros.nodes.pairing import PairedInputs, PairingBuffer
 from torque_calib_ros.nodes.parameters import (declare_parameters, ParameterSpec, parse_help,
@@ -32,6 +34,7 @@ from torque_calib_ros.nodes.parameters import (declare_parameters, ParameterSpec
 from torque_calib_ros.nodes.qos import create_publisher, SUBSCRIPTION_QOS
 from torque_calib_ros.nodes.robot_description import RobotDescription
 from torque_calib_ros.nodes.run import EXIT_INPUT_ERROR, run_node
+from torque_calib_ros.nodes.stamp_order import StampOrder
 from torque_calib_ros.nodes.stamps import clock_seconds, time_message
 
 NAME = 'estimator'
@@ -39,6 +42,7 @@ NAME = 'estimator'
 ESTIMATION_MODELS = MODELS + (NOMINAL,)
 DESCRIPTION = __doc__.strip().splitlines()[0]
 DIAGNOSTICS_PERIOD = 1.0   # s
+FAULT_LOG_PERIOD = 1.0     # s between fault warnings in the log
 
 
 def link_gravity_parameter(default):
@@ -66,7 +70,7 @@ def parameters(link_gravity=True):
         link_gravity_parameter(link_gravity),
         ParameterSpec('stale_timeout', 0.1, 'no output when the last joint state is '
                       'older than this [s].', read_only=False, limits=(1e-3, 60.0)),
-    ) + CONTACT_PARAMETERS
+    ) + CONTACT_PARAMETERS + FAULT_PARAMETERS
 
 
 class EstimatorNode(PairedInputs, Node):
@@ -93,7 +97,10 @@ class EstimatorNode(PairedInputs, Node):
         self.gauges = GaugeReader(self.calibration.sensor_names, p['gauge_type'])
         self.pairing = PairingBuffer(p['max_sync_error'], p['stale_timeout'])
         self.drops = DropCounter()
+        self.stamp_order = StampOrder()
         self.estimator = None
+        self.monitor = None
+        self.fault = None
         self.out = WrenchStamped()
         self.health = EstimatorHealth(clock_seconds(self.get_clock()))
         self.pub = create_publisher(self, WrenchStamped, 'ee_wrench')
@@ -119,6 +126,10 @@ class EstimatorNode(PairedInputs, Node):
                                              moment_about='frame')
         except InputError as e:
             raise InputError(f'{self.calibration_file}: {e}') from None
+        self.monitor = FaultMonitor(self.estimator, cal, monitor_settings(p))
+        if self.monitor.residual_test_off:
+            self.get_logger().warning(f'fault monitor: residual test off: '
+                                      f'{self.monitor.residual_test_off}')
         for name, reason in self.estimator.dropped.items():
             self.get_logger().warning(f'sensor {name} is not used: {reason}')
         if cal.link_inertials:
@@ -160,27 +171,56 @@ class EstimatorNode(PairedInputs, Node):
         self._use_gauge(readings, stamp, stamp_msg, now, start)
 
     def _use_gauge(self, readings, stamp, stamp_msg, arrival, start, may_hold=True):
+        held = (readings, stamp, stamp_msg, arrival, start)
         try:
+            self.stamp_order.check(stamp, arrival)
             joint = self.pairing.pair(stamp, arrival)
         except MessageError as e:
-            held = (readings, stamp, stamp_msg, arrival, start)
             if not (may_hold and self.pairing.hold(held, stamp, e)):
                 self._drop(e, arrival, 'gauge message')
             return
+        if may_hold and self.pairing.hold_for_own(held, stamp, joint):
+            return
+        positions, synchronous = self.pairing.positions_at(stamp, joint)
+        if stamp is None:
+            synchronous = abs(arrival - joint.arrival) <= self.p['fault_sync_tolerance']
         try:
-            estimate = self.estimator.estimate(joint.positions, readings,
-                                               self.contact.payload)
+            system = self.estimator.linear_system(positions, readings, self.contact.payload)
         except InputError as e:
             self._drop(MessageError('rejected by the estimator', str(e)), arrival,
                        'gauge message')
             return
+        self.fault = self.monitor.update(arrival if stamp is None else stamp, readings, system,
+                                         synchronous)
+        if self.fault.changed or self.fault.suspects:
+            self._report_fault()
+        if not self.fault.publish:
+            self._drop(MessageError('withheld by the fault monitor', self.fault.message),
+                       arrival, 'gauge message')
+            return
+        estimate = self.fault.estimate
+        self.stamp_order.used(stamp)
         out = self.out
         out.header.stamp = stamp_msg
         f, m = out.wrench.force, out.wrench.torque
         f.x, f.y, f.z, m.x, m.y, m.z = estimate.wrench.tolist()
         self.pub.publish(out)
-        self.contact.estimated(out, stamp, arrival, joint.positions, readings, estimate)
+        self.contact.estimated(out, stamp, arrival, positions, readings, estimate)
         self.health.wrench_published(estimate, time.perf_counter() - start)
+
+    def _fault_status(self):
+        return fault_status(f'{self.get_fully_qualified_name()}: sensor faults',
+                            self.calibration.robot_fingerprint[:12], self.fault, self.monitor)
+
+    def _report_fault(self):
+        """Say it at once: a diagnostics message of its own, and the log (throttled)."""
+        if self.fault.changed:
+            self.pub_diagnostics.publish(diagnostic_array(
+                [self._fault_status()], clock_seconds(self.get_clock())))
+        if self.fault.suspects:
+            reasons = '; '.join(f'{n}: {r}' for n, r in self.fault.suspects.items())
+            self.get_logger().warning(f'{self.fault.message} ({reasons})',
+                                      throttle_duration_sec=FAULT_LOG_PERIOD)
 
     def _publish_diagnostics(self):
         now = clock_seconds(self.get_clock())
@@ -191,7 +231,8 @@ class EstimatorNode(PairedInputs, Node):
             None if latest is None else now - latest.arrival, self.pairing.stale_timeout,
             self.drops)
         contact = self.contact.status(now, f'{self.get_fully_qualified_name()}: zero and payload')
-        self.pub_diagnostics.publish(diagnostic_array([status, contact], now))
+        self.pub_diagnostics.publish(diagnostic_array([status, contact, self._fault_status()],
+                                                      now))
 
 
 def main(args=None):

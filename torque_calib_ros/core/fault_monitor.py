@@ -1,0 +1,356 @@
+"""
+Sensor fault monitor of the wrench estimator: which gauges can be trusted, per sample.
+
+Two kinds of evidence, combined per sample:
+
+- per-sensor checks that need no redundancy: a reading far outside the range seen in
+  calibration (saturation, absurd values), a reading that stops changing while the other
+  gauges change (stuck), a jump far beyond the noise that no other gauge shares;
+- the residual test of the weighted solve: with m rows and n unknowns, r^T W r follows
+  chi-square with m - n degrees of freedom while every sensor is healthy. Summed over a
+  short window (so one noisy sample does not trip it) it detects; the leave-one-out sums
+  (a generalized likelihood ratio per sensor, r_i^2 / P_ii removed) say which sensor's
+  removal restores consistency. Over a window in which the arm moves the fault signatures
+  of different sensors separate; when several removals restore consistency, every
+  candidate is named and none is guessed.
+
+A named sensor is excluded from the solve (when allowed and the rest keep it determined)
+and re-admitted after its prediction from the others has agreed for `hold_time`.
+"""
+import contextlib
+from dataclasses import dataclass, field
+from statistics import NormalDist
+from typing import Dict, Tuple
+
+import numpy as np
+
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.estimation import LinearSystem, NOMINAL
+
+# False-alarm probability of one windowed test. Tested at every sample (500-1000 per
+# second, strongly correlated windows): 1e-9 keeps a clean hour free of alarms.
+FALSE_ALARM = 1e-9
+# A solve whose geometric condition exceeds this is no longer determined by its rows.
+DETERMINED_CONDITION = 1e6
+# A reading that changed by less than this fraction of its noise has not changed.
+STUCK_FRACTION = 1e-3
+# Gauges that must have changed meanwhile for a quiet one to count as stuck.
+STUCK_WITNESSES = 2
+# Other rows off the last wrench by more than this many sigmas: a shared jump (a contact).
+SHARED_JUMP_SIGMA = 6.0
+TOO_FEW = 'too few trustworthy sensors to determine the wrench: nothing published'
+# The residual test needs a model that explains the readings to their noise: the paper's
+# 5-parameter model within this factor of the full compliance fit's residual.
+MODEL_FIT_RATIO = 1.5
+# Live gauge noise: running mean of squared second differences (white noise: 6 sigma^2; the
+# arm's smooth motion adds little at the sample rates of joint torque sensing) over about
+# this many samples, each value clipped at NOISE_CLIP current variances so a jump does not
+# inflate it. Calibration samples are averages, so their residual understates the noise of
+# a single live sample; the live noise is never taken below it.
+NOISE_SAMPLES = 500
+NOISE_WARMUP = 100   # samples before the residual test starts
+NOISE_CLIP = 25.0
+# Without a calibration range: readings this many noise sigmas from the bias are absurd.
+NO_RANGE_SIGMA = 1e6
+
+
+def chi2_threshold(dof, false_alarm=FALSE_ALARM):
+    """
+    Upper quantile of chi-square(dof), Wilson-Hilferty (no scipy on the sample path).
+
+    Accurate to a few percent for dof >= 10 and conservative (too high) below, where the
+    windowed test seldom lives.
+    """
+    z = NormalDist().inv_cdf(1.0 - false_alarm)
+    k = np.asarray(dof, dtype=float)
+    return k * (1.0 - 2.0 / (9.0 * k) + z * np.sqrt(2.0 / (9.0 * k)))**3
+
+
+def reading_range(calibration, usable):
+    """(low, high) gauge readings seen in calibration per usable sensor; NaN when unknown."""
+    ranges = [calibration.sensors[k].reading_range for k in usable]
+    return tuple(np.array([np.nan if r is None else r[j] for r in ranges]) for j in (0, 1))
+
+
+def residual_test_off(estimator, calibration):
+    """Say why the residual of this estimator's model is not chi-square; None when it is."""
+    if estimator.model == NOMINAL:
+        return 'the nominal model ignores the crosstalk'
+    if estimator.model != 'actual_frame':
+        return None
+    misfit = [s.spec.name for s in (calibration.sensors[k] for k in estimator.usable)
+              if s.residual_rms_actual_frame > MODEL_FIT_RATIO * s.residual_rms]
+    if misfit:
+        return (f'the actual_frame model does not fit {", ".join(misfit)} to its noise '
+                '(axial sensitivity): use the compliance model')
+    return None
+
+
+@dataclass
+class MonitorSettings:
+    window: int = 50            # samples of the residual test (0.1 s at 500 Hz)
+    hold_time: float = 1.0      # s an excluded sensor must agree before re-admission
+    stuck_time: float = 0.05    # s without change (while others change) = stuck
+    jump_sigma: float = 30.0    # one-sample change, in noise sigmas, that is a jump
+    range_margin: float = 1.0   # beyond the calibration range by this fraction of its span
+    exclude_faulty: bool = True
+
+    def check(self):
+        for name, low in (('window', 2), ('hold_time', 0.0), ('stuck_time', 0.0),
+                          ('jump_sigma', 1.0), ('range_margin', 0.0)):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= low):
+                raise InputError(f'fault monitor: {name} must be at least {low}, got {value!r}')
+
+
+@dataclass
+class MonitorResult:
+    publish: bool                      # the estimate may be published
+    estimate: object                   # the WrenchEstimate to publish (re-solved if needed)
+    suspects: Dict[str, str] = field(default_factory=dict)   # name -> reason in words
+    excluded: Tuple[str, ...] = ()
+    changed: bool = False              # suspects or exclusions changed at this sample
+    message: str = 'all sensors agree'
+
+
+class FaultMonitor:
+    """Per-sample sensor checks and residual test for one WrenchEstimator."""
+
+    def __init__(self, estimator, calibration, settings=None):
+        self.settings = settings or MonitorSettings()
+        self.settings.check()
+        self.estimator = estimator
+        self.names = [estimator.sensor_names[k] for k in estimator.usable]
+        self.unknowns = 3 if estimator.force_only else 6
+        m = len(self.names)
+        # Noise of each gauge in its own units (the full-compliance fit's residual).
+        self.noise = np.asarray(estimator.gauge_noise, dtype=float)
+        lo, hi = reading_range(calibration, estimator.usable)
+        span = np.maximum(hi - lo, self.noise)
+        margin = self.settings.range_margin * span
+        self.low = np.where(np.isfinite(lo), lo - margin, estimator.bias - NO_RANGE_SIGMA
+                            * self.noise)
+        self.high = np.where(np.isfinite(hi), hi + margin, estimator.bias + NO_RANGE_SIGMA
+                             * self.noise)
+        self.residual_test_off = residual_test_off(estimator, calibration)
+        n = self.settings.window
+        self._thresholds = {dof: chi2_threshold(np.arange(1, n + 1) * dof)
+                            for dof in range(1, m)}
+        self.active = np.ones(m, dtype=bool)
+        self.last_bad = np.full(m, -np.inf)
+        self.reasons = {}
+        self._previous = None
+        self._unchanged = STUCK_FRACTION * self.noise
+        self._solution = None
+        self.samples = self.checked = 0   # samples seen, and those the residual test used
+        self._history = (None, None)      # the last two readings, for the live noise
+        # Row units per gauge unit (1 for the compliance model, 1 / gamma for actual_frame).
+        self._row_per_gauge = estimator.sigma / self.noise
+        self._absurd_until = -1
+        self._noise_var = self.noise**2
+        self._noise_count = 0
+        self._last_change = np.full(m, np.nan)
+        self._reset_window()
+
+    def _reset_window(self):
+        m, n = len(self.names), self.settings.window
+        self._total = np.zeros(n)
+        self._leave_out = np.zeros((n, m))
+        self._agree = np.zeros((n, m))
+        self._count = 0
+
+    def _live_system(self, z, system):
+        """Update the live noise with z; -> system weighted by it (each row's own units)."""
+        older, last = self._history
+        if older is not None:
+            var = self._noise_var
+            with self._quiet_overflow():
+                d2 = (z - 2.0 * last + older)**2 / 6.0
+            if self.samples <= self._absurd_until:
+                d2 = np.where(np.isfinite(d2), d2, var)
+            if self._noise_count >= NOISE_WARMUP:
+                np.minimum(d2, NOISE_CLIP * var, out=d2)
+            var += max(1.0 / (self._noise_count + 1), 1.0 / NOISE_SAMPLES) * (d2 - var)
+            self._noise_count += 1
+        self._history = (last, z)
+        live = np.maximum(np.sqrt(self._noise_var), self.noise)
+        return LinearSystem(system.kin, system.a, system.y, live * self._row_per_gauge)
+
+    def _threshold(self, dof, count):
+        return self._thresholds[dof][count - 1]
+
+    def _sensor_checks(self, t, z, out, system):
+        """Per-sensor faults of this sample that need no redundancy: index -> reason."""
+        s = self.settings
+        bad = {}
+        for k in np.flatnonzero(out) if out.any() else ():
+            bad[k] = (f'reading {z[k]:.6g} outside the range seen in calibration '
+                      f'[{self.low[k]:.6g}, {self.high[k]:.6g}] (saturated or absurd)')
+        previous = self._previous
+        self._previous = z
+        if previous is None:
+            self._last_change[:] = t
+            return bad
+        changed = np.abs(z - previous) > self._unchanged
+        self._last_change[changed] = t
+        quiet = t - self._last_change >= s.stuck_time
+        # Witnesses of change: gauges still trusted (in range, in the solve), so one faulty
+        # gauge cannot make its quiet neighbours look stuck.
+        witness = self.active & ~out if quiet.any() else None
+        for k in np.flatnonzero(quiet) if witness is not None else ():
+            others = np.sum(witness & (self._last_change > self._last_change[k]))
+            if others >= STUCK_WITNESSES:
+                bad.setdefault(k, f'reading stuck at {z[k]:.6g} for '
+                                  f'{t - self._last_change[k]:.3f} s while {others} other '
+                                  'gauges change')
+        if self._solution is not None and system is not None:
+            # Each row against the previous wrench at this pose: the arm's motion is in the
+            # model, a real contact moves several rows, a jumping gauge only its own.
+            with self._quiet_overflow():
+                surprise = np.abs(system.y - system.a @ self._solution) / system.sigma
+            jumped = surprise > s.jump_sigma
+            if jumped.any() and jumped.sum() == 1 and np.sum(surprise > SHARED_JUMP_SIGMA) == 1:
+                k = int(np.argmax(jumped))
+                bad.setdefault(k, f'jumped by {surprise[k]:.0f} sigma while the other gauges '
+                                  'agree with the last wrench')
+        return bad
+
+    def _residual_stats(self, est):
+        """Per-sample chi-square statistic, leave-one-out statistics, excluded rows' errors."""
+        sys_, act = est.system, est.active
+        aw = sys_.a / sys_.sigma[:, None]
+        with self._quiet_overflow():   # an absurd excluded reading gives inf: disagrees
+            r = sys_.y / sys_.sigma - aw @ est.solution
+            r2 = r * r
+        leverage = np.sum((aw @ est.solution_covariance) * aw, axis=1)
+        if act.all():
+            total = float(r2.sum())
+            return total, total - r2 / np.maximum(1.0 - leverage, 1e-12), np.zeros(len(r))
+        total = float(r2[act].sum())
+        leave_out = np.where(act, total - r2 / np.maximum(1.0 - leverage, 1e-12), 0.0)
+        with self._quiet_overflow():
+            agree = np.where(act, 0.0, r2 / (1.0 + leverage))
+        return total, leave_out, agree
+
+    def _quiet_overflow(self):
+        """Absurd readings (1e300) overflow on squaring: expected then, and caught as such."""
+        if self.samples <= self._absurd_until:
+            return np.errstate(over='ignore', invalid='ignore')
+        return contextlib.nullcontext()
+
+    def update(self, t, readings, system, synchronous=True):
+        """
+        Return the MonitorResult of one sample.
+
+        readings: every gauge in sensor order; system: its LinearSystem (of all usable rows);
+        synchronous: the joint positions are of the gauges' own instant. When not, the arm's
+        motion in between is an error the noise model does not hold, so only the checks that
+        need no model (range, stuck) run.
+        """
+        s = self.settings
+        z = np.asarray(readings, dtype=float)[self.estimator.usable]
+        self.samples += 1
+        out = (z < self.low) | (z > self.high)
+        if out.any():
+            # Its square overflows until it has left the last readings kept.
+            self._absurd_until = self.samples + 3
+        system = self._live_system(z, system)
+        before = (set(self.reasons), tuple(self.active))
+        bad = self._sensor_checks(t, z, out, system if synchronous else None)
+        self.last_bad[list(bad)] = t
+        reasons = {k: r for k, r in self.reasons.items() if not self.active[k] or k in bad}
+        reasons.update(bad)
+        for k in bad:
+            self._exclude(k)
+        est = self._solve(system)
+        if est is None:
+            return self._result(None, reasons, before, TOO_FEW)
+        dof = int(self.active.sum()) - self.unknowns
+        message = 'all sensors agree' if dof else 'no redundant sensor: residual test off'
+        if self.residual_test_off:
+            message = f'residual test off: {self.residual_test_off}'
+            self._readmit(t, bad, reasons, agree=None)
+        elif est.damped:
+            self._reset_window()
+            message = 'near a singularity: residual test paused'
+        elif synchronous and self._noise_count >= NOISE_WARMUP:
+            self.checked += 1
+            total, leave_out, agree = self._residual_stats(est)
+            n = s.window
+            k = self._count % n
+            self._total[k], self._leave_out[k], self._agree[k] = total, leave_out, agree
+            self._count += 1
+            count = min(self._count, n)
+            # An excluded sensor's reading against its prediction from the others.
+            self._readmit(t, bad, reasons, self._agree[:count].sum(axis=0)
+                          <= self._threshold(1, count))
+            if dof >= 1 and self._total[:count].sum() > self._threshold(dof, count):
+                est, message = self._isolate(t, system, est, dof, count, reasons)
+        return self._result(est, reasons, before, message)
+
+    def _readmit(self, t, bad, reasons, agree):
+        """Re-admit excluded sensors clear of faults (and agreeing, when known) for hold_time."""
+        if self.active.all():
+            return
+        for j in np.flatnonzero(~self.active):
+            if j in bad or (agree is not None and not agree[j]):
+                self.last_bad[j] = t
+            elif t - self.last_bad[j] >= self.settings.hold_time:
+                self.active[j] = True
+                reasons.pop(j, None)
+                self._reset_window()
+
+    def _isolate(self, t, system, est, dof, count, reasons):
+        """
+        Name the sensor(s) whose removal makes an inconsistent window consistent.
+
+        -> (the estimate to publish or None, message). Without exclusion the estimate of
+        every sensor is still published (the operator's choice), with the finding.
+        """
+        names = self.names
+        keep = est if not self.settings.exclude_faulty else None
+        withheld = '' if keep is not None else ': nothing published'
+        if dof < 2:
+            return keep, ('the sensors disagree (one redundant row: the faulty one cannot be '
+                          f'named){withheld}')
+        limit = self._threshold(dof - 1, count)
+        sums = self._leave_out[:count].sum(axis=0)
+        candidates = [k for k in np.flatnonzero(self.active) if sums[k] <= limit]
+        if len(candidates) != 1:
+            which = (', '.join(names[k] for k in candidates) if candidates
+                     else 'no single sensor explains it')
+            return keep, f'the sensors disagree (candidates: {which}){withheld}'
+        k = candidates[0]
+        reasons[k] = (f'disagrees with the other sensors (windowed residual '
+                      f'{self._total[:count].sum():.0f} > {self._threshold(dof, count):.0f}; '
+                      f'consistent without it)')
+        self.last_bad[k] = t
+        self._exclude(k)
+        est = self._solve(system)
+        return est, ('a sensor disagreed and was named' if est is not None else
+                     f'{names[k]} disagreed; {TOO_FEW}')
+
+    def _exclude(self, k):
+        if self.settings.exclude_faulty and self.active[k]:
+            self.active[k] = False
+            self._reset_window()
+
+    def _solve(self, system):
+        """Solve on the active rows; None when they no longer determine the wrench."""
+        if self.active.sum() < self.unknowns:
+            return None
+        est = self.estimator.solve(system, self.active.copy())
+        return None if est.condition > DETERMINED_CONDITION else est
+
+    def _result(self, est, reasons, before, message):
+        self.reasons = reasons
+        self._solution = None if est is None else est.solution
+        suspects = {self.names[k]: r for k, r in sorted(reasons.items())} if reasons else {}
+        excluded = (() if self.active.all() else
+                    tuple(self.names[k] for k in np.flatnonzero(~self.active)))
+        changed = (set(reasons), tuple(self.active)) != before
+        if est is not None and suspects and not excluded:
+            message = 'suspect sensors still used (exclude_faulty is false)'
+        elif est is not None and excluded:
+            message = f'excluded: {", ".join(excluded)}; the others determine the wrench'
+        return MonitorResult(est is not None, est, suspects, excluded, changed, message)
