@@ -92,10 +92,14 @@ def test_wrong_load_records_are_named_first(data):
     samples = data['samples']
     bad = dataclasses.replace(samples, load_kg=samples.load_kg.copy())
     bad.load_kg[100:110] = 0.0   # the weight hung, the record says unloaded
-    cal = fit_calibration(data['robot'], data['layout'], bad)
+    cal = fit_calibration(data['robot'], data['layout'], bad, exclude_outliers=False)
     assert cal.goodness_of_fit['mismatch'] and causes(cal)[0] == 'load records'
     worst = cal.goodness_of_fit['causes'][0]['advice'].split('most in samples ')[1]
     assert all(100 < int(k) <= 110 for k in worst.split(' (')[0].split(', '))
+    # By default the outlier search leaves those samples out, and the rest fit the noise.
+    cal = fit_calibration(data['robot'], data['layout'], bad)
+    assert {e['row'] for e in cal.excluded_samples} >= set(range(102, 112))
+    assert not cal.goodness_of_fit['mismatch']
 
 
 def test_swapped_gauges_are_named_as_the_sensor_layout(data):
@@ -157,6 +161,15 @@ def test_cli_warns_of_a_mismatch_and_refuses_in_one_line(data, tmp_path, capsys)
 
 
 def test_links_left_out_are_named_as_the_inertials(data):
-    cal = fit_calibration(data['robot'], data['layout'], data['samples'], link_gravity=False)
+    cal = fit_calibration(data['robot'], data['layout'], data['samples'], link_gravity=False,
+                          exclude_outliers=False)
     assert cal.goodness_of_fit['mismatch'] and causes(cal)[0] == 'URDF inertials'
     assert 'drop --no-link-gravity' in cal.goodness_of_fit['causes'][0]['advice']
+
+
+def test_a_mismatch_that_looks_like_many_outliers_is_refused_naming_the_cause(data):
+    with pytest.raises(InputError) as refused:
+        fit_calibration(data['robot'], data['layout'], data['samples'], link_gravity=False)
+    text = str(refused.value)
+    assert 'samples look like outliers' in text and '1. URDF inertials' in text
+    assert 'drop --no-link-gravity' in text and '\n' not in text

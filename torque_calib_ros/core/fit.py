@@ -156,6 +156,21 @@ def _load_model(robot, layout, link_gravity, samples, link_inertia, mass_prior, 
     return load_model, inertia
 
 
+def _outliers(load_model, samples, layout):
+    """-> (samples to exclude, None) or ([], the refusal) when too many look bad."""
+    loads = theoretical_loads(load_model, samples)
+    try:
+        return find_outliers(loads, samples.readings, samples.file_rows(), layout.names), None
+    except InputError as e:
+        return [], e
+
+
+def _without(samples, excluded):
+    keep = np.ones(len(samples), dtype=bool)
+    keep[[e.index for e in excluded]] = False
+    return samples.subset(keep)
+
+
 def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
                     link_inertia='identify', mass_prior=DEFAULT_MASS_PRIOR,
                     com_prior=DEFAULT_COM_PRIOR, exclude_outliers=True):
@@ -174,19 +189,24 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
     if dict(layout.locked_joints) != robot.locked_joints:
         raise InputError(f'the sensor layout locks {dict(layout.locked_joints)}, the robot '
                          f'model {robot.locked_joints}: build it with the same locked_joints')
-    load_model, inertia = _load_model(robot, layout, link_gravity, samples, link_inertia,
-                                      mass_prior, com_prior)
+
+    def identify(kept):
+        return _load_model(robot, layout, link_gravity, kept, link_inertia, mass_prior,
+                           com_prior)
+
+    excluded, too_many = [], None
+    if exclude_outliers:
+        # A first search with the URDF's inertials keeps bad samples from pulling on the
+        # identified links; the search that counts runs on the identified model.
+        first, _ = _outliers(LoadModel(robot, layout, link_gravity), samples, layout)
+        load_model, inertia = identify(_without(samples, first))
+        excluded, too_many = _outliers(load_model, samples, layout)
+        if {e.index for e in excluded} != {e.index for e in first}:
+            load_model, inertia = identify(_without(samples, excluded))
+        samples = _without(samples, excluded)
+    else:
+        load_model, inertia = identify(samples)
     loads = theoretical_loads(load_model, samples)
-    excluded = (find_outliers(loads, samples.readings, samples.file_rows(), layout.names)
-                if exclude_outliers else [])
-    if excluded:
-        keep = np.ones(len(samples), dtype=bool)
-        keep[[e.index for e in excluded]] = False
-        samples = samples.subset(keep)
-        # The bad samples pulled on the link parameters too: identify them again without.
-        load_model, inertia = _load_model(robot, layout, link_gravity, samples, link_inertia,
-                                          mass_prior, com_prior)
-        loads = theoretical_loads(load_model, samples)
     cal = _calibration(robot, load_model, loads, samples, link_gravity, MODELS[0], inertia)
     cal.excluded_samples = [{'row': e.row, 'reason': e.reason} for e in excluded]
     fitness = goodness_of_fit(load_model, loads, samples, cal, inertia)
@@ -195,6 +215,10 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
             raise InputError(f'no sensor could be calibrated: {fitness.text()}')
         reasons = '; '.join(f'{s.spec.name}: {s.reason}' for s in cal.sensors)
         raise InputError(f'no sensor could be calibrated ({reasons})')
+    if too_many is not None:
+        # So many samples off at once is more often a model that does not fit (gravity,
+        # inertials, layout) than bad samples: say which, and write nothing.
+        raise InputError(f'{too_many}' + (f'; {fitness.text()}' if fitness.mismatch else ''))
     blame_mismatch(cal, fitness)
     cal.goodness_of_fit = fitness.document()
     cal.held_out_force_rms = held_out_force_rms(robot, load_model, loads, samples, link_gravity,

@@ -70,9 +70,12 @@ class ContactOutput:
     def joint_state(self, now, positions, velocities):
         self.periods.joint_state(now, positions, velocities)
 
-    def estimated(self, out, stamp, arrival, positions, readings, estimate):
-        """One published ee_wrench `out` and its inputs: the rest of the outputs follow."""
+    def sample(self, arrival, positions, readings):
+        """One paired sample the estimator accepted, published or not (~/zero needs them all)."""
         self.periods.add(arrival, positions, readings)
+
+    def estimated(self, out, stamp, arrival, estimate):
+        """One published ee_wrench `out`: the filtered output and the at-rest check follow."""
         self.rest.add(self.periods.still.still_since, estimate.wrench, estimate.covariance)
         self.filter.max_gap = self.pairing.stale_timeout
         smooth = self.filter.update(arrival if stamp is None else stamp, estimate.wrench)

@@ -190,6 +190,8 @@ class EstimatorNode(PairedInputs, Node):
             self._drop(MessageError('rejected by the estimator', str(e)), arrival,
                        'gauge message')
             return
+        # Before the fault monitor's verdict: a zero must see the samples it withholds.
+        self.contact.sample(arrival, positions, readings)
         self.fault = self.monitor.update(arrival if stamp is None else stamp, readings, system,
                                          synchronous)
         if self.fault.changed or self.fault.suspects:
@@ -205,7 +207,7 @@ class EstimatorNode(PairedInputs, Node):
         f, m = out.wrench.force, out.wrench.torque
         f.x, f.y, f.z, m.x, m.y, m.z = estimate.wrench.tolist()
         self.pub.publish(out)
-        self.contact.estimated(out, stamp, arrival, positions, readings, estimate)
+        self.contact.estimated(out, stamp, arrival, estimate)
         self.health.wrench_published(estimate, time.perf_counter() - start)
 
     def _fault_status(self):
