@@ -1,6 +1,9 @@
-"""Command-line argument types shared by the subcommands."""
+"""Command-line argument types and loaders shared by the subcommands."""
 import argparse
 import math
+
+from torque_calib_ros.core.layout import load_layout
+from torque_calib_ros.core.robot import Robot
 
 
 def finite_triple(text, what, form):
@@ -12,3 +15,9 @@ def finite_triple(text, what, form):
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(f'{what} must be 3 finite numbers, got {text!r}')
     return tuple(values)
+
+
+def robot_and_layout(urdf, sensors, gravity):
+    """Read the sensor layout, then the URDF with the joints the layout locks fixed."""
+    layout = load_layout(sensors)
+    return Robot.from_file(urdf, gravity=gravity, locked_joints=dict(layout.locked_joints)), layout

@@ -23,14 +23,13 @@ from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation import (DEFAULT_MAX_CONDITION, FRAMES, MODELS, NOMINAL,
                                               WrenchEstimator)
 from torque_calib_ros.core.fit import fit_calibration
-from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.link_inertia import DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR, MODES
 from torque_calib_ros.core.robot import Robot, STANDARD_GRAVITY
 from torque_calib_ros.core.samples import read_samples, Samples, write_samples
 from torque_calib_ros.sim import truth
 from torque_calib_ros.tools import plan as plan_tool
 from torque_calib_ros.tools import report as report_tool
-from torque_calib_ros.tools.arguments import finite_triple
+from torque_calib_ros.tools.arguments import finite_triple, robot_and_layout
 from torque_calib_ros.tools.fit_bag import add_bag_arguments, samples_from_bag
 from torque_calib_ros.tools.fit_report import print_goodness, print_link_table
 from torque_calib_ros.tools.validation import TRUTH_COLUMNS, truth_columns, WRENCH_COLUMNS
@@ -76,9 +75,7 @@ def print_fit_table(cal, out):
 
 
 def run_fit(args, out):
-    layout = load_layout(args.sensors)
-    robot = Robot.from_file(args.urdf, gravity=args.gravity,
-                            locked_joints=dict(layout.locked_joints))
+    robot, layout = robot_and_layout(args.urdf, args.sensors, args.gravity)
     if args.bag:
         samples = samples_from_bag(args, robot, layout, out)
     elif args.loads or args.samples_out:
@@ -129,9 +126,7 @@ def run_estimate(args, out):
 
 def run_simulate(args, out):
     """Write samples of the truth model (Table 1 sensors), for examples and experiments."""
-    layout = load_layout(args.sensors)
-    robot = Robot.from_file(args.urdf, gravity=args.gravity,
-                            locked_joints=dict(layout.locked_joints))
+    robot, layout = robot_and_layout(args.urdf, args.sensors, args.gravity)
     layout = robot.resolve_sensors(layout)
     # The sensors are the same in every file (fixed seed); poses and noise follow --seed.
     arm = truth.TruthArm(robot, layout, truth.table1_sensors())

@@ -12,12 +12,10 @@ import argparse
 
 import numpy as np
 
-from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.pose_planning import (DEFAULT_NOISE_TORQUE, design_frame_std,
                                                  load_cases, plan_poses, random_poses)
 from torque_calib_ros.core.poses_file import DEG, MM, write_poses
-from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.tools.arguments import finite_triple
+from torque_calib_ros.tools.arguments import finite_triple, robot_and_layout
 
 DEFAULT_POSES = 40
 DEFAULT_LOAD_KG = 0.5
@@ -79,9 +77,7 @@ def compare_random(robot, layout, plan, count, load_kg, load_coms, limits, noise
 
 
 def run(args, out):
-    layout = load_layout(args.sensors)
-    robot = Robot.from_file(args.urdf, gravity=args.gravity,
-                            locked_joints=dict(layout.locked_joints))
+    robot, layout = robot_and_layout(args.urdf, args.sensors, args.gravity)
     coms = args.load_com or [(0.0, 0.0, 0.0)]
     limits = dict(args.limits)
     plan = plan_poses(robot, layout, args.poses, args.load_kg, coms, limits=limits,
