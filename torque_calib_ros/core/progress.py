@@ -30,6 +30,12 @@ class CalibrationProgress:
     def clear(self):
         self._sample_loads = []
 
+    def reload(self, rows):
+        """Start over from journal rows (stamp, load_kg, load_com, positions, readings)."""
+        self.clear()
+        for _, load_kg, load_com, positions, _ in rows:
+            self.add(load_kg, load_com, positions)
+
     def text(self, readings):
         """Say which sensors the samples identify: 'identifiable 6/8 sensors (not yet: s1, s6)'."""
         specs = self.loads.layout.sensors

@@ -82,8 +82,7 @@ class CalibrateNode(PairedInputs, Node):
         self.journal = CalibrationJournal(self.p['journal_file'], self.p['output_file'],
                                           self.robot, self.layout, noise=True)
         self.progress = CalibrationProgress(self.robot, LoadModel(self.robot, self.layout))
-        for stamp, mass, com, positions, readings in self.journal.rows():
-            self.progress.add(mass, com, positions)
+        self.progress.reload(self.journal.rows())
         if len(self.progress):
             self.get_logger().info(f'resumed {len(self.progress)} samples from journal '
                                    f'{self.journal.path}: {self._progress_text()}')
@@ -253,9 +252,7 @@ class CalibrateNode(PairedInputs, Node):
         if dropped is None:
             response.message = 'nothing to drop: the journal has no sample'
             return response
-        self.progress.clear()
-        for _, mass, com, positions, _ in self.journal.rows():
-            self.progress.add(mass, com, positions)
+        self.progress.reload(self.journal.rows())
         response.message = (f'dropped the last sample (load {dropped[0]:.3g} kg), kept in '
                             f'{self.journal.path}{DROPPED_SUFFIX}; {dropped[1]} samples left')
         self.get_logger().info(response.message)
