@@ -124,7 +124,7 @@ def test_link_gravity_is_the_weight_of_everything_distal(layout):
                 force += weight
                 moment += np.cross(com - pose.translation, weight)
             expected = np.r_[pose.rotation.T @ force, pose.rotation.T @ moment]
-            np.testing.assert_allclose(kin.gravity_load[k], expected, atol=1e-9)
+            np.testing.assert_allclose(kin.link_load[k], expected, atol=1e-9)
 
 
 def test_fingerprint_ignores_last_bit_differences():

@@ -17,6 +17,9 @@ MODELS = ('actual_frame', 'compliance')
 # Baseline without the paper: each gauge taken as Ctz times the torque about its nominal axis.
 NOMINAL = 'nominal'
 FRAMES = ('ee', 'base')
+# 'full': the links' (and a payload's) inertial loads from the joint velocities and
+# accelerations; 'static': their weight only, exact while the arm is still.
+DYNAMICS = ('full', 'static')
 DEFAULT_MAX_CONDITION = 1e3
 
 
@@ -85,13 +88,15 @@ class WrenchEstimator:
 
     def __init__(self, robot, calibration, model=None, frame='ee', force_only=False,
                  link_gravity=None, max_condition=DEFAULT_MAX_CONDITION,
-                 moment_about='ee'):
+                 moment_about='ee', dynamics='full'):
         model = model or calibration.model
         if model not in MODELS + (NOMINAL,):
             raise InputError(f'model must be one of {", ".join(MODELS + (NOMINAL,))}, '
                              f'got {model!r}')
         if frame not in FRAMES:
             raise InputError(f'frame must be ee or base, got {frame!r}')
+        if dynamics not in DYNAMICS:
+            raise InputError(f'dynamics must be full or static, got {dynamics!r}')
         if moment_about not in ('ee', 'frame'):
             raise InputError(f'moment_about must be ee or frame, got {moment_about!r}')
         # 'frame': the moment about the origin of the output frame, as a ROS WrenchStamped in
@@ -121,6 +126,8 @@ class WrenchEstimator:
         self.loads = LoadModel(robot, calibration.layout_of(used), link_gravity,
                                calibration.link_inertials)
         self.robot = robot
+        # Without any link mass 'full' would model nothing, so it says static.
+        self.dynamics = dynamics if self.loads.has_inertia else 'static'
         if model == 'actual_frame':
             self.bias = np.array([s.bias_actual_frame for s in used])
             self.gamma = np.array([s.frame.gamma for s in used])
@@ -148,7 +155,7 @@ class WrenchEstimator:
         """Build (A, y) of A F = y for one configuration; F at the ee in base axes."""
         z = readings[self.usable] - self.bias
         rot = kin.sensor_rotation
-        weight, moment = kin.gravity_world[:, :3], kin.gravity_world[:, 3:]
+        weight, moment = kin.link_world[:, :3], kin.link_world[:, 3:]
         if self.model == 'actual_frame':
             direction = rotate_rows(rot, self.axis_direction)
             point = kin.sensor_position + rotate_rows(rot, self.axis_point)
@@ -161,6 +168,18 @@ class WrenchEstimator:
         lever = kin.ee_position - kin.sensor_position
         a = np.concatenate([force_row + cross_rows(moment_row, lever), moment_row], axis=1)
         return a, z - np.sum(force_row * weight + moment_row * moment, axis=1)
+
+    def check_motion(self, values, what):
+        """Joint velocities or accelerations -> array, or None when not given."""
+        if values is None:
+            return None
+        values = np.asarray(values, dtype=float)
+        if values.shape != (len(self.robot.joint_names),):
+            raise InputError(f'expected {len(self.robot.joint_names)} joint {what}, '
+                             f'got {values.size}')
+        if not np.isfinite(values).all():
+            raise InputError(f'joint {what} contain NaN or inf')
+        return values
 
     def check_inputs(self, positions, readings):
         positions = np.asarray(positions, dtype=float)
@@ -178,27 +197,37 @@ class WrenchEstimator:
             raise InputError('gauge readings contain NaN or inf')
         return positions, readings
 
-    def linear_system(self, positions, readings, payload=None):
+    def linear_system(self, positions, readings, payload=None, velocities=None,
+                      accelerations=None):
         """
         Check one sample and build its LinearSystem (every usable sensor's row).
 
         With a payload (core.payload.Payload) the system is for the contact wrench only.
+        Joint velocities and accelerations (None: still) count with dynamics='full'.
         """
         positions, readings = self.check_inputs(positions, readings)
-        kin = self.loads.evaluate(self.robot.configuration(positions))
+        velocities = self.check_motion(velocities, 'velocities')
+        accelerations = self.check_motion(accelerations, 'accelerations')
+        q = self.robot.configuration(positions)
+        if self.dynamics == 'full':
+            kin = self.loads.evaluate(q, velocities, accelerations)
+        else:
+            kin = self.loads.evaluate(q)
         a, y = self.system(kin, readings)
         if payload is not None and payload.mass:
             # What the payload's weight makes the gauges read is taken out before the solve.
-            y = y - a @ kin.weight_wrench(payload.mass, payload.com, self.robot.gravity)
+            y = y - a @ kin.point_mass_wrench(payload.mass, payload.com, self.robot.gravity)
         return LinearSystem(kin, a[:, :3] if self.force_only else a, y, self.sigma)
 
-    def estimate(self, positions, readings, payload=None, active=None):
+    def estimate(self, positions, readings, payload=None, active=None, velocities=None,
+                 accelerations=None):
         """
         Estimate the wrench ON the tool from one sample; contact only with a payload.
 
         `active` (bool per usable sensor) masks excluded rows.
         """
-        return self.solve(self.linear_system(positions, readings, payload), active)
+        return self.solve(self.linear_system(positions, readings, payload, velocities,
+                                             accelerations), active)
 
     def solve(self, system, active=None):
         """Weighted solve of `system` on the active rows (all when None)."""

@@ -114,7 +114,7 @@ def candidate_rows(load_model, poses, cases):
         kin = load_model.evaluate(robot.configuration(q))
         maps = kin.wrench_maps()
         for mass, com in cases:
-            loads = maps @ kin.weight_wrench(mass, com, robot.gravity) + kin.gravity_load
+            loads = maps @ kin.point_mass_wrench(mass, com, robot.gravity) + kin.link_load
             rows.append(regressor(loads))
     return np.array(rows)
 

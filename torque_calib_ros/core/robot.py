@@ -6,7 +6,7 @@ Conventions: base = the URDF root link (Pinocchio's world). A wrench vector is [
 nominal frame, moment about the frame origin. An external wrench F at the end effector is
 given in base axes with its moment about the end-effector origin p_E.
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import hashlib
 
 import numpy as np
@@ -19,6 +19,10 @@ STANDARD_GRAVITY = (0.0, 0.0, -9.80665)
 # Joint positions this far beyond the URDF limits are a broken message, not overtravel.
 LIMIT_MARGIN = 0.2   # rad or m
 _AXIS_TOL = 1e-9
+
+
+def _zero3():
+    return np.zeros(3)
 
 
 def cross_rows(a, b):
@@ -245,21 +249,27 @@ class Robot:
 
 @dataclass
 class Kinematics:
-    """Everything one configuration gives the estimator and the fit."""
+    """Everything one configuration (and, moving, its velocity and acceleration) gives."""
 
     sensor_rotation: np.ndarray   # (n, 3, 3) base <- nominal frame i
     sensor_position: np.ndarray   # (n, 3) nominal origin in base [m]
     ee_rotation: np.ndarray       # (3, 3) base <- ee frame
     ee_position: np.ndarray       # (3,)
-    gravity_world: np.ndarray     # (n, 6) links' own weight on each sensor: base axes,
-    #                               moment about the sensor origin (zeros when off)
+    link_world: np.ndarray        # (n, 6) links' own load on each sensor (weight, and when
+    #                               moving their inertial loads): base axes, moment about the
+    #                               sensor origin (zeros when off)
+    # The ee's motion in base axes, zero when still: angular velocity [rad/s], angular
+    # acceleration [rad/s^2], acceleration of its origin without gravity [m/s^2].
+    ee_angular_velocity: np.ndarray = field(default_factory=_zero3)
+    ee_angular_acceleration: np.ndarray = field(default_factory=_zero3)
+    ee_acceleration: np.ndarray = field(default_factory=_zero3)
 
     @property
-    def gravity_load(self):
-        """Give the links' own weight on each sensor in its nominal frame: part of L_i."""
+    def link_load(self):
+        """Give the links' own load on each sensor in its nominal frame: part of L_i."""
         rt = np.transpose(self.sensor_rotation, (0, 2, 1))
-        return np.concatenate([rotate_rows(rt, self.gravity_world[:, :3]),
-                               rotate_rows(rt, self.gravity_world[:, 3:])], axis=1)
+        return np.concatenate([rotate_rows(rt, self.link_world[:, :3]),
+                               rotate_rows(rt, self.link_world[:, 3:])], axis=1)
 
     def wrench_maps(self):
         """X_i with L_i = X_i F for F at the ee (base axes, moment about p_E): eqs. 3-6."""
@@ -272,10 +282,18 @@ class Kinematics:
         x[:, 3:, :3] = rt @ skew_stack(lever)
         return x
 
-    def weight_wrench(self, mass, com_ee, gravity):
-        """Wrench at the ee (base axes, about p_E) of a point weight at com_ee (ee frame)."""
-        force = mass * np.asarray(gravity, dtype=float)
+    def point_mass_wrench(self, mass, com_ee, gravity):
+        """
+        Wrench at the ee (base axes, about p_E) of a point mass at com_ee (ee frame).
+
+        Its weight, less its inertial force m a when the arm moves (a point mass has no
+        rotational inertia): a = a_E + alpha x r + omega x (omega x r).
+        """
         arm = self.ee_rotation @ np.asarray(com_ee, dtype=float)
+        w = self.ee_angular_velocity
+        accel = (self.ee_acceleration + np.cross(self.ee_angular_acceleration, arm)
+                 + np.cross(w, np.cross(w, arm)))
+        force = mass * (np.asarray(gravity, dtype=float) - accel)
         return np.concatenate([force, cross_rows(arm, force)])
 
     def ee_from_base(self, wrench):
@@ -309,9 +327,10 @@ class LoadModel:
     Sensor frames on a robot and the loads they carry.
 
     A sensor on link k carries everything distal to joint k, all of link k included, plus
-    the external load: its gravity load is the weight of joint k's subtree at the subtree's
-    centre of mass. `link_inertials` (identified masses and CoMs, core.link_inertia) replace
-    the URDF's for those links.
+    the external load. The links' own load is what joint k's subtree exerts through it by
+    the full rigid-body dynamics (Pinocchio's RNEA): its weight when still, plus its
+    inertial and Coriolis loads when the arm moves. `link_inertials` (identified masses and
+    CoMs, core.link_inertia) replace the URDF's for those links.
     """
 
     def __init__(self, robot, layout, link_gravity=True, link_inertials=None):
@@ -343,42 +362,71 @@ class LoadModel:
         slot = {j: k for k, j in enumerate(self._joints)}
         self._sensor_slot = np.array([slot[j] for j in self.sensor_joint])
         self._ee_slot = slot[ee_frame.parentJoint]
+        self._ee_joint = ee_frame.parentJoint
         self._sensor_local = np.stack([p.homogeneous for p in self.sensor_placement])
         self._ee_local = ee_frame.placement.homogeneous
-        pin.centerOfMass(model, self.data, pin.neutral(model), True)
-        self._subtree_weight = np.array(
-            [self.data.mass[j] * robot.gravity for j in self.sensor_joint])
-        self._weight_cross = skew_stack(self._subtree_weight)
+        self._still = np.zeros(model.nv)
 
     @property
     def sensor_names(self):
         return self.layout.names
 
-    def evaluate(self, q):
-        """Kinematics and link-gravity loads at Pinocchio configuration q."""
+    @property
+    def has_inertia(self):
+        """Whether any link carries mass: without it 'full' dynamics would model nothing."""
+        return any(self.model.inertias[j].mass > 0 for j in range(1, self.model.njoints))
+
+    def evaluate(self, q, v=None, a=None):
+        """
+        Kinematics and the links' own loads at configuration q.
+
+        v and a (joint velocities and accelerations, joint_names order) add the links'
+        inertial and Coriolis loads and the ee's motion; None means still. The static load
+        is the same RNEA call with both zero.
+        """
         model, data = self.model, self.data
-        if self.link_gravity:
-            pin.centerOfMass(model, data, q, True)   # kinematics and subtree centres of mass
-        else:
-            pin.forwardKinematics(model, data, q)
+        moving = v is not None or a is not None
+        v = self._still if v is None else np.asarray(v, dtype=float)
+        a = self._still if a is None else np.asarray(a, dtype=float)
+        # RNEA fills the local placements, velocities, accelerations (with gravity as a base
+        # acceleration, a_gf) and the forces each joint transmits; not the world placements.
+        pin.rnea(model, data, q, v, a)
+        pin.updateGlobalPlacements(model, data)
         joint_pose = np.array([data.oMi[j].homogeneous for j in self._joints])
         sensor = joint_pose[self._sensor_slot] @ self._sensor_local
         ee = joint_pose[self._ee_slot] @ self._ee_local
         rot, pos = sensor[:, :3, :3], sensor[:, :3, 3]
         if self.link_gravity:
-            # data.com[j] is the subtree's centre of mass in joint j's own frame.
-            local = np.array([data.com[j] for j in self._joints])[self._sensor_slot]
+            # data.f[j]: what joint j transmits to its subtree (joint frame, moment about the
+            # joint origin); the subtree exerts the opposite on the sensor.
+            local = -np.array([data.f[j].vector for j in self._joints])[self._sensor_slot]
             joint = joint_pose[self._sensor_slot]
-            lever = rotate_rows(joint[:, :3, :3], local) + joint[:, :3, 3] - pos
-            # lever x weight = -[weight]x lever, with [weight]x fixed per sensor.
-            moment = -rotate_rows(self._weight_cross, lever)
-            gravity = np.concatenate([self._subtree_weight, moment], axis=1)
+            force = rotate_rows(joint[:, :3, :3], local[:, :3])
+            moment = (rotate_rows(joint[:, :3, :3], local[:, 3:])
+                      + cross_rows(joint[:, :3, 3] - pos, force))
+            link = np.concatenate([force, moment], axis=1)
         else:
-            gravity = np.zeros((len(pos), 6))
-        return Kinematics(rot, pos, ee[:3, :3], ee[:3, 3], gravity)
+            link = np.zeros((len(pos), 6))
+        if not moving:
+            return Kinematics(rot, pos, ee[:3, :3], ee[:3, 3], link)
+        return Kinematics(rot, pos, ee[:3, :3], ee[:3, 3], link, *self._ee_motion(ee))
+
+    def _ee_motion(self, ee):
+        """Return the ee's angular velocity and acceleration and its origin's acceleration."""
+        data = self.data
+        joint_rotation = data.oMi[self._ee_joint].rotation
+        velocity, spatial = data.v[self._ee_joint], data.a_gf[self._ee_joint]
+        w, v_origin = velocity.angular, velocity.linear
+        alpha = spatial.angular
+        # a_gf carries -g as a base acceleration: take it out of the linear part.
+        linear = spatial.linear + joint_rotation.T @ self.robot.gravity
+        arm = self._ee_local[:3, 3]
+        accel = (linear + np.cross(w, v_origin) + np.cross(alpha, arm)
+                 + np.cross(w, np.cross(w, arm)))
+        return joint_rotation @ w, joint_rotation @ alpha, joint_rotation @ accel
 
     def theoretical_loads(self, q, mass, com_ee):
         """L_i (n, 6) under a point weight `mass` at `com_ee` plus the links' own weight."""
         kin = self.evaluate(q)
-        wrench = kin.weight_wrench(mass, com_ee, self.robot.gravity)
-        return kin.wrench_maps() @ wrench + kin.gravity_load
+        wrench = kin.point_mass_wrench(mass, com_ee, self.robot.gravity)
+        return kin.wrench_maps() @ wrench + kin.link_load

@@ -31,7 +31,8 @@ class GaugeZero:
         positions, readings = estimator.check_inputs(positions, readings)
         kin = estimator.loads.evaluate(estimator.robot.configuration(positions))
         a, y = estimator.system(kin, readings)
-        residual = y - a @ kin.weight_wrench(payload.mass, payload.com, estimator.robot.gravity)
+        gravity = estimator.robot.gravity
+        residual = y - a @ kin.point_mass_wrench(payload.mass, payload.com, gravity)
         self.offsets = self.offsets + residual * self._gauge_per_row
         estimator.bias = self.calibration_bias + self.offsets
         return dict(zip(self.names, self.offsets.tolist()))

@@ -77,23 +77,26 @@ class TruthArm:
         self.noise = np.array([s.noise for s in self.sensors])
 
     def readings(self, positions, wrench_ee=None, load_kg=0.0, load_com=(0.0, 0.0, 0.0),
-                 rng=None):
+                 rng=None, velocities=None, accelerations=None):
         """
-        Return z for an external wrench ON the tool and a point weight.
+        Return z for an external wrench ON the tool and a point mass.
 
         The wrench is in ee axes with the moment about the ee origin; the links' own
-        weight, bias and noise (when rng is given) are added.
+        load (full dynamics when velocities or accelerations are given), bias and noise
+        (when rng is given) are added.
         """
-        return self.measure(positions, wrench_ee, load_kg, load_com, rng)[0]
+        return self.measure(positions, wrench_ee, load_kg, load_com, rng, velocities,
+                            accelerations)[0]
 
     def measure(self, positions, wrench_ee=None, load_kg=0.0, load_com=(0.0, 0.0, 0.0),
-                rng=None):
-        """Return (z, the whole external wrench on the tool: push plus weight, ee axes)."""
-        kin = self.loads.evaluate(self.robot.configuration(positions))
-        wrench = kin.weight_wrench(load_kg, load_com, self.robot.gravity)
+                rng=None, velocities=None, accelerations=None):
+        """Return (z, the whole external wrench on the tool: push plus point mass, ee axes)."""
+        kin = self.loads.evaluate(self.robot.configuration(positions), velocities,
+                                  accelerations)
+        wrench = kin.point_mass_wrench(load_kg, load_com, self.robot.gravity)
         if wrench_ee is not None:
             wrench = wrench + kin.base_from_ee(np.asarray(wrench_ee, dtype=float))
-        loads = kin.wrench_maps() @ wrench + kin.gravity_load
+        loads = kin.wrench_maps() @ wrench + kin.link_load
         z = np.einsum('ij,ij->i', self.compliance, loads) + self.bias
         if rng is not None:
             z = z + rng.normal(0.0, self.noise)
