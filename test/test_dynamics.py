@@ -99,24 +99,31 @@ def sinusoid(times, amplitude, hz):
             -amplitude * w * w * np.sin(w * times))
 
 
-def test_joint_motion_tracks_a_sinusoid_with_the_stated_delay():
+@pytest.mark.parametrize('jitter', [False, True])
+def test_joint_motion_tracks_a_sinusoid_with_the_stated_delay(jitter):
     times = np.arange(0.0, 5.0, 0.002)
+    if jitter:
+        # Stamps off by up to 0.4 ms and one message in ten dropped.
+        rng = np.random.default_rng(2)
+        times = np.sort(times + rng.uniform(-4e-4, 4e-4, len(times)))
+        times = times[rng.uniform(size=len(times)) > 0.1]
     q, v, a = sinusoid(times[:, None], np.array([0.3, 0.5]), 0.3)
     bandwidth = 20.0
     v_est, a_est = joint_motion(times, q, bandwidth=bandwidth)
     late = times > 1.0
     delay = derivative_delay(bandwidth)
-    # Shifted by the stated delays (one stage for v, two for a, less the half step the hold
-    # on the newest input advances each) they agree to the discretisation's 0.5 % at 500 Hz.
-    _, v_late, _ = sinusoid(times[:, None] - delay + 0.001, np.array([0.3, 0.5]), 0.3)
-    _, _, a_late = sinusoid(times[:, None] - 2 * delay + 0.001, np.array([0.3, 0.5]), 0.3)
-    assert np.abs(v_est[late] - v_late[late]).max() < 1e-2 * np.abs(v).max()
-    assert np.abs(a_est[late] - a_late[late]).max() < 2e-2 * np.abs(a).max()
+    # Shifted by the stated delays (one stage for v, two for a) they agree closely;
+    # unshifted they are off by the phase the delay costs.
+    tol = 1e-2 if jitter else 2e-3
+    _, v_late, _ = sinusoid(times[:, None] - delay, np.array([0.3, 0.5]), 0.3)
+    _, _, a_late = sinusoid(times[:, None] - 2 * delay, np.array([0.3, 0.5]), 0.3)
+    assert np.abs(v_est[late] - v_late[late]).max() < tol * np.abs(v).max()
+    assert np.abs(a_est[late] - a_late[late]).max() < tol * np.abs(a).max()
     unshifted = np.abs(a_est[late] - a[late]).max()
     assert unshifted > 3 * np.abs(a_est[late] - a_late[late]).max()
     with_velocity = joint_motion(times, q, velocities=v, bandwidth=bandwidth)[1]
-    _, _, a_one = sinusoid(times[:, None] - delay + 0.001, np.array([0.3, 0.5]), 0.3)
-    assert np.abs(with_velocity[late] - a_one[late]).max() < 1e-2 * np.abs(a).max()
+    _, _, a_one = sinusoid(times[:, None] - delay, np.array([0.3, 0.5]), 0.3)
+    assert np.abs(with_velocity[late] - a_one[late]).max() < 1e-3 * np.abs(a).max()
 
 
 def test_joint_motion_holds_on_repeated_stamps_and_restarts_after_a_gap():

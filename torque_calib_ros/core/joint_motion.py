@@ -7,8 +7,9 @@ Each derivative comes from a critically damped second-order state-variable filte
 
 whose x2 is the derivative of u through w^2 / (s + w)^2: unity gain at low frequency, a
 group delay of 2 / w there (about 0.32 / bandwidth s), and noise above the bandwidth rolled
-off at 40 dB per decade. It is discretised exactly for each step's own dt (zero-order hold
-on u, which adds dt / 2), so irregular or dropped stamps cost nothing but that step.
+off at 40 dB per decade. It is discretised exactly for each step's own dt with u taken as
+linear between samples (first-order hold), so irregular or dropped stamps cost nothing and
+the input's steps between samples put no ripple into the derivative.
 
 With measured velocities (JointState.velocity) they are used as they come and the
 acceleration is the filter's derivative of them. With positions only, a first filter gives
@@ -41,23 +42,30 @@ class DerivativeFilter:
 
     def __init__(self, bandwidth):
         self.w = 2.0 * np.pi * check_bandwidth(bandwidth)
-        self.x1 = self.x2 = None
+        self.x1 = self.x2 = self.u = None
 
     def reset(self, u):
-        self.x1 = np.array(u, dtype=float)
+        self.u = np.array(u, dtype=float)
+        self.x1 = self.u.copy()
         self.x2 = np.zeros_like(self.x1)
 
     def step(self, u, dt):
-        """Advance by dt [s] with input u held over it; return the derivative estimate."""
+        """Advance by dt [s] with u ramping from the last input; return the derivative."""
         if self.x1 is None:
             self.reset(u)
             return self.x2.copy()
         w = self.w
+        u = np.array(u, dtype=float)
+        # A ramp u0 + r t is followed at x1 = u - 2 r / w, x2 = r; the rest decays by
+        # e^{A dt} of the critically damped pair, written out. Exact for inputs linear over
+        # the step, so no staircase ripple reaches the derivative.
+        r = (u - self.u) / dt
+        h1 = self.x1 - (self.u - 2.0 * r / w)
+        h2 = self.x2 - r
         e = np.exp(-w * dt)
-        # e^{A dt} of the critically damped pair, written out; u is the equilibrium of x1.
-        d1, d2 = self.x1 - u, self.x2
-        self.x1 = u + e * ((1.0 + w * dt) * d1 + dt * d2)
-        self.x2 = e * (-w * w * dt * d1 + (1.0 - w * dt) * d2)
+        self.x1 = u - 2.0 * r / w + e * ((1.0 + w * dt) * h1 + dt * h2)
+        self.x2 = r + e * (-w * w * dt * h1 + (1.0 - w * dt) * h2)
+        self.u = u
         return self.x2.copy()
 
 
