@@ -126,6 +126,20 @@ def test_joint_motion_tracks_a_sinusoid_with_the_stated_delay(jitter):
     assert np.abs(with_velocity[late] - a_one[late]).max() < 1e-3 * np.abs(a).max()
 
 
+def test_zero_phase_has_no_delay_and_rejects_encoder_steps():
+    times = np.arange(0.0, 8.0, 0.001)
+    q, v, a = sinusoid(times[:, None], np.array([0.4]), 0.3)
+    step = 4.79e-5   # a 17-bit encoder
+    measured = np.round(q / step) * step
+    inner = (times > 1.0) & (times < 7.0)
+    v_zp, a_zp = joint_motion(times, measured, bandwidth=20.0, zero_phase=True)
+    v_c, a_c = joint_motion(times, measured, bandwidth=20.0)
+    # Unshifted, without the causal filter's 32 ms: well under 1 % of the peak.
+    assert np.abs(v_zp[inner] - v[inner]).max() < 5e-3 * np.abs(v).max()
+    assert np.abs(a_zp[inner] - a[inner]).max() < 1e-2 * np.abs(a).max()
+    assert np.abs(a_c[inner] - a[inner]).max() > 4 * np.abs(a_zp[inner] - a[inner]).max()
+
+
 def test_joint_motion_holds_on_repeated_stamps_and_restarts_after_a_gap():
     motion = JointMotion(10.0)
     motion.update(0.0, [0.0])

@@ -108,11 +108,14 @@ class JointMotion:
         return self.velocities, self.accelerations
 
 
-def joint_motion(stamps, positions, velocities=None, bandwidth=DEFAULT_BANDWIDTH):
+def joint_motion(stamps, positions, velocities=None, bandwidth=DEFAULT_BANDWIDTH,
+                 zero_phase=False):
     """
     Return (velocities, accelerations), each (N, n), of a recorded time series.
 
-    The same causal filters as the estimator node, row by row, so offline and online agree.
+    Causal: the estimator node's filters, row by row in stamp order, so offline and online
+    agree. zero_phase: each forward stage is followed by the same filter's low-pass run
+    backward in time, which cancels its delay: a recording can look ahead, a live arm not.
     """
     stamps = np.asarray(stamps, dtype=float)
     positions = np.asarray(positions, dtype=float)
@@ -123,4 +126,27 @@ def joint_motion(stamps, positions, velocities=None, bandwidth=DEFAULT_BANDWIDTH
         v, a = motion.update(stamps[k], positions[k],
                              None if velocities is None else velocities[k])
         v_out[k], a_out[k] = v, a
+    if zero_phase:
+        if velocities is None:
+            v_out = backward_lowpass(stamps, v_out, bandwidth)
+            a_out = backward_lowpass(stamps, a_out, bandwidth)
+        a_out = backward_lowpass(stamps, a_out, bandwidth)
     return v_out, a_out
+
+
+def backward_lowpass(stamps, values, bandwidth):
+    """The filter's x1 (w^2 / (s + w)^2) run from the last row to the first: delay -2 / w."""
+    stage = DerivativeFilter(bandwidth)
+    out = np.empty_like(values)
+    later = None
+    for k in range(len(stamps) - 1, -1, -1):
+        dt = 0.0 if later is None else later - stamps[k]
+        if later is not None and dt <= 0.0:
+            out[k] = stage.x1   # a repeated stamp holds, as forward
+            continue
+        if dt > MAX_GAP:
+            stage.x1 = None
+        stage.step(values[k], dt)
+        out[k] = stage.x1
+        later = stamps[k]
+    return out
