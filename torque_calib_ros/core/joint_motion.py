@@ -135,7 +135,7 @@ def joint_motion(stamps, positions, velocities=None, bandwidth=DEFAULT_BANDWIDTH
 
 
 def backward_lowpass(stamps, values, bandwidth):
-    """The filter's x1 (w^2 / (s + w)^2) run from the last row to the first: delay -2 / w."""
+    """Run the filter's x1 (w^2 / (s + w)^2) from the last row to the first: delay -2 / w."""
     stage = DerivativeFilter(bandwidth)
     out = np.empty_like(values)
     later = None
