@@ -140,6 +140,19 @@ def test_zero_phase_has_no_delay_and_rejects_encoder_steps():
     assert np.abs(a_c[inner] - a[inner]).max() > 4 * np.abs(a_zp[inner] - a[inner]).max()
 
 
+def test_an_arm_already_moving_starts_on_its_slope():
+    """A stream that starts mid-motion reads no false deceleration (error near 0, not 100 %)."""
+    times = np.arange(0.0, 0.3, 0.001)
+    q, v, a = sinusoid(times[:, None], np.array([0.5]), 0.3)   # at peak speed at t = 0
+    v_est, a_est = joint_motion(times, q, bandwidth=20.0)
+    delay = derivative_delay(20.0)
+    _, v_late, _ = sinusoid(times[:, None] - delay, np.array([0.5]), 0.3)
+    assert np.abs(v_est[1:] - v_late[1:]).max() < 0.01 * np.abs(v).max()
+    # Started at rest the velocity stage would ramp up to 0.94 rad/s within ~30 ms, an
+    # acceleration blip of tens of rad/s^2; started on the slope it stays near the truth.
+    assert np.abs(a_est - a).max() < 0.12 * np.abs(a).max()
+
+
 def test_joint_motion_holds_on_repeated_stamps_and_restarts_after_a_gap():
     motion = JointMotion(10.0)
     motion.update(0.0, [0.0])

@@ -21,7 +21,7 @@ import numpy as np
 from torque_calib_ros.core.errors import InputError
 
 DEFAULT_BANDWIDTH = 20.0   # Hz
-# A gap longer than this is a restart, not a step: the filters start again at rest.
+# A gap longer than this is a restart, not a step: the filters start again.
 MAX_GAP = 0.5   # s
 
 
@@ -43,11 +43,13 @@ class DerivativeFilter:
     def __init__(self, bandwidth):
         self.w = 2.0 * np.pi * check_bandwidth(bandwidth)
         self.x1 = self.x2 = self.u = None
+        self.primed = False
 
     def reset(self, u):
         self.u = np.array(u, dtype=float)
         self.x1 = self.u.copy()
         self.x2 = np.zeros_like(self.x1)
+        self.primed = False
 
     def step(self, u, dt):
         """Advance by dt [s] with u ramping from the last input; return the derivative."""
@@ -60,6 +62,11 @@ class DerivativeFilter:
         # e^{A dt} of the critically damped pair, written out. Exact for inputs linear over
         # the step, so no staircase ripple reaches the derivative.
         r = (u - self.u) / dt
+        if not self.primed:
+            # The second sample starts the filter on its ramp: an arm already moving when
+            # the stream starts (or resumes) reads no false deceleration.
+            self.x1, self.x2, self.u, self.primed = u - 2.0 * r / w, r, u, True
+            return self.x2.copy()
         h1 = self.x1 - (self.u - 2.0 * r / w)
         h2 = self.x2 - r
         e = np.exp(-w * dt)
@@ -74,7 +81,8 @@ class JointMotion:
     Streaming velocities and accelerations of the joints from stamped positions.
 
     update() takes each joint state in stamp order; a stamp that does not advance leaves
-    the estimate as it was, a gap over MAX_GAP restarts the filters at rest.
+    the estimate as it was, a gap over MAX_GAP restarts the filters, which start on the
+    slope of their first two samples.
     """
 
     def __init__(self, bandwidth=DEFAULT_BANDWIDTH):
@@ -101,6 +109,12 @@ class JointMotion:
         self._stamp = stamp
         if velocities is None:
             velocities = self._velocity.step(positions, dt)
+            if not self._velocity.primed:
+                # No slope yet: the acceleration stage starts on the first real velocity.
+                self._acceleration.x1 = None
+                self.velocities = velocities
+                self.accelerations = np.zeros_like(velocities)
+                return self.velocities, self.accelerations
         else:
             velocities = np.array(velocities, dtype=float)
         self.velocities = velocities
