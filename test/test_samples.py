@@ -115,3 +115,60 @@ def test_a_journal_without_noise_columns_is_resumed_without_them(tmp_path):
     np.testing.assert_allclose(fresh.read().noise, [[0.1, 0.2, 0.3]])
     with pytest.raises(InputError, match='a row needs its noise'):
         fresh.append(1.0, 0.0, (0, 0, 0), [0, 0], [1, 2, 3])
+
+
+def moving_samples(m=4):
+    rng = np.random.default_rng(5)
+    return Samples(np.arange(m) * 0.001, np.zeros(m), np.zeros((m, 3)), rng.normal(size=(m, 2)),
+                   rng.normal(size=(m, 3)), velocities=rng.normal(size=(m, 2)),
+                   accelerations=rng.normal(size=(m, 2)))
+
+
+def test_motion_columns_round_trip_exactly(tmp_path):
+    path = tmp_path / 'moving.csv'
+    samples = moving_samples()
+    write_samples(path, samples, JOINTS, SENSORS, extra={'true_fx': np.arange(4.0)})
+    assert path.read_text().splitlines()[0] == (
+        'stamp,load_kg,load_com_x,load_com_y,load_com_z,q:a,q:b,v:a,v:b,a:a,a:b,z:s1,z:s2,z:s3,'
+        'true_fx')
+    back = read_samples(path, JOINTS, SENSORS, extra=('true_fx',))
+    for field in ('stamp', 'positions', 'velocities', 'accelerations', 'readings'):
+        np.testing.assert_array_equal(getattr(back, field), getattr(samples, field))
+    np.testing.assert_array_equal(back.extra['true_fx'], np.arange(4.0))
+    assert read_samples(path, JOINTS, SENSORS, extra=('true_fy',)).extra is None
+    still = tmp_path / 'still.csv'
+    write_samples(still, dataclasses.replace(samples, velocities=None, accelerations=None),
+                  JOINTS, SENSORS)
+    back = read_samples(still, JOINTS, SENSORS)
+    assert back.velocities is None and back.accelerations is None
+
+
+def test_the_row_reader_and_the_fast_reader_agree(tmp_path):
+    """A blank line sends the file to the row reader: same numbers, rows as in the file."""
+    path = tmp_path / 'moving.csv'
+    write_samples(path, moving_samples(), JOINTS, SENSORS)
+    lines = path.read_text().splitlines(keepends=True)
+    gapped = tmp_path / 'gapped.csv'
+    gapped.write_text(''.join(lines[:3] + ['\n'] + lines[3:]))
+    fast, rows = read_samples(path, JOINTS, SENSORS), read_samples(gapped, JOINTS, SENSORS)
+    for field in ('stamp', 'positions', 'velocities', 'accelerations', 'readings'):
+        np.testing.assert_array_equal(getattr(fast, field), getattr(rows, field))
+    assert list(fast.file_rows()) == [2, 3, 4, 5] and list(rows.file_rows()) == [2, 3, 5, 6]
+
+
+HEAD = 'stamp,load_kg,q:a,q:b,z:s1,z:s2,z:s3'
+
+
+@pytest.mark.parametrize('columns, row, message', [
+    (',v:a,v:c', ',0,0', r'column v:c: no joint .c. \(no q:c column\)'),
+    (',v:a', ',0', r'joint velocity columns for some joints only \(missing v:b\)'),
+    (',a:a,a:b', ',0,0', 'a:<joint> columns without v:<joint>'),
+    (',v:a,v:b', ',0,nan', r'row 3, column v:b: nan is not finite'),
+    (',v:a,v:b,a:a,a:b', ',0,0,x,0', r"row 3, column a:a: not a number: 'x'"),
+])
+def test_bad_motion_columns_are_named(tmp_path, columns, row, message):
+    path = tmp_path / 'bad.csv'
+    good = '0,0,0,0,1,2,3' + ',0' * columns.count(',')
+    path.write_text(f'{HEAD}{columns}\n{good}\n0,0,0,0,1,2,3{row}\n')
+    with pytest.raises(InputError, match=message):
+        read_samples(path, JOINTS, SENSORS)
