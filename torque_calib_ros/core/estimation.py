@@ -11,6 +11,7 @@ import numpy as np
 
 from torque_calib_ros.core.actual_frame import axis_in_nominal, sensing_row
 from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.estimation_many import estimate_many
 from torque_calib_ros.core.robot import cross_rows, LoadModel, rotate_rows, skew_stack
 
 MODELS = ('actual_frame', 'compliance')
@@ -228,6 +229,15 @@ class WrenchEstimator:
         """
         return self.solve(self.linear_system(positions, readings, payload, velocities,
                                              accelerations), active)
+
+    def estimate_many(self, positions, readings, payload=None, velocities=None,
+                      accelerations=None):
+        """
+        Estimate for N samples at once (rows of each array): WrenchEstimates.
+
+        The numbers of estimate() on each row, all sensors active, in array code.
+        """
+        return estimate_many(self, positions, readings, payload, velocities, accelerations)
 
     def solve(self, system, active=None):
         """Weighted solve of `system` on the active rows (all when None)."""

@@ -1,0 +1,84 @@
+"""The array paths (whole recordings at once) against the per-sample ones they speed up."""
+import dataclasses
+
+from conftest import ARM_URDF, make_truth_arm, MIXED_AXES_URDF, TILTED_GRAVITY
+import numpy as np
+import pytest
+
+from torque_calib_ros.core.estimation import WrenchEstimator
+from torque_calib_ros.core.kinematics_many import BatchLoadModel
+from torque_calib_ros.core.payload import Payload
+from torque_calib_ros.core.robot import LoadModel, Robot
+
+FIELDS = ('sensor_rotation', 'sensor_position', 'ee_rotation', 'ee_position', 'link_world',
+          'ee_angular_velocity', 'ee_angular_acceleration', 'ee_acceleration')
+
+
+def odd_joints_urdf():
+    """arm6 with a continuous elbow about a skew axis and a prismatic wrist_1."""
+    text = ARM_URDF.read_text()
+    elbow = text.index('<joint name="elbow_joint" type="revolute">')
+    text = (text[:elbow] + text[elbow:].replace('type="revolute"', 'type="continuous"', 1)
+            .replace('<axis xyz="0 1 0"/>', '<axis xyz="0.6 0.8 0"/>', 1))
+    wrist = text.index('<joint name="wrist_1_joint" type="revolute">')
+    return (text[:wrist] + text[wrist:].replace('type="revolute"', 'type="prismatic"', 1)
+            .replace('lower="-6.283185307" upper="6.283185307"', 'lower="-0.5" upper="0.5"', 1))
+
+
+def motion(rng, count, joints=6):
+    return (rng.uniform(-0.4, 0.4, (count, joints)), rng.uniform(-1, 1, (count, joints)),
+            rng.uniform(-3, 3, (count, joints)))
+
+
+@pytest.mark.parametrize('robot', [
+    Robot.from_file(ARM_URDF, gravity=TILTED_GRAVITY),
+    Robot.from_file(MIXED_AXES_URDF, gravity=TILTED_GRAVITY),
+    Robot(odd_joints_urdf(), gravity=TILTED_GRAVITY)], ids=['arm6', 'mixed_axes', 'odd_joints'])
+@pytest.mark.parametrize('link_gravity', [True, False])
+def test_batch_kinematics_are_the_per_sample_ones(robot, layout, link_gravity):
+    if robot.model.joints[4].shortname() == 'JointModelPY':   # carries no torque sensor
+        layout = dataclasses.replace(layout, sensors=tuple(s for s in layout.sensors
+                                                           if s.name != 's4'))
+    loads = LoadModel(robot, layout, link_gravity)
+    q, v, a = motion(np.random.default_rng(2), 40)
+    for moving in (False, True):
+        many = BatchLoadModel(loads).evaluate(q, v if moving else None, a if moving else None)
+        for k in range(len(q)):
+            one = loads.evaluate(robot.configuration(q[k]), v[k] if moving else None,
+                                 a[k] if moving else None)
+            for field in FIELDS:
+                np.testing.assert_allclose(getattr(many, field)[k], getattr(one, field),
+                                           rtol=1e-12, atol=1e-12, err_msg=field)
+
+
+@pytest.fixture(scope='module')
+def arm(layout):
+    return make_truth_arm(ARM_URDF, layout, TILTED_GRAVITY, 4, axial=0.05)
+
+
+@pytest.mark.parametrize('model', ['actual_frame', 'compliance'])
+@pytest.mark.parametrize('payload', [None, Payload(0.4, (0.01, 0.02, 0.05))])
+@pytest.mark.parametrize('options', [{}, {'frame': 'base', 'moment_about': 'frame'},
+                                     {'force_only': True}, {'max_condition': 5.0}])
+def test_batch_estimates_are_the_per_sample_ones(arm, model, payload, options):
+    robot, truth_arm = arm
+    rng = np.random.default_rng(1)
+    q, v, a = motion(rng, 60)
+    q[0] = 0.0   # the straight arm: a singular pose, so damping is compared too
+    estimator = WrenchEstimator(robot, truth_arm.oracle_calibration(), model=model, **options)
+    for moving in (False, True):
+        vm, am = (v, a) if moving else (None, None)
+        z = np.array([truth_arm.readings(q[k], rng=rng, load_kg=0.4, load_com=(0.01, 0.02, 0.05),
+                                         velocities=None if vm is None else vm[k],
+                                         accelerations=None if am is None else am[k])
+                      for k in range(len(q))])
+        many = estimator.estimate_many(q, z, payload, vm, am)
+        for k in range(len(q)):
+            one = estimator.estimate(q[k], z[k], payload, velocities=None if vm is None else vm[k],
+                                     accelerations=None if am is None else am[k])
+            np.testing.assert_allclose(many.wrench[k], one.wrench, rtol=1e-9, atol=1e-9)
+            np.testing.assert_allclose(many.covariance[k], one.covariance, rtol=1e-9,
+                                       atol=1e-9 * np.abs(one.covariance).max())
+            assert many.condition[k] == pytest.approx(one.condition, rel=1e-9)
+            assert many.damped[k] == one.damped
+        assert many.damped.any() == ('max_condition' in options)

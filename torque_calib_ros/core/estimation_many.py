@@ -1,0 +1,161 @@
+"""
+WrenchEstimator.estimate over a whole recording: the same numbers, in array code.
+
+Each sample's A F = y is built for blocks of samples at once (core.kinematics_many) and
+solved as a stack of small weighted normal equations: the same algebra as
+core.estimation's system, geometric_condition and solve_weighted, one sample axis more.
+Blocks keep the temporaries in cache and the memory flat in the length of the file.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.kinematics_many import BatchLoadModel, rotate_rows
+from torque_calib_ros.core.robot import cross_rows
+
+BLOCK = 2048   # samples a block
+
+
+@dataclass
+class WrenchEstimates:
+    """WrenchEstimate's numbers for N samples."""
+
+    wrench: np.ndarray       # (N, 6) ON the tool in the requested axes and reference
+    covariance: np.ndarray   # (N, 6, 6)
+    condition: np.ndarray    # (N,) geometric, before damping
+    damped: np.ndarray       # (N,) bool
+
+
+def check_many(estimator, positions, readings, velocities, accelerations):
+    """Return the inputs as arrays; InputError names the first bad sample (from 0)."""
+    joints = len(estimator.robot.joint_names)
+    n = len(positions)
+    checked = []
+    for what, values, width in (
+            ('joint positions', positions, joints),
+            ('gauge readings', readings, len(estimator.sensor_names)),
+            ('joint velocities', velocities, joints),
+            ('joint accelerations', accelerations, joints)):
+        if values is None:
+            checked.append(None)
+            continue
+        values = np.asarray(values, dtype=float)
+        if values.shape != (n, width):
+            raise InputError(f'expected {n} x {width} {what}, got shape {values.shape}')
+        used = values[:, estimator.usable] if what == 'gauge readings' else values
+        bad = np.flatnonzero(~np.isfinite(used).all(axis=1))
+        if bad.size:
+            raise InputError(f'sample {bad[0]}: {what} contain NaN or inf')
+        checked.append(values)
+    lower, upper = estimator.robot.position_limits()
+    outside = np.flatnonzero(((checked[0] < lower) | (checked[0] > upper)).any(axis=1))
+    if outside.size:
+        try:
+            estimator.robot.check_positions(checked[0][outside[0]])
+        except InputError as e:
+            raise InputError(f'sample {outside[0]}: {e}') from None
+    return checked
+
+
+def systems(estimator, kin, readings):
+    """Build (A, y) of every sample of a block: estimator.system with a sample axis."""
+    e = estimator
+    z = readings[:, e.usable] - e.bias
+    rot = kin.sensor_rotation
+    weight, moment = kin.link_world[..., :3], kin.link_world[..., 3:]
+    ee = kin.ee_position[:, None, :]
+    if e.model == 'actual_frame':
+        direction = rotate_rows(rot, e.axis_direction)
+        point = kin.sensor_position + rotate_rows(rot, e.axis_point)
+        own = np.sum(rotate_rows(rot, e.rows[:, :3]) * weight + direction * moment, axis=-1)
+        a = np.concatenate([cross_rows(direction, ee - point), direction], axis=-1)
+        return a, z / e.gamma - own
+    force_row = rotate_rows(rot, e.rows[:, :3])
+    moment_row = rotate_rows(rot, e.rows[:, 3:])
+    a = np.concatenate([force_row + cross_rows(moment_row, ee - kin.sensor_position),
+                        moment_row], axis=-1)
+    return a, z - np.sum(force_row * weight + moment_row * moment, axis=-1)
+
+
+def geometric_conditions(a, column_scale):
+    """core.estimation.geometric_condition of each (m, n) in the stack a (N, m, n)."""
+    scaled = a * column_scale
+    scaled /= np.linalg.norm(scaled, axis=-1, keepdims=True) + np.finfo(float).tiny
+    eig = np.linalg.eigvalsh(np.swapaxes(scaled, -1, -2) @ scaled)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        ratio = np.sqrt(eig[:, -1] / eig[:, 0])
+    return np.where(eig[:, 0] > 0, ratio, np.inf)
+
+
+def solve_weighted_many(a, y, sigma, condition, max_condition):
+    """core.estimation.solve_weighted of each sample: (x, cov, damped) with a sample axis."""
+    aw = a / sigma[:, None]
+    awt = np.swapaxes(aw, -1, -2)
+    normal = awt @ aw
+    size = normal.shape[-1]
+    damped = condition > max_condition
+    damping = (np.trace(normal, axis1=-2, axis2=-1) / size / max_condition)[:, None, None]
+    inverse = np.linalg.inv(np.where(damped[:, None, None], normal + np.eye(size) * damping,
+                                     normal))
+    cov = np.where(damped[:, None, None], inverse @ normal @ inverse, inverse)
+    x = (inverse @ (awt @ (y / sigma)[..., None]))[..., 0]
+    return x, cov, damped
+
+
+def solve_block(estimator, kin, a, y):
+    """estimator.solve of a block, all rows active: WrenchEstimates in the asked axes."""
+    e = estimator
+    n = len(y)
+    if e.force_only:
+        a = a[..., :3]
+        cond = geometric_conditions(a, 1.0)
+        f, cov3, damped = solve_weighted_many(a, y, e.sigma, cond, e.max_condition)
+        wrench = np.concatenate([f, np.zeros((n, 3))], axis=1)
+        cov = np.zeros((n, 6, 6))
+        cov[:, :3, :3] = cov3
+    else:
+        cond = geometric_conditions(a, e._column_scale)
+        wrench, cov, damped = solve_weighted_many(a, y, e.sigma, cond, e.max_condition)
+    if e.frame == 'ee':
+        change = np.zeros((n, 6, 6))
+        change[:, :3, :3] = change[:, 3:, 3:] = np.swapaxes(kin.ee_rotation, -1, -2)
+    elif e.moment_about == 'frame':
+        # Base axes about the base origin: m_0 = m_E + p_E x f.
+        change = np.broadcast_to(np.eye(6), (n, 6, 6)).copy()
+        p = kin.ee_position
+        change[:, 3, 1], change[:, 3, 2] = -p[:, 2], p[:, 1]
+        change[:, 4, 0], change[:, 4, 2] = p[:, 2], -p[:, 0]
+        change[:, 5, 0], change[:, 5, 1] = -p[:, 1], p[:, 0]
+    else:
+        return WrenchEstimates(wrench, cov, cond, damped)
+    return WrenchEstimates((change @ wrench[..., None])[..., 0],
+                           change @ cov @ np.swapaxes(change, -1, -2), cond, damped)
+
+
+def estimate_many(estimator, positions, readings, payload=None, velocities=None,
+                  accelerations=None):
+    """WrenchEstimator.estimate for N samples (rows of positions and readings)."""
+    e = estimator
+    positions, readings, velocities, accelerations = check_many(
+        e, positions, readings, velocities, accelerations)
+    if e.dynamics != 'full':
+        velocities = accelerations = None
+    batch = BatchLoadModel(e.loads)
+    parts = []
+    for start in range(0, len(positions), BLOCK):
+        block = slice(start, start + BLOCK)
+        kin = batch.evaluate(positions[block],
+                             None if velocities is None else velocities[block],
+                             None if accelerations is None else accelerations[block])
+        a, y = systems(e, kin, readings[block])
+        if payload is not None and payload.mass:
+            # What the payload's weight makes the gauges read is taken out before the solve.
+            load = kin.point_mass_wrench(payload.mass, payload.com, e.robot.gravity)
+            y = y - (a @ load[..., None])[..., 0]
+        parts.append(solve_block(e, kin, a, y))
+    if not parts:
+        return WrenchEstimates(np.zeros((0, 6)), np.zeros((0, 6, 6)), np.zeros(0),
+                               np.zeros(0, dtype=bool))
+    return WrenchEstimates(*(np.concatenate([getattr(p, f) for p in parts])
+                             for f in ('wrench', 'covariance', 'condition', 'damped')))
