@@ -7,6 +7,7 @@ import pytest
 from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.sim import truth
+from torque_calib_ros.tools.cli import main
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 ARM_URDF = ROOT / 'urdf' / 'arm6.urdf'
@@ -22,6 +23,13 @@ TWO_POINT_LOADS = [(0.0, (0.0, 0.0, 0.0)), (0.5, (0.1, 0.0, 0.03)), (0.5, (0.0, 
 @pytest.fixture(scope='session')
 def layout():
     return load_layout(SENSORS)
+
+
+def run_cli(argv, capsys):
+    """Run the offline command line in this process: (exit code, stdout, stderr)."""
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
 
 
 def make_truth_arm(urdf, layout, gravity, seed, axial=0.0, link_gravity=True):

@@ -1,7 +1,7 @@
 """The offline command line: a full run, and one clear line with exit code 2 for bad input."""
 import re
 
-from conftest import ARM_URDF, SENSORS, TILTED_GRAVITY
+from conftest import ARM_URDF, run_cli as run, SENSORS, TILTED_GRAVITY
 import numpy as np
 import pytest
 
@@ -9,12 +9,6 @@ from torque_calib_ros.tools.cli import main
 import yaml
 
 GRAVITY = ','.join(f'{g:.6f}' for g in TILTED_GRAVITY)
-
-
-def run(argv, capsys):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.fixture(scope='module')

@@ -4,6 +4,7 @@ Offline command line: fit a calibration, estimate wrenches, simulate samples.
     python -m torque_calib_ros fit --urdf U --sensors S --samples CSV --out calibration.yaml
     python -m torque_calib_ros estimate --urdf U --calibration C --samples CSV --out wrench.csv
     python -m torque_calib_ros simulate --urdf U --sensors S --kind calibration --out CSV
+    python -m torque_calib_ros simulate --urdf U --sensors S --kind motion --peak-speed 1 --out CSV
     python -m torque_calib_ros plan --urdf U --sensors S --out poses.yaml [-n 40]
     python -m torque_calib_ros report --urdf U --calibration C --samples CSV --out report.png
     python -m torque_calib_ros fit --urdf U --sensors S --bag PATH --out calibration.yaml
@@ -11,8 +12,6 @@ Offline command line: fit a calibration, estimate wrenches, simulate samples.
 Exit codes: 0 done, 2 bad input (one line on stderr naming the problem).
 """
 import argparse
-import csv
-from io import StringIO
 import sys
 
 import numpy as np
@@ -23,16 +22,18 @@ from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation import (DEFAULT_MAX_CONDITION, FRAMES, MODELS, NOMINAL,
                                               WrenchEstimator)
 from torque_calib_ros.core.fit import fit_calibration
+from torque_calib_ros.core.joint_motion import check_bandwidth, DEFAULT_BANDWIDTH
 from torque_calib_ros.core.link_inertia import DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR, MODES
 from torque_calib_ros.core.robot import Robot, STANDARD_GRAVITY
-from torque_calib_ros.core.samples import read_samples, Samples, write_samples
-from torque_calib_ros.sim import truth
+from torque_calib_ros.core.samples import format_table, read_samples, Samples, write_samples
+from torque_calib_ros.sim import motion, truth
 from torque_calib_ros.tools import plan as plan_tool
 from torque_calib_ros.tools import report as report_tool
 from torque_calib_ros.tools.arguments import finite_triple, robot_and_layout
 from torque_calib_ros.tools.fit_bag import add_bag_arguments, samples_from_bag
 from torque_calib_ros.tools.fit_report import print_goodness, print_link_table
-from torque_calib_ros.tools.validation import TRUTH_COLUMNS, truth_columns, WRENCH_COLUMNS
+from torque_calib_ros.tools.sample_motion import joint_motion_of, refuse_moving
+from torque_calib_ros.tools.validation import TRUTH_COLUMNS, WRENCH_COLUMNS
 
 EXIT_INPUT = 2
 FULL_WRENCH, FORCE_ONLY = 6, 3
@@ -40,6 +41,14 @@ FULL_WRENCH, FORCE_ONLY = 6, 3
 
 def gravity_vector(text):
     return finite_triple(text, 'gravity', 'gx,gy,gz in m/s^2')
+
+
+def bandwidth(text):
+    try:
+        return check_bandwidth(float(text))
+    except (ValueError, InputError) as e:
+        raise argparse.ArgumentTypeError(str(e) if isinstance(e, InputError)
+                                         else f'not a number: {text!r}')
 
 
 def condition_limit(text):
@@ -82,6 +91,7 @@ def run_fit(args, out):
         raise InputError('--loads and --samples-out go with --bag')
     else:
         samples = read_samples(args.samples, robot.joint_names, layout.names)
+        refuse_moving(args.samples, samples, robot.joint_names)
     cal = fit_calibration(robot, layout, samples, link_gravity=not args.no_link_gravity,
                           model=args.model, link_inertia=args.link_inertia,
                           mass_prior=args.mass_prior, com_prior=args.com_prior)
@@ -103,25 +113,38 @@ def run_estimate(args, out):
         out.write(f"links' weight: the calibration's identified inertials "
                   f'({len(cal.link_inertials)} links)\n')
     samples = read_samples(args.samples, robot.joint_names, estimator.sensor_names,
-                           loads=False)
-    reference = truth_columns(args.samples)
-    buf = StringIO()
-    w = csv.writer(buf, lineterminator='\n')
-    w.writerow(['stamp', *WRENCH_COLUMNS, 'cond', *(f'std_{c}' for c in WRENCH_COLUMNS)])
-    wrenches = np.zeros((len(samples), 6))
-    for m in range(len(samples)):
-        est = estimator.estimate(samples.positions[m], samples.readings[m])
-        wrenches[m] = est.wrench
-        std = np.sqrt(np.clip(np.diag(est.covariance), 0.0, None))
-        w.writerow([repr(float(samples.stamp[m])), *(f'{v:.6g}' for v in est.wrench),
-                    f'{est.condition:.4g}', *(f'{v:.3g}' for v in std)])
-    write_atomic(args.out, buf.getvalue())
+                           loads=False, extra=TRUTH_COLUMNS)
+    check_limits(args.samples, samples, robot)
+    velocities, accelerations, source = joint_motion_of(
+        samples, args.dynamics, args.differentiation_bandwidth, estimator.loads.has_inertia)
+    out.write(source + '\n')
+    est = estimator.estimate_many(samples.positions, samples.readings,
+                                  velocities=velocities, accelerations=accelerations)
+    std = np.sqrt(np.clip(np.diagonal(est.covariance, axis1=1, axis2=2), 0.0, None))
+    table = np.column_stack([samples.stamp, est.wrench, est.condition, std])
+    head = ['stamp', *WRENCH_COLUMNS, 'cond', *(f'std_{c}' for c in WRENCH_COLUMNS)]
+    write_atomic(args.out, format_table(head, table, ['%r'] + ['%.6g'] * 6 + ['%.4g']
+                                        + ['%.3g'] * 6))
     out.write(f'wrote {args.out}: {len(samples)} wrenches ON the tool, model {estimator.model}, '
               f'{args.frame} axes, moment about the {cal.ee_frame} origin\n')
-    if reference is not None and args.frame == 'ee':
-        error = wrenches[:, :3] - reference[:, :3]
+    if samples.extra is not None and args.frame == 'ee':
+        reference = np.column_stack([samples.extra[c] for c in TRUTH_COLUMNS])
+        error = est.wrench[:, :3] - reference[:, :3]
         out.write(f'force RMS error against the true_* columns: '
                   f'{float(np.sqrt(np.mean(error**2))):.4f} N\n')
+
+
+def check_limits(path, samples, robot):
+    """Name the first row and column with a joint far outside its limits."""
+    lower, upper = robot.position_limits()
+    outside = np.argwhere((samples.positions < lower) | (samples.positions > upper))
+    if outside.size:
+        m, k = outside[0]
+        try:
+            robot.check_positions(samples.positions[m])
+        except InputError as e:
+            raise InputError(f'{path}: row {samples.file_rows()[m]}, column '
+                             f'q:{robot.joint_names[k]}: {e}') from None
 
 
 def run_simulate(args, out):
@@ -138,7 +161,10 @@ def run_simulate(args, out):
         write_samples(args.out, samples, robot.joint_names, layout.names)
         out.write(f'wrote {args.out}: {len(samples)} calibration samples\n')
         return
-    wrenches = truth.random_wrenches(args.poses, rng, max_force=5.0)
+    if args.kind == 'motion':
+        simulate_motion(args, robot, layout, arm, rng, out)
+        return
+    wrenches = truth.random_wrenches(args.poses, rng, max_force=args.max_force)
     readings = np.array([arm.readings(q, wrench_ee=w, rng=rng)
                          for q, w in zip(positions, wrenches)])
     samples = Samples(np.arange(args.poses, dtype=float), np.zeros(args.poses),
@@ -146,6 +172,45 @@ def run_simulate(args, out):
     write_samples(args.out, samples, robot.joint_names, layout.names,
                   extra={c: wrenches[:, k] for k, c in enumerate(TRUTH_COLUMNS)})
     out.write(f'wrote {args.out}: {args.poses} validation samples with true_* wrench columns\n')
+
+
+def simulate_motion(args, robot, layout, arm, rng, out):
+    """Write a time series of the arm swinging and pushed: --poses ticks at --rate."""
+    stamps = np.arange(args.poses) / args.rate
+    positions, velocities, accelerations = motion.sinusoids(robot, stamps, args.peak_speed, rng)
+    wrenches = motion.pushes(stamps, rng, args.max_force)
+    readings = np.array([arm.readings(q, wrench_ee=w, rng=rng, velocities=v, accelerations=a)
+                         for q, w, v, a in zip(positions, wrenches, velocities, accelerations)])
+    columns = not args.no_motion_columns
+    samples = Samples(stamps, np.zeros(args.poses), np.zeros((args.poses, 3)),
+                      motion.encoder(positions, rng, args.encoder_step, args.encoder_noise),
+                      readings, velocities=velocities if columns else None,
+                      accelerations=accelerations if columns else None)
+    write_samples(args.out, samples, robot.joint_names, layout.names,
+                  extra={c: wrenches[:, k] for k, c in enumerate(TRUTH_COLUMNS)})
+    out.write(f'wrote {args.out}: {args.poses} ticks at {args.rate:g} Hz, '
+              f'{motion.MOTION_FREQUENCY} Hz sinusoids at {args.peak_speed:g} rad/s peak, '
+              f'{"with" if columns else "without"} v: and a: columns, true_* wrench columns\n')
+
+
+def positive(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}')
+    if not (np.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f'must be a positive number, got {text}')
+    return value
+
+
+def not_negative(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not a number: {text!r}')
+    if not (np.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f'must be zero or more, got {text}')
+    return value
 
 
 class _Parser(argparse.ArgumentParser):
@@ -196,13 +261,34 @@ def _parser():
                      help='estimate the force only (moment at the ee origin assumed zero)')
     est.add_argument('--max-condition', type=condition_limit, default=DEFAULT_MAX_CONDITION,
                      help='damp the solution beyond this condition number')
+    est.add_argument('--dynamics', choices=('full', 'static'), default='full',
+                     help="full: the links' inertial loads too, from the v:/a: columns or, "
+                     'without them, differentiated from positions over the stamps; static: '
+                     'their weight only')
+    est.add_argument('--differentiation-bandwidth', type=bandwidth, default=DEFAULT_BANDWIDTH,
+                     metavar='HZ', help='bandwidth of the joint-motion filters (default '
+                     '%(default)s, as the estimator node)')
     est.set_defaults(run=run_estimate)
     sim = sub.add_parser('simulate', help='samples from the simulated crosstalking arm')
     sim.add_argument('--urdf', required=True)
     sim.add_argument('--sensors', required=True)
-    sim.add_argument('--kind', choices=('calibration', 'validation'), required=True)
+    sim.add_argument('--kind', choices=('calibration', 'validation', 'motion'), required=True,
+                     help='motion: a time series of joint sinusoids with pushes on the tool')
     sim.add_argument('--out', required=True)
-    sim.add_argument('--poses', type=int, default=100)
+    sim.add_argument('--poses', type=int, default=100,
+                     help='poses, or with --kind motion ticks (default %(default)s)')
+    sim.add_argument('--max-force', type=not_negative, default=5.0,
+                     help='validation and motion: pushes of 0 to this many N')
+    sim.add_argument('--rate', type=positive, default=1000.0,
+                     help='motion: ticks a second [Hz] (default %(default)s)')
+    sim.add_argument('--peak-speed', type=not_negative, default=0.5,
+                     help='motion: peak speed of every joint [rad/s] (default %(default)s)')
+    sim.add_argument('--no-motion-columns', action='store_true',
+                     help='motion: leave out the v: and a: columns (positions only)')
+    sim.add_argument('--encoder-step', type=not_negative, default=0.0,
+                     help='motion: quantise the written positions to this step [rad]')
+    sim.add_argument('--encoder-noise', type=not_negative, default=0.0,
+                     help='motion: white noise on the written positions, one sigma [rad]')
     sim.add_argument('--load-kg', type=float, default=0.5)
     sim.add_argument('--gravity', type=gravity_vector, default=STANDARD_GRAVITY)
     sim.add_argument('--seed', type=int, default=1)

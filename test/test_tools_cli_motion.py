@@ -1,0 +1,92 @@
+"""estimate on a moving arm: the joint motion from columns, from positions, or none."""
+from conftest import ARM_URDF, run_cli as run, SENSORS, TILTED_GRAVITY
+import numpy as np
+import pytest
+
+from torque_calib_ros.tools.cli import main
+
+GRAVITY = ','.join(f'{g:.6f}' for g in TILTED_GRAVITY)
+COMMON = ['--urdf', ARM_URDF, '--sensors', SENSORS, '--gravity', GRAVITY]
+RMS = 'force RMS error against the true_* columns: '
+
+
+@pytest.fixture(scope='module')
+def data(tmp_path_factory):
+    d = tmp_path_factory.mktemp('motion')
+    for argv in (['--kind', 'calibration', '--poses', 100, '--out', d / 'cal.csv'],
+                 ['--kind', 'motion', '--poses', 3000, '--peak-speed', 1, '--seed', 3,
+                  '--out', d / 'moving.csv'],
+                 ['--kind', 'motion', '--poses', 3000, '--peak-speed', 1, '--seed', 3,
+                  '--no-motion-columns', '--out', d / 'positions.csv']):
+        assert main([str(a) for a in ['simulate', *COMMON, *argv]]) == 0
+    assert main([str(a) for a in ['fit', *COMMON, '--samples', d / 'cal.csv',
+                                  '--out', d / 'cal.yaml']]) == 0
+    return d
+
+
+def estimate(d, capsys, samples, *more):
+    code, out, err = run(['estimate', '--urdf', ARM_URDF, '--calibration', d / 'cal.yaml',
+                          '--samples', d / samples, '--out', d / 'w.csv', *more], capsys)
+    assert code == 0, err
+    return out.split('\n')[1], float(out.split(RMS)[1].split()[0])
+
+
+def test_moving_file_has_stamps_motion_columns_and_truth(data):
+    table = np.genfromtxt(data / 'moving.csv', delimiter=',', names=True)
+    assert np.allclose(np.diff(table['stamp']), 0.001)
+    speed = np.abs(np.column_stack([table[n] for n in table.dtype.names if n.startswith('v')]))
+    assert 0.95 < speed.max() <= 1.0
+    force = np.linalg.norm(np.column_stack([table[f'true_f{c}'] for c in 'xyz']), axis=1)
+    assert 0.5 < force.max() <= 5.0 + 1e-9
+    plain = np.genfromtxt(data / 'positions.csv', delimiter=',', names=True)
+    assert not any(n.startswith(('v', 'a')) for n in plain.dtype.names if n != 'a')
+    np.testing.assert_array_equal(plain['stamp'], table['stamp'])
+
+
+def test_full_dynamics_from_columns_or_positions_beats_static(data, capsys):
+    line, columns = estimate(data, capsys, 'moving.csv')
+    assert line == 'dynamics: full, joint motion from the v: and a: columns'
+    line, differentiated = estimate(data, capsys, 'positions.csv')
+    assert line.startswith('dynamics: full, joint motion differentiated from the positions')
+    assert '20 Hz, 2 filter stages, acceleration delay 32 ms' in line
+    line, static = estimate(data, capsys, 'moving.csv', '--dynamics', 'static')
+    assert line.startswith('dynamics: static')
+    # Achieved about 0.03, 0.8 (mostly the filters' start from rest) and 6 N at 1 rad/s.
+    assert columns < 0.1 and differentiated < 1.5 and static > 3.0
+
+
+def test_bandwidth_is_an_option_and_is_checked(data, capsys):
+    line, _ = estimate(data, capsys, 'positions.csv', '--differentiation-bandwidth', 10)
+    assert '10 Hz, 2 filter stages, acceleration delay 64 ms' in line
+    with pytest.raises(SystemExit) as stop:
+        main([str(a) for a in ['estimate', '--urdf', ARM_URDF, '--calibration',
+                               data / 'cal.yaml', '--samples', data / 'positions.csv', '--out',
+                               data / 'w.csv', '--differentiation-bandwidth', '-1']])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and err.count('\n') == 1 and 'positive number of Hz' in err
+
+
+def test_fit_refuses_moving_samples_naming_row_and_column(data, capsys):
+    code, _, err = run(['fit', *COMMON, '--samples', data / 'moving.csv', '--out',
+                        data / 'no.yaml'], capsys)
+    assert code == 2 and err.count('\n') == 1
+    assert 'row 2, column v:' in err and 'fit calibrates on still samples' in err
+    assert not (data / 'no.yaml').exists()
+
+
+@pytest.mark.parametrize('edit, message', [
+    (lambda h, r: (h.replace('v:elbow_joint', 'v:elbow'), r), 'column v:elbow: no joint'),
+    (lambda h, r: (h, r[:1] + [r[1].replace(r[1].split(',')[13], 'nan', 1)] + r[2:]),
+     'row 3, column v:elbow_joint: nan is not finite'),
+    (lambda h, r: (h.replace('v:', 'x:'), r), 'a:<joint> columns without v:<joint>'),
+    (lambda h, r: (h, r[:2] + [r[2].replace(r[2].split(',')[7], '9', 1)] + r[3:]),
+     'row 4, column q:elbow_joint: joint elbow_joint at 9 is outside its limits'),
+])
+def test_bad_moving_files_give_one_line_naming_row_and_column(data, capsys, edit, message):
+    lines = (data / 'moving.csv').read_text().splitlines()
+    head, rows = edit(lines[0], lines[1:5])
+    bad = data / 'bad.csv'
+    bad.write_text('\n'.join([head, *rows]) + '\n')
+    code, _, err = run(['estimate', '--urdf', ARM_URDF, '--calibration', data / 'cal.yaml',
+                        '--samples', bad, '--out', data / 'w.csv'], capsys)
+    assert code == 2 and err.count('\n') == 1 and message in err, err
