@@ -7,8 +7,11 @@ import pytest
 
 from torque_calib_ros.core.estimation import WrenchEstimator
 from torque_calib_ros.core.kinematics_many import BatchLoadModel
+from torque_calib_ros.core.link_inertia import (_unit_regressor, GravityRegressor,
+                                                identified_bodies)
 from torque_calib_ros.core.payload import Payload
 from torque_calib_ros.core.robot import LoadModel, Robot
+from torque_calib_ros.core.samples import Samples
 
 FIELDS = ('sensor_rotation', 'sensor_position', 'ee_rotation', 'ee_position', 'link_world',
           'ee_angular_velocity', 'ee_angular_acceleration', 'ee_acceleration')
@@ -82,3 +85,32 @@ def test_batch_estimates_are_the_per_sample_ones(arm, model, payload, options):
             assert many.condition[k] == pytest.approx(one.condition, rel=1e-9)
             assert many.damped[k] == one.damped
         assert many.damped.any() == ('max_condition' in options)
+
+
+def test_batch_loads_and_gravity_regressor_are_the_per_sample_ones(arm):
+    robot, truth_arm = arm
+    loads = truth_arm.loads
+    rng = np.random.default_rng(6)
+    q = rng.uniform(-3, 3, (30, 6))
+    mass, com = rng.uniform(0, 1, 30), rng.uniform(-0.1, 0.1, (30, 3))
+    many = BatchLoadModel(loads).theoretical_loads(q, mass, com)
+    bodies = identified_bodies(loads)
+    regressor = GravityRegressor.build(loads, Samples(np.arange(30.0), mass, com, q,
+                                                      np.zeros((30, 8))), bodies)
+    model = loads.model
+    carries = np.array([[sj in model.supports[j] for sj in loads.sensor_joint] for j in bodies],
+                       dtype=float)
+    for k in range(len(q)):
+        kin = loads.evaluate(robot.configuration(q[k]))
+        np.testing.assert_allclose(many[k], loads.theoretical_loads(
+            robot.configuration(q[k]), mass[k], com[k]), rtol=1e-12, atol=1e-12)
+        one = [kin.sensor_rotation[None], kin.sensor_position[None]]
+        for b, j in enumerate(bodies):
+            pose = loads.data.oMi[j]
+            np.testing.assert_allclose(
+                regressor.links[:, k, :, :, 4 * b:4 * b + 4],
+                _unit_regressor(*one, pose.rotation[None], pose.translation[None],
+                                carries[b])[:, 0], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(regressor.weight[:, k], _unit_regressor(
+            *one, kin.ee_rotation[None], kin.ee_position[None], np.ones(8))[:, 0],
+            rtol=1e-12, atol=1e-12)

@@ -3,6 +3,11 @@ from conftest import ARM_URDF, run_cli as run, SENSORS, TILTED_GRAVITY
 import numpy as np
 import pytest
 
+from torque_calib_ros.core.calibration_file import read_calibration
+from torque_calib_ros.core.estimation import WrenchEstimator
+from torque_calib_ros.core.payload import Payload
+from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.core.samples import read_samples
 from torque_calib_ros.tools.cli import main
 
 GRAVITY = ','.join(f'{g:.6f}' for g in TILTED_GRAVITY)
@@ -17,7 +22,8 @@ def data(tmp_path_factory):
                  ['--kind', 'motion', '--poses', 3000, '--peak-speed', 1, '--seed', 3,
                   '--out', d / 'moving.csv'],
                  ['--kind', 'motion', '--poses', 3000, '--peak-speed', 1, '--seed', 3,
-                  '--no-motion-columns', '--out', d / 'positions.csv']):
+                  '--no-motion-columns', '--out', d / 'positions.csv'],
+                 ['--kind', 'validation', '--poses', 200, '--seed', 2, '--out', d / 'still.csv']):
         assert main([str(a) for a in ['simulate', *COMMON, *argv]]) == 0
     assert main([str(a) for a in ['fit', *COMMON, '--samples', d / 'cal.csv',
                                   '--out', d / 'cal.yaml']]) == 0
@@ -53,6 +59,26 @@ def test_full_dynamics_from_columns_or_positions_beats_static(data, capsys):
     assert line.startswith('dynamics: static')
     # Achieved about 0.03, 0.8 (mostly the filters' start from rest) and 6 N at 1 rad/s.
     assert columns < 0.1 and differentiated < 1.5 and static > 3.0
+
+
+@pytest.mark.parametrize('model', ['actual_frame', 'compliance'])
+@pytest.mark.parametrize('payload', [None, Payload(0.3, (0.0, 0.02, 0.04))])
+@pytest.mark.parametrize('name', ['moving.csv', 'still.csv'])
+def test_batch_estimates_of_a_file_are_the_per_sample_ones(data, model, payload, name):
+    cal = read_calibration(data / 'cal.yaml')
+    robot = Robot.from_file(ARM_URDF, gravity=cal.gravity)
+    estimator = WrenchEstimator(robot, cal, model=model)
+    samples = read_samples(data / name, robot.joint_names, estimator.sensor_names, loads=False)
+    rows = np.arange(0, len(samples), 7)
+    many = estimator.estimate_many(samples.positions, samples.readings, payload,
+                                   samples.velocities, samples.accelerations)
+    for k in rows:
+        one = estimator.estimate(
+            samples.positions[k], samples.readings[k], payload,
+            velocities=None if samples.velocities is None else samples.velocities[k],
+            accelerations=None if samples.accelerations is None else samples.accelerations[k])
+        np.testing.assert_allclose(many.wrench[k], one.wrench, rtol=1e-9, atol=1e-9)
+        assert many.condition[k] == pytest.approx(one.condition, rel=1e-9)
 
 
 def test_bandwidth_is_an_option_and_is_checked(data, capsys):

@@ -4,17 +4,17 @@ WrenchEstimator.estimate over a whole recording: the same numbers, in array code
 Each sample's A F = y is built for blocks of samples at once (core.kinematics_many) and
 solved as a stack of small weighted normal equations: the same algebra as
 core.estimation's system, geometric_condition and solve_weighted, one sample axis more.
-Blocks keep the temporaries in cache and the memory flat in the length of the file.
 """
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.kinematics_many import BatchLoadModel, rotate_rows
+from torque_calib_ros.core.kinematics_many import BatchLoadModel, BLOCK, rotate_rows
 from torque_calib_ros.core.robot import cross_rows
 
-BLOCK = 2048   # samples a block
+THREADS = 2
 
 
 @dataclass
@@ -95,10 +95,13 @@ def solve_weighted_many(a, y, sigma, condition, max_condition):
     normal = awt @ aw
     size = normal.shape[-1]
     damped = condition > max_condition
-    damping = (np.trace(normal, axis1=-2, axis2=-1) / size / max_condition)[:, None, None]
-    inverse = np.linalg.inv(np.where(damped[:, None, None], normal + np.eye(size) * damping,
-                                     normal))
-    cov = np.where(damped[:, None, None], inverse @ normal @ inverse, inverse)
+    some = np.flatnonzero(damped)
+    damping = np.trace(normal[some], axis1=-2, axis2=-1) / size / max_condition
+    normal_damped = normal.copy()
+    normal_damped[some] += np.eye(size) * damping[:, None, None]
+    inverse = np.linalg.inv(normal_damped)
+    cov = inverse.copy()
+    cov[some] = inverse[some] @ normal[some] @ inverse[some]
     x = (inverse @ (awt @ (y / sigma)[..., None]))[..., 0]
     return x, cov, damped
 
@@ -142,8 +145,8 @@ def estimate_many(estimator, positions, readings, payload=None, velocities=None,
     if e.dynamics != 'full':
         velocities = accelerations = None
     batch = BatchLoadModel(e.loads)
-    parts = []
-    for start in range(0, len(positions), BLOCK):
+
+    def estimate_block(start):
         block = slice(start, start + BLOCK)
         kin = batch.evaluate(positions[block],
                              None if velocities is None else velocities[block],
@@ -153,7 +156,11 @@ def estimate_many(estimator, positions, readings, payload=None, velocities=None,
             # What the payload's weight makes the gauges read is taken out before the solve.
             load = kin.point_mass_wrench(payload.mass, payload.com, e.robot.gravity)
             y = y - (a @ load[..., None])[..., 0]
-        parts.append(solve_block(e, kin, a, y))
+        return solve_block(e, kin, a, y)
+
+    # numpy leaves the GIL in its array loops and LAPACK calls: blocks overlap on two cores.
+    with ThreadPoolExecutor(max_workers=THREADS) as pool:
+        parts = list(pool.map(estimate_block, range(0, len(positions), BLOCK)))
     if not parts:
         return WrenchEstimates(np.zeros((0, 6)), np.zeros((0, 6, 6)), np.zeros(0),
                                np.zeros(0, dtype=bool))

@@ -12,6 +12,7 @@ from torque_calib_ros.core.estimation import MODELS, WrenchEstimator
 from torque_calib_ros.core.goodness_of_fit import blame_mismatch, goodness_of_fit
 from torque_calib_ros.core.identifiability import (rank_deficiency_reason, uncertainty_reason,
                                                    unexcited_force_axis)
+from torque_calib_ros.core.kinematics_many import BatchLoadModel
 from torque_calib_ros.core.link_inertia import (DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR,
                                                 identify_link_inertia)
 from torque_calib_ros.core.outliers import find_outliers
@@ -31,11 +32,8 @@ AXIAL_SIGNIFICANCE = 3.0
 
 def theoretical_loads(load_model, samples):
     """(M, n, 6): L_i,m for every sample m and sensor i (eqs. 3-6 plus the links' weight)."""
-    robot = load_model.robot
-    return np.stack([
-        load_model.theoretical_loads(robot.configuration(samples.positions[m]),
-                                     samples.load_kg[m], samples.load_com[m])
-        for m in range(len(samples))])
+    return BatchLoadModel(load_model).theoretical_loads(samples.positions, samples.load_kg,
+                                                        samples.load_com)
 
 
 def actual_frame_of(loads, readings, fit, compliance, free_cov, axial_known):
@@ -131,11 +129,11 @@ def held_out_force_rms(robot, load_model, loads, samples, link_gravity, inertia=
                                             force_only=force_only)
             except InputError:
                 continue   # this fold leaves too few identifiable sensors even for a force
-            for m in np.flatnonzero(test):
-                est = estimator.estimate(samples.positions[m], samples.readings[m])
-                truth = samples.load_kg[m] * robot.gravity   # the weight, in base axes
-                errors[model].append(est.wrench[:3] - truth)
-    return {m: float(np.sqrt(np.mean(np.square(e)))) for m, e in errors.items() if e}
+            est = estimator.estimate_many(samples.positions[test], samples.readings[test])
+            truth = samples.load_kg[test, None] * robot.gravity   # the weight, in base axes
+            errors[model].append(est.wrench[:, :3] - truth)
+    return {m: float(np.sqrt(np.mean(np.square(np.concatenate(e))))) for m, e in errors.items()
+            if e}
 
 
 def choose_model(held_out):

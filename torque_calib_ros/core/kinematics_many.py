@@ -17,6 +17,10 @@ import pinocchio as pin
 
 from torque_calib_ros.core.robot import cross_rows
 
+# Samples a block where a caller walks a whole file: keeps the temporaries in cache and the
+# memory flat in the length of the file.
+BLOCK = 2048
+
 
 def rotate_rows(rotation, vectors):
     """(..., 3, 3) times (..., 3), written out: numpy's matmul is slow on 3 x 3 stacks."""
@@ -81,6 +85,18 @@ class JointChain:
         force = self.mass[j] * (linear - cross_rows(self.com[j], angular))
         return force, angular @ self.inertia[j].T + cross_rows(self.com[j], force)
 
+    def placements(self, q):
+        """Return (local, world): per joint id, its (rot, pos) in its parent and in the base."""
+        n = len(q)
+        world = [(np.broadcast_to(np.eye(3), (n, 3, 3)), np.zeros((n, 3)))]
+        local = [None]
+        for j in range(1, self.count):
+            rot, pos = self.joint_transform(j, q[:, j - 1])
+            local.append((rot, pos))
+            p_rot, p_pos = world[self.parent[j]]
+            world.append((p_rot @ rot, p_pos + rotate_rows(p_rot, pos)))
+        return local, world
+
     def rnea(self, q, v, a):
         """
         World placements, velocities, accelerations (with -g at the base) and forces.
@@ -90,15 +106,11 @@ class JointChain:
         """
         n = len(q)
         zero = np.zeros((n, 3))
-        world = [(np.broadcast_to(np.eye(3), (n, 3, 3)), zero)]
-        vel, acc, force, local = [(zero, zero)], [(np.broadcast_to(-self.gravity, (n, 3)),
-                                                   zero)], [None], [None]
+        local, world = self.placements(q)
+        vel, acc, force = [(zero, zero)], [(np.broadcast_to(-self.gravity, (n, 3)), zero)], [None]
         for j in range(1, self.count):
             k = j - 1
-            rot, pos = self.joint_transform(j, q[:, k])
-            local.append((rot, pos))
-            p_rot, p_pos = world[self.parent[j]]
-            world.append((p_rot @ rot, p_pos + rotate_rows(p_rot, pos)))
+            rot, pos = local[j]
             sv_lin, sv_ang = v[:, k:j] * self.linear[j], v[:, k:j] * self.angular[j]
             lin, ang = _act_inverse(rot, pos, *vel[self.parent[j]])
             lin, ang = lin + sv_lin, ang + sv_ang
@@ -167,6 +179,20 @@ class BatchLoadModel:
         self.sensor_local = np.stack([p.homogeneous for p in load_model.sensor_placement])
         ee = model.frames[load_model.ee_frame_id]
         self.ee_joint, self.ee_local = ee.parentJoint, ee.placement.homogeneous
+
+    def world_placements(self, positions):
+        """Return (rot, pos) of every joint frame in the base, by joint id: Pinocchio's oMi."""
+        return self.chain.placements(np.asarray(positions, dtype=float))[1]
+
+    def theoretical_loads(self, positions, mass, com_ee):
+        """LoadModel.theoretical_loads for N samples: (N, n, 6) under mass (N,) at com_ee."""
+        out = []
+        for start in range(0, len(positions), BLOCK):
+            block = slice(start, start + BLOCK)
+            kin = self.evaluate(positions[block])
+            out.append(kin.loads(kin.point_mass_wrench(mass[block], com_ee[block],
+                                                       self.loads.robot.gravity)))
+        return np.concatenate(out) if out else np.zeros((0, len(self.sensor_joint), 6))
 
     def evaluate(self, positions, velocities=None, accelerations=None):
         """

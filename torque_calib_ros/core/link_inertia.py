@@ -21,6 +21,7 @@ import pinocchio as pin
 
 from torque_calib_ros.core.bilinear import solve_bilinear, weighted_sensor_fit
 from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.kinematics_many import BatchLoadModel, BLOCK, rotate_rows
 from torque_calib_ros.core.robot import cross_rows
 
 MODES = ('identify', 'urdf')
@@ -111,19 +112,20 @@ def _child_link(model, jid):
 
 
 def _unit_regressor(sensor_rot, sensor_pos, body_rot, body_pos, carries):
-    """(3, n, 6, 4): loads per unit (m, h) of one body for gravity e_x, e_y, e_z."""
-    rt = np.transpose(sensor_rot, (0, 2, 1))
-    out = np.zeros((3, len(sensor_pos), 6, 4))
+    """(3, N, n, 6, 4): loads per unit (m, h) of one body for gravity e_x, e_y, e_z."""
+    rt = np.swapaxes(sensor_rot, -1, -2)
+    out = np.zeros((3,) + sensor_pos.shape[:-1] + (6, 4))
+    lever = body_pos[:, None, :] - sensor_pos
+    body_columns = np.swapaxes(body_rot, -1, -2)   # row k: R_j e_k
     for a in range(3):
         g = np.zeros(3)
         g[a] = 1.0
-        lever = body_pos[None, :] - sensor_pos
         moment_m = cross_rows(lever, np.broadcast_to(g, lever.shape))
-        out[a, :, :3, 0] = rt @ g
-        out[a, :, 3:, 0] = (rt @ moment_m[..., None])[..., 0]
-        moment_h = np.cross(body_rot.T, g)   # row k: (R_j e_k) x g
-        out[a, :, 3:, 1:] = rt @ moment_h.T
-    return out * carries[None, :, None, None]
+        out[a, ..., :3, 0] = rt[..., a]
+        out[a, ..., 3:, 0] = rotate_rows(rt, moment_m)
+        moment_h = cross_rows(body_columns, np.broadcast_to(g, body_columns.shape))
+        out[a, ..., 3:, 1:] = rt @ np.swapaxes(moment_h, -1, -2)[:, None]
+    return out * carries[:, None, None]
 
 
 @dataclass
@@ -137,22 +139,23 @@ class GravityRegressor:
 
     @classmethod
     def build(cls, load_model, samples, bodies):
-        model, data = load_model.model, load_model.data
-        robot = load_model.robot
+        model = load_model.model
         carries = np.array([[sj in model.supports[j] for sj in load_model.sensor_joint]
                             for j in bodies], dtype=float)
         m, n = len(samples), len(load_model.sensor_joint)
         links = np.zeros((3, m, n, 6, 4 * len(bodies)))
         weight = np.zeros((3, m, n, 6, 4))
-        for s in range(m):
-            kin = load_model.evaluate(robot.configuration(samples.positions[s]))
+        batch = BatchLoadModel(load_model)
+        for start in range(0, m, BLOCK):
+            block = slice(start, start + BLOCK)
+            kin = batch.evaluate(samples.positions[block])
+            world = batch.world_placements(samples.positions[block])
             rot, pos = kin.sensor_rotation, kin.sensor_position
             for b, j in enumerate(bodies):
-                pose = data.oMi[j]
-                links[:, s, :, :, 4 * b:4 * b + 4] = _unit_regressor(
-                    rot, pos, pose.rotation, pose.translation, carries[b])
-            weight[:, s] = _unit_regressor(rot, pos, kin.ee_rotation, kin.ee_position,
-                                           np.ones(n))
+                links[:, block, :, :, 4 * b:4 * b + 4] = _unit_regressor(
+                    rot, pos, world[j][0], world[j][1], carries[b])
+            weight[:, block] = _unit_regressor(rot, pos, kin.ee_rotation, kin.ee_position,
+                                               np.ones(n))
         external = np.hstack([samples.load_kg[:, None],
                               samples.load_kg[:, None] * samples.load_com])
         return cls(list(bodies), links, weight, external)
