@@ -5,7 +5,6 @@ Each sample's A F = y is built for blocks of samples at once (core.kinematics_ma
 solved as a stack of small weighted normal equations: the same algebra as
 core.estimation's system, geometric_condition and solve_weighted, one sample axis more.
 """
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,8 +12,6 @@ import numpy as np
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.kinematics_many import BatchLoadModel, BLOCK, rotate_rows
 from torque_calib_ros.core.robot import cross_rows
-
-THREADS = 2
 
 
 @dataclass
@@ -158,9 +155,7 @@ def estimate_many(estimator, positions, readings, payload=None, velocities=None,
             y = y - (a @ load[..., None])[..., 0]
         return solve_block(e, kin, a, y)
 
-    # numpy leaves the GIL in its array loops and LAPACK calls: blocks overlap on two cores.
-    with ThreadPoolExecutor(max_workers=THREADS) as pool:
-        parts = list(pool.map(estimate_block, range(0, len(positions), BLOCK)))
+    parts = [estimate_block(start) for start in range(0, len(positions), BLOCK)]
     if not parts:
         return WrenchEstimates(np.zeros((0, 6)), np.zeros((0, 6, 6)), np.zeros(0),
                                np.zeros(0, dtype=bool))

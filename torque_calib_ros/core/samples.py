@@ -27,6 +27,7 @@ from torque_calib_ros.core.errors import InputError
 LOAD_COLUMNS = ('stamp', 'load_kg', 'load_com_x', 'load_com_y', 'load_com_z')
 # A line of blanks (and commas) is skipped: the fast reader hands such files to the row reader.
 _BLANK_LINE = re.compile(r'\n[ \t\r,]*(\n|\Z)')
+_FORMAT_BLOCK = 4096   # rows
 
 
 @dataclass
@@ -110,7 +111,7 @@ def _read_text(path):
         raise InputError(f'{path}: not a CSV file ({e})') from None
 
 
-def _parse_rows(path, text, head, columns, read):
+def _parse_rows(path, head, columns, read):
     """
     Check every row (the error names its row and column) and return (table, file rows).
 
@@ -118,7 +119,7 @@ def _parse_rows(path, text, head, columns, read):
     """
     where = {h: k for k, h in enumerate(head)}
     try:
-        rows = list(csv.reader(StringIO(text)))[1:]
+        rows = list(csv.reader(StringIO(_read_text(path))))[1:]
     except csv.Error as e:
         raise InputError(f'{path}: not a CSV file ({e})') from None
     numbered = [(r, row) for r, row in enumerate(rows, start=2) if any(f.strip() for f in row)]
@@ -132,18 +133,27 @@ def _parse_rows(path, text, head, columns, read):
     return table, np.array([r for r, _ in numbered], dtype=int)
 
 
-def _parse_fast(path, text, head, columns, read):
+def _plain_lines(text, width):
     """
-    Return the table as _parse_rows does, by numpy's reader; None if the file needs the rows.
+    Count the lines of a plain file, or return None.
 
-    Plain files only (no quotes, no blank lines, every row as wide as the header, all
-    finite): any other is left to _parse_rows, which says what is wrong where.
+    Plain: no quotes, no blank lines, every line `width` fields; numpy's reader takes those.
     """
     lines = text.count('\n') + (not text.endswith('\n'))
     if '"' in text or _BLANK_LINE.search(text, 0, max(len(text) - 1, 0)):
         return None
-    if lines < 2 or text.count(',') != (len(head) - 1) * lines:
+    if lines < 2 or text.count(',') != (width - 1) * lines:
         return None
+    return lines
+
+
+def _parse_fast(path, head, columns, read, lines):
+    """
+    Return the table as _parse_rows does, by numpy's reader; None if the file needs the rows.
+
+    Plain files only (see _plain_lines), all finite: any other is left to _parse_rows,
+    which says what is wrong where.
+    """
     index = [head.index(c) for c in columns if c in read]
     try:
         parsed = np.loadtxt(path, delimiter=',', skiprows=1, usecols=index, ndmin=2,
@@ -196,9 +206,10 @@ def read_samples(path, joint_names, sensor_names, loads=True, extra=()):
     columns = [c for g in groups for c in g]
     # Optional columns the file lacks, and the load columns in estimation, stay 0.
     read = {c for c in columns if c in head and (loads or c not in LOAD_COLUMNS[1:])}
-    table, rows = (_parse_fast(path, text, head, columns, read)
-                   or _parse_rows(path, text, head, columns, read))
-    del text
+    lines = _plain_lines(text, len(head))
+    del text   # the readers below read the file again, so that it is not held twice
+    table, rows = ((lines and _parse_fast(path, head, columns, read, lines))
+                   or _parse_rows(path, head, columns, read))
     parts, at = [], 0
     for g in groups:
         parts.append(table[:, at:at + len(g)])
@@ -240,7 +251,10 @@ def format_table(head, table, formats):
     """CSV text of a header and an (M, columns) table, one %-format a column."""
     line = ','.join(formats) + '\n'
     # Python floats: %r of a float is its repr, the shortest text that reads back the same.
-    return ','.join(head) + '\n' + ''.join(line % tuple(row) for row in table.tolist())
+    # A block at a time, so that the Python floats of the whole table never exist at once.
+    return ','.join(head) + '\n' + ''.join(
+        ''.join(line % tuple(row) for row in table[k:k + _FORMAT_BLOCK].tolist())
+        for k in range(0, len(table), _FORMAT_BLOCK))
 
 
 class SampleJournal:
