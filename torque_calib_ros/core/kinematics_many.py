@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.robot import cross_rows
 
 # Samples a block where a caller walks a whole file: keeps the temporaries in cache and the
@@ -43,20 +44,25 @@ def _act_inverse(rot, pos, linear, angular):
 
 
 class JointChain:
-    """The joint tree of a Pinocchio model, read once for evaluate_many."""
+    """The joint tree of a Pinocchio model, read once for BatchLoadModel."""
 
     def __init__(self, model):
         data = model.createData()
         pin.forwardKinematics(model, data, pin.neutral(model))
         self.parent = [model.parents[j] for j in range(model.njoints)]
-        self.placement = [model.jointPlacements[j] for j in range(model.njoints)]
-        self.rotation = [np.array(p.rotation) for p in self.placement]
-        self.translation = [np.array(p.translation) for p in self.placement]
+        placements = [model.jointPlacements[j] for j in range(model.njoints)]
+        self.rotation = [np.array(p.rotation) for p in placements]
+        self.translation = [np.array(p.translation) for p in placements]
         motion = [np.asarray(data.joints[j].S).reshape(6) if j else np.zeros(6)
                   for j in range(model.njoints)]
         self.linear = [m[:3].copy() for m in motion]
         self.angular = [m[3:].copy() for m in motion]
         self.revolute = [bool(np.linalg.norm(m[3:]) > 0.5) for m in motion]
+        for j, m in enumerate(motion):
+            if self.revolute[j] and np.linalg.norm(m[:3]) > 1e-12:
+                # A URDF has none; the transform below would be wrong for one.
+                raise InputError(f'joint {model.names[j]!r} is a screw joint: only revolute '
+                                 'and prismatic joints are supported')
         # Rodrigues' formula premultiplied by the placement: R0 exp(q [w]) =
         # R0 + sin q (R0 [w]) + (1 - cos q) (R0 [w]^2).
         self.rodrigues = [(r @ _skew(w), r @ _skew(w) @ _skew(w))
