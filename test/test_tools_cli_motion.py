@@ -49,16 +49,27 @@ def test_moving_file_has_stamps_motion_columns_and_truth(data):
     np.testing.assert_array_equal(plain['stamp'], table['stamp'])
 
 
+def settled_force_rms(d, samples, after=0.5):
+    """Force RMS of w.csv against the truth from `after` s on: past the filters' start."""
+    w = np.genfromtxt(d / 'w.csv', delimiter=',', names=True)
+    truth = np.genfromtxt(d / samples, delimiter=',', names=True)
+    late = truth['stamp'] >= after
+    error = np.column_stack([w[f'f{c}'] - truth[f'true_f{c}'] for c in 'xyz'])[late]
+    return float(np.sqrt(np.mean(error**2)))
+
+
 def test_full_dynamics_from_columns_or_positions_beats_static(data, capsys):
     line, columns = estimate(data, capsys, 'moving.csv')
     assert line == 'dynamics: full, joint motion from the v: and a: columns'
-    line, differentiated = estimate(data, capsys, 'positions.csv')
+    line, _ = estimate(data, capsys, 'positions.csv')
+    differentiated = settled_force_rms(data, 'positions.csv')
     assert line.startswith('dynamics: full, joint motion differentiated from the positions')
     assert '20 Hz, 2 filter stages, acceleration delay 32 ms' in line
     line, static = estimate(data, capsys, 'moving.csv', '--dynamics', 'static')
     assert line.startswith('dynamics: static')
-    # Achieved about 0.03, 0.8 (mostly the filters' start from rest) and 6 N at 1 rad/s.
-    assert columns < 0.1 and differentiated < 1.5 and static > 3.0
+    # Achieved about 0.03, 0.16 and 6 N at 1 rad/s (the filters, started at rest on a moving
+    # arm, are off by tens of N for the first 0.1 s).
+    assert columns < 0.1 and differentiated < 0.4 and static > 3.0
 
 
 @pytest.mark.parametrize('model', ['actual_frame', 'compliance'])

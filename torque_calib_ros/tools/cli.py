@@ -154,15 +154,15 @@ def run_simulate(args, out):
     # The sensors are the same in every file (fixed seed); poses and noise follow --seed.
     arm = truth.TruthArm(robot, layout, truth.table1_sensors())
     rng = np.random.default_rng(args.seed)
+    if args.kind == 'motion':
+        simulate_motion(args, robot, layout, arm, rng, out)
+        return
     positions = truth.random_positions(robot, args.poses, rng)
     if args.kind == 'calibration':
         loads = [(0.0, (0.0, 0.0, 0.0))] + [(args.load_kg, com) for com in truth.CALIBRATION_BAR]
         samples = truth.calibration_samples(arm, positions, loads, rng)
         write_samples(args.out, samples, robot.joint_names, layout.names)
         out.write(f'wrote {args.out}: {len(samples)} calibration samples\n')
-        return
-    if args.kind == 'motion':
-        simulate_motion(args, robot, layout, arm, rng, out)
         return
     wrenches = truth.random_wrenches(args.poses, rng, max_force=args.max_force)
     readings = np.array([arm.readings(q, wrench_ee=w, rng=rng)
