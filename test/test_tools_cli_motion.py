@@ -61,15 +61,17 @@ def settled_force_rms(d, samples, after=0.5):
 def test_full_dynamics_from_columns_or_positions_beats_static(data, capsys):
     line, columns = estimate(data, capsys, 'moving.csv')
     assert line == 'dynamics: full, joint motion from the v: and a: columns'
-    line, _ = estimate(data, capsys, 'positions.csv')
-    differentiated = settled_force_rms(data, 'positions.csv')
+    line, zero_phase = estimate(data, capsys, 'positions.csv')
     assert line.startswith('dynamics: full, joint motion differentiated from the positions')
-    assert '20 Hz, 2 filter stages, acceleration delay 32 ms' in line
+    assert '20 Hz, 2 filter stages forward and backward, no delay' in line
+    line, _ = estimate(data, capsys, 'positions.csv', '--causal')
+    causal = settled_force_rms(data, 'positions.csv')
+    assert '20 Hz, 2 causal filter stages as the node, acceleration delay 32 ms' in line
     line, static = estimate(data, capsys, 'moving.csv', '--dynamics', 'static')
     assert line.startswith('dynamics: static')
-    # Achieved about 0.03, 0.16 and 6 N at 1 rad/s (the filters, started at rest on a moving
-    # arm, are off by tens of N for the first 0.1 s).
-    assert columns < 0.1 and differentiated < 0.4 and static > 3.0
+    # At 1 rad/s: the columns as good as a still arm; positions looked at both ways about
+    # as good; the node's causal filters pay their 32 ms; static reads the motion as contact.
+    assert columns < 0.1 and zero_phase < 0.1 and causal < 0.4 and static > 3.0
 
 
 @pytest.mark.parametrize('model', ['actual_frame', 'compliance'])
@@ -94,7 +96,10 @@ def test_batch_estimates_of_a_file_are_the_per_sample_ones(data, model, payload,
 
 def test_bandwidth_is_an_option_and_is_checked(data, capsys):
     line, _ = estimate(data, capsys, 'positions.csv', '--differentiation-bandwidth', 10)
-    assert '10 Hz, 2 filter stages, acceleration delay 64 ms' in line
+    assert '10 Hz, 2 filter stages forward and backward' in line
+    line, _ = estimate(data, capsys, 'positions.csv', '--differentiation-bandwidth', 10,
+                       '--causal')
+    assert '10 Hz, 2 causal filter stages as the node, acceleration delay 64 ms' in line
     with pytest.raises(SystemExit) as stop:
         main([str(a) for a in ['estimate', '--urdf', ARM_URDF, '--calibration',
                                data / 'cal.yaml', '--samples', data / 'positions.csv', '--out',

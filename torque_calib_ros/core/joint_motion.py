@@ -40,16 +40,17 @@ def derivative_delay(bandwidth):
 class DerivativeFilter:
     """One state-variable filter stage per joint; x2 is the filtered derivative of u."""
 
-    def __init__(self, bandwidth):
+    def __init__(self, bandwidth, start_on_slope=False):
         self.w = 2.0 * np.pi * check_bandwidth(bandwidth)
         self.x1 = self.x2 = self.u = None
+        self.start_on_slope = start_on_slope
         self.primed = False
 
     def reset(self, u):
         self.u = np.array(u, dtype=float)
         self.x1 = self.u.copy()
         self.x2 = np.zeros_like(self.x1)
-        self.primed = False
+        self.primed = not self.start_on_slope
 
     def step(self, u, dt):
         """Advance by dt [s] with u ramping from the last input; return the derivative."""
@@ -64,7 +65,8 @@ class DerivativeFilter:
         r = (u - self.u) / dt
         if not self.primed:
             # The second sample starts the filter on its ramp: an arm already moving when
-            # the stream starts (or resumes) reads no false deceleration.
+            # the stream starts (or resumes) reads no false acceleration. Only for clean
+            # inputs (positions): a two-sample slope of a noisy one is mostly noise.
             self.x1, self.x2, self.u, self.primed = u - 2.0 * r / w, r, u, True
             return self.x2.copy()
         h1 = self.x1 - (self.u - 2.0 * r / w)
@@ -81,13 +83,13 @@ class JointMotion:
     Streaming velocities and accelerations of the joints from stamped positions.
 
     update() takes each joint state in stamp order; a stamp that does not advance leaves
-    the estimate as it was, a gap over MAX_GAP restarts the filters, which start on the
-    slope of their first two samples.
+    the estimate as it was, a gap over MAX_GAP restarts the filters: the velocity from the
+    slope of the first two positions, the acceleration from zero.
     """
 
     def __init__(self, bandwidth=DEFAULT_BANDWIDTH):
         self.bandwidth = check_bandwidth(bandwidth)
-        self._velocity = DerivativeFilter(bandwidth)
+        self._velocity = DerivativeFilter(bandwidth, start_on_slope=True)
         self._acceleration = DerivativeFilter(bandwidth)
         self._stamp = None
         self.velocities = self.accelerations = None

@@ -116,7 +116,8 @@ def run_estimate(args, out):
                            loads=False, extra=TRUTH_COLUMNS)
     check_limits(args.samples, samples, robot)
     velocities, accelerations, source = joint_motion_of(
-        samples, args.dynamics, args.differentiation_bandwidth, estimator.loads.has_inertia)
+        samples, args.dynamics, args.differentiation_bandwidth, estimator.loads.has_inertia,
+        zero_phase=not args.causal)
     out.write(source + '\n')
     est = estimator.estimate_many(samples.positions, samples.readings,
                                   velocities=velocities, accelerations=accelerations)
@@ -268,6 +269,10 @@ def _parser():
     est.add_argument('--differentiation-bandwidth', type=bandwidth, default=DEFAULT_BANDWIDTH,
                      metavar='HZ', help='bandwidth of the joint-motion filters (default '
                      '%(default)s, as the estimator node)')
+    est.add_argument('--causal', action='store_true',
+                     help='differentiate as the estimator node does, looking back only (with '
+                     'its delay); by default a recording is filtered forward and backward, '
+                     'with no delay')
     est.set_defaults(run=run_estimate)
     sim = sub.add_parser('simulate', help='samples from the simulated crosstalking arm')
     sim.add_argument('--urdf', required=True)

@@ -15,19 +15,22 @@ def is_time_series(stamps):
     return len(stamps) > 1 and bool(np.all(steps > 0)) and float(np.median(steps)) <= MAX_GAP
 
 
-def _filters(bandwidth, stages):
-    delay = stages * derivative_delay(bandwidth) * MS
+def _filters(bandwidth, stages, zero_phase):
     plural = 's' if stages > 1 else ''
-    return (f'{bandwidth:g} Hz, {stages} filter stage{plural}, acceleration delay '
-            f'{delay:.0f} ms')
+    if zero_phase:
+        return f'{bandwidth:g} Hz, {stages} filter stage{plural} forward and backward, no delay'
+    delay = stages * derivative_delay(bandwidth) * MS
+    return (f'{bandwidth:g} Hz, {stages} causal filter stage{plural} as the node, '
+            f'acceleration delay {delay:.0f} ms')
 
 
-def joint_motion_of(samples, dynamics, bandwidth, has_inertia=True):
+def joint_motion_of(samples, dynamics, bandwidth, has_inertia=True, zero_phase=True):
     """
     Return (velocities, accelerations, one line saying where they come from).
 
     From the v: and a: columns when the file has them; else, when the rows are a time
-    series, the node's causal filters over the stamps; else still. None, None: still.
+    series, differentiated over the stamps (zero-phase, or the node's causal filters);
+    else still. None, None: still.
     """
     if dynamics == 'static':
         return None, None, "dynamics: static (the links' weight only; joint motion not used)"
@@ -42,17 +45,17 @@ def joint_motion_of(samples, dynamics, bandwidth, has_inertia=True):
             return (samples.velocities, None, 'dynamics: full, velocities from the v: columns, '
                     'no accelerations (the rows are not a time series to differentiate)')
         _, accelerations = joint_motion(samples.stamp, samples.positions, samples.velocities,
-                                        bandwidth)
+                                        bandwidth, zero_phase)
         return (samples.velocities, accelerations,
                 'dynamics: full, velocities from the v: columns, accelerations differentiated '
-                f'over the stamps ({_filters(bandwidth, 1)})')
+                f'over the stamps ({_filters(bandwidth, 1, zero_phase)})')
     if not series:
         return None, None, ('dynamics: full, but no v: columns and the stamps are not a time '
                             'series: the samples are taken as still')
     velocities, accelerations = joint_motion(samples.stamp, samples.positions,
-                                             bandwidth=bandwidth)
+                                             bandwidth=bandwidth, zero_phase=zero_phase)
     return (velocities, accelerations, 'dynamics: full, joint motion differentiated from the '
-            f'positions over the stamps ({_filters(bandwidth, 2)})')
+            f'positions over the stamps ({_filters(bandwidth, 2, zero_phase)})')
 
 
 def refuse_moving(path, samples, joint_names):
