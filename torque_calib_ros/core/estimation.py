@@ -6,12 +6,13 @@ squares (best linear unbiased for independent sensor noise), damped near singula
 F is solved in base axes with the moment about the ee origin, then expressed as asked.
 """
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
-from torque_calib_ros.core.actual_frame import axis_in_nominal, sensing_row
+from torque_calib_ros.core.actual_frame import sensing_row
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.robot import cross_rows, LoadModel, rotate_rows, skew_stack
+from torque_calib_ros.core.robot import cross_rows, LoadModel, skew_stack
 
 MODELS = ('actual_frame', 'compliance')
 # Baseline without the paper: each gauge taken as Ctz times the torque about its nominal axis.
@@ -21,6 +22,7 @@ FRAMES = ('ee', 'base')
 # accelerations; 'static': their weight only, exact while the arm is still.
 DYNAMICS = ('full', 'static')
 DEFAULT_MAX_CONDITION = 1e3
+_TINY = np.finfo(float).tiny
 
 
 @dataclass
@@ -37,7 +39,7 @@ class LinearSystem:
 class WrenchEstimate:
     wrench: np.ndarray       # (6,) [f; m] ON the tool in the requested axes and reference
     covariance: np.ndarray   # (6, 6) same axes
-    condition: float         # geometric (see geometric_condition), before damping
+    condition: float         # geometric (see solve_weighted), before damping
     damped: bool
     system: LinearSystem = None       # what was solved, for the fault monitor
     active: np.ndarray = None         # (m,) bool: the rows used
@@ -50,37 +52,46 @@ def actual_frame_jacobian(axis_direction, axis_point, ee_position):
     return np.vstack([cross_rows(axis_direction, ee_position - axis_point).T, axis_direction.T])
 
 
-def geometric_condition(a, column_scale):
-    """
-    Condition number of A with unit rows and unit-consistent columns.
-
-    Rows normalised so a quiet sensor does not look like a singularity; force columns over
-    a characteristic length so N and N m weigh alike. This is what a singular pose raises.
-    """
-    scaled = a * column_scale
-    scaled /= np.linalg.norm(scaled, axis=1, keepdims=True) + np.finfo(float).tiny
-    eig = np.linalg.eigvalsh(scaled.T @ scaled)
-    return float(np.sqrt(eig[-1] / eig[0])) if eig[0] > 0 else float('inf')
-
-
-def solve_weighted(a, y, sigma, condition, max_condition=DEFAULT_MAX_CONDITION):
+class WeightedSolve:
     """
     Minimise sum ((a x - y) / sigma)^2: eq. 23 with weights, the BLUE for independent noise.
 
-    Normal equations (a handful of unknowns); Tikhonov-damped when the geometric
-    `condition` exceeds max_condition.
+    Also the geometric condition of a: with unit rows and unit-consistent columns, rows
+    normalised so a quiet sensor does not look like a singularity, force columns over a
+    characteristic length (column_scale) so N and N m weigh alike; this is what a singular
+    pose raises. Above max_condition the normal equations are Tikhonov-damped. Both Gram
+    matrices (geometric, weighted) come from one product and go to one symmetric
+    eigendecomposition: on a 6x6 system the call overhead is the cost, and it gives the
+    condition, the inverse, the damped inverse and the covariance at once.
     """
-    aw = a / sigma[:, None]
-    normal = aw.T @ aw
-    damped = condition > max_condition
-    if damped:
-        normal_damped = normal + np.eye(len(normal)) * (np.trace(normal) / len(normal)
-                                                        / max_condition)
-        inverse = np.linalg.inv(normal_damped)
-        cov = inverse @ normal @ inverse
-    else:
-        inverse = cov = np.linalg.inv(normal)
-    return inverse @ (aw.T @ (y / sigma)), cov, damped
+
+    def __init__(self, column_scale, max_condition=DEFAULT_MAX_CONDITION):
+        column_scale = np.asarray(column_scale, dtype=float)
+        self.max_condition = max_condition
+        self._scale_squared = column_scale * column_scale
+        self._gram_scale = np.stack([np.outer(column_scale, column_scale),
+                                     np.ones((len(column_scale),) * 2)])
+
+    def __call__(self, a, y, sigma):
+        """-> (x, covariance, geometric condition, damped)."""
+        weights = np.empty((2, len(y)))
+        # A zero row (a sensor that sees nothing here) stays zero instead of dividing by 0.
+        np.divide(1.0, (a * a) @ self._scale_squared + _TINY, out=weights[0])
+        np.divide(1.0, sigma * sigma, out=weights[1])
+        gram = (a.T * weights[:, None, :]) @ a
+        gram *= self._gram_scale
+        eig, vec = np.linalg.eigh(gram)
+        low, high = eig[0, 0], eig[0, -1]
+        condition = math.sqrt(high / low) if low > 0 else math.inf
+        damped = condition > self.max_condition
+        normal, vec = eig[1], vec[1]
+        rhs = a.T @ (y * weights[1])
+        if damped:
+            gain = 1.0 / (normal + normal.sum() / len(normal) / self.max_condition)
+            cov = (vec * (normal * gain * gain)) @ vec.T
+            return vec @ (gain * (vec.T @ rhs)), cov, condition, damped
+        cov = (vec * (1.0 / normal)) @ vec.T
+        return cov @ rhs, cov, condition, damped
 
 
 class WrenchEstimator:
@@ -129,19 +140,27 @@ class WrenchEstimator:
         # Without any link mass 'full' would model nothing, so it says static.
         self.dynamics = dynamics if self.loads.has_inertia else 'static'
         if model == 'actual_frame':
+            # tau' = (z - b) / gamma is the torque about the actual axis: e . L_i with the
+            # actual frame's row e (its J' column, eq. 22, once mapped to the ee).
             self.bias = np.array([s.bias_actual_frame for s in used])
             self.gamma = np.array([s.frame.gamma for s in used])
             self.rows = np.stack([sensing_row(s.frame) for s in used])
-            axes = [axis_in_nominal(s.frame) for s in used]
-            self.axis_direction = np.stack([a for a, _ in axes])
-            self.axis_point = np.stack([p for _, p in axes])
+            self._scale = 1.0 / self.gamma
             self.sigma = np.array([s.residual_rms_actual_frame for s in used]) / self.gamma
         else:
             self.bias = np.array([s.bias for s in used])
             self.rows = np.stack([s.compliance for s in used])
             if model == NOMINAL:
                 self.rows[:, :5] = 0.0
+            self._scale = 1.0
             self.sigma = np.array([s.residual_rms for s in used])
+        self._w = self.loads.sensor_rows(self.rows)
+        # Readings -> the usable ones; a slice (a view) when every sensor is usable.
+        self.usable_index = (slice(None) if len(self.usable) == len(self.sensor_names)
+                             else np.array(self.usable))
+        self._all_rows = np.ones(len(self.usable), dtype=bool)
+        self._to_ee = np.zeros((6, 6))   # blockdiag(R^T, R^T), filled per sample
+        self._limits = robot.position_limits()
         # Gauge units whatever the model: what the fault monitor's per-gauge checks compare to.
         self.gauge_noise = np.array([s.residual_rms for s in used])
         if not np.all(self.sigma > 0):
@@ -149,25 +168,16 @@ class WrenchEstimator:
         kin = self.loads.evaluate(robot.configuration(np.zeros(len(robot.joint_names))))
         length = float(np.sqrt(np.mean(np.sum((kin.sensor_position - kin.ee_position)**2,
                                               axis=1)))) or 1.0
-        self._column_scale = np.array([1.0 / length] * 3 + [1.0] * 3)
+        self._solve = WeightedSolve(np.ones(3) if force_only else
+                                    np.array([1.0 / length] * 3 + [1.0] * 3), max_condition)
 
     def system(self, kin, readings):
         """Build (A, y) of A F = y for one configuration; F at the ee in base axes."""
-        z = readings[self.usable] - self.bias
-        rot = kin.sensor_rotation
-        weight, moment = kin.link_world[:, :3], kin.link_world[:, 3:]
-        if self.model == 'actual_frame':
-            direction = rotate_rows(rot, self.axis_direction)
-            point = kin.sensor_position + rotate_rows(rot, self.axis_point)
-            # tau' = (z - b) / gamma minus the links' own torque about the actual axis.
-            own = np.sum(rotate_rows(rot, self.rows[:, :3]) * weight + direction * moment, axis=1)
-            return actual_frame_jacobian(direction, point, kin.ee_position).T, z / self.gamma - own
-        # C_i X_i F with the map written out: C_f . R^T f + C_t . R^T (m + r x f).
-        force_row = rotate_rows(rot, self.rows[:, :3])
-        moment_row = rotate_rows(rot, self.rows[:, 3:])
-        lever = kin.ee_position - kin.sensor_position
-        a = np.concatenate([force_row + cross_rows(moment_row, lever), moment_row], axis=1)
-        return a, z - np.sum(force_row * weight + moment_row * moment, axis=1)
+        # Row i is e_i X_i F (e_i: the sensor's row, C_i or the actual-frame row C_i / gamma)
+        # and y_i the scaled gauge less e_i L_i of the links, both in one product each.
+        a = (kin.ee_jacobian @ self._w).T
+        y = (readings[self.usable_index] - self.bias) * self._scale + kin.joint_wrench @ self._w
+        return a, y
 
     def check_motion(self, values, what):
         """Joint velocities or accelerations -> array, or None when not given."""
@@ -190,10 +200,13 @@ class WrenchEstimator:
         if readings.shape != (len(self.sensor_names),):
             raise InputError(f'expected {len(self.sensor_names)} gauge readings, '
                              f'got {readings.size}')
-        if not np.isfinite(positions).all():
-            raise InputError('joint positions contain NaN or inf')
-        self.robot.check_positions(positions)
-        if not np.isfinite(readings[self.usable]).all():
+        # One comparison on the sample path: NaN fails it as a position out of limits does.
+        lower, upper = self._limits
+        if not ((positions >= lower) & (positions <= upper)).all():
+            if not np.isfinite(positions).all():
+                raise InputError('joint positions contain NaN or inf')
+            self.robot.check_positions(positions)
+        if not np.isfinite(readings[self.usable_index]).all():
             raise InputError('gauge readings contain NaN or inf')
         return positions, readings
 
@@ -232,21 +245,20 @@ class WrenchEstimator:
     def solve(self, system, active=None):
         """Weighted solve of `system` on the active rows (all when None)."""
         kin = system.kin
-        active = np.ones(len(system.y), dtype=bool) if active is None else active
-        a, y, sigma = system.a[active], system.y[active], system.sigma[active]
-        if self.force_only:
-            cond = geometric_condition(a, 1.0)
-            f, cov3, damped = solve_weighted(a, y, sigma, cond, self.max_condition)
-            x, x_cov = f, cov3
-            wrench = np.concatenate([f, np.zeros(3)])
-            cov = np.zeros((6, 6))
-            cov[:3, :3] = cov3
+        if active is None or active.all():
+            active = self._all_rows if active is None else active
+            a, y, sigma = system.a, system.y, system.sigma
         else:
-            cond = geometric_condition(a, self._column_scale)
-            wrench, cov, damped = solve_weighted(a, y, sigma, cond, self.max_condition)
-            x, x_cov = wrench, cov
+            a, y, sigma = system.a[active], system.y[active], system.sigma[active]
+        x, x_cov, cond, damped = self._solve(a, y, sigma)
+        if self.force_only:
+            wrench = np.concatenate([x, np.zeros(3)])
+            cov = np.zeros((6, 6))
+            cov[:3, :3] = x_cov
+        else:
+            wrench, cov = x, x_cov
         if self.frame == 'ee':
-            rot = np.zeros((6, 6))
+            rot = self._to_ee
             rot[:3, :3] = rot[3:, 3:] = kin.ee_rotation.T
             wrench, cov = rot @ wrench, rot @ cov @ rot.T
         elif self.moment_about == 'frame':

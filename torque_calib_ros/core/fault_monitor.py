@@ -248,20 +248,22 @@ class FaultMonitor:
         need no model (range, stuck) run.
         """
         s = self.settings
-        z = np.asarray(readings, dtype=float)[self.estimator.usable]
+        # A copy: the last readings are kept, and the caller may reuse its array.
+        z = np.array(readings, dtype=float)[self.estimator.usable_index]
         self.samples += 1
         out = (z < self.low) | (z > self.high)
         if out.any():
             # Its square overflows until it has left the last readings kept.
             self._absurd_until = self.samples + 3
         system = self._live_system(z, system)
-        before = (set(self.reasons), tuple(self.active))
+        before = (set(self.reasons), self.active.tobytes())
         bad = self._sensor_checks(t, z, out, system if synchronous else None)
-        self.last_bad[list(bad)] = t
         reasons = {k: r for k, r in self.reasons.items() if not self.active[k] or k in bad}
-        reasons.update(bad)
-        for k in bad:
-            self._exclude(k)
+        if bad:
+            self.last_bad[list(bad)] = t
+            reasons.update(bad)
+            for k in bad:
+                self._exclude(k)
         est = self._solve(system)
         if est is None:
             return self._result(None, reasons, before, TOO_FEW)
@@ -339,7 +341,8 @@ class FaultMonitor:
         """Solve on the active rows; None when they no longer determine the wrench."""
         if self.active.sum() < self.unknowns:
             return None
-        est = self.estimator.solve(system, self.active.copy())
+        # The estimate keeps its mask: a copy, unless it is all rows (the estimator's own).
+        est = self.estimator.solve(system, None if self.active.all() else self.active.copy())
         return None if est.condition > DETERMINED_CONDITION else est
 
     def _result(self, est, reasons, before, message):
@@ -348,7 +351,7 @@ class FaultMonitor:
         suspects = {self.names[k]: r for k, r in sorted(reasons.items())} if reasons else {}
         excluded = (() if self.active.all() else
                     tuple(self.names[k] for k in np.flatnonzero(~self.active)))
-        changed = (set(reasons), tuple(self.active)) != before
+        changed = (set(reasons), self.active.tobytes()) != before
         if est is not None and suspects and not excluded:
             message = 'suspect sensors still used (exclude_faulty is false)'
         elif est is not None and excluded:

@@ -137,16 +137,18 @@ class GravityRegressor:
 
     @classmethod
     def build(cls, load_model, samples, bodies):
-        model, data = load_model.model, load_model.data
-        robot = load_model.robot
+        model, robot = load_model.model, load_model.robot
+        data = model.createData()
         carries = np.array([[sj in model.supports[j] for sj in load_model.sensor_joint]
                             for j in bodies], dtype=float)
         m, n = len(samples), len(load_model.sensor_joint)
         links = np.zeros((3, m, n, 6, 4 * len(bodies)))
         weight = np.zeros((3, m, n, 6, 4))
         for s in range(m):
-            kin = load_model.evaluate(robot.configuration(samples.positions[s]))
+            q = robot.configuration(samples.positions[s])
+            kin = load_model.evaluate(q)
             rot, pos = kin.sensor_rotation, kin.sensor_position
+            pin.forwardKinematics(model, data, q)
             for b, j in enumerate(bodies):
                 pose = data.oMi[j]
                 links[:, s, :, :, 4 * b:4 * b + 4] = _unit_regressor(

@@ -6,7 +6,7 @@ Conventions: base = the URDF root link (Pinocchio's world). A wrench vector is [
 nominal frame, moment about the frame origin. An external wrench F at the end effector is
 given in base axes with its moment about the end-effector origin p_E.
 """
-from dataclasses import dataclass, field
+from functools import cached_property
 import hashlib
 
 import numpy as np
@@ -156,6 +156,9 @@ class Robot:
         self._index_q = np.array([joints[k].idx_q for k in self._single], dtype=int)
         self._unbounded = np.array([k for k, j in enumerate(joints) if j.nq == 2], dtype=int)
         self._index_cos = np.array([joints[k].idx_q for k in self._unbounded], dtype=int)
+        # Without continuous joints the configuration is the positions themselves.
+        self._plain = (not len(self._unbounded)
+                       and np.array_equal(self._index_q, np.arange(self.model.nq)))
 
     @classmethod
     def from_file(cls, path, gravity=STANDARD_GRAVITY, locked_joints=None):
@@ -192,6 +195,8 @@ class Robot:
 
     def configuration(self, positions):
         """Joint positions (rad or m, in joint_names order) -> Pinocchio configuration."""
+        if self._plain:
+            return np.array(positions, dtype=float)
         positions = np.asarray(positions, dtype=float)
         q = self._neutral.copy()
         q[self._index_q] = positions[self._single]
@@ -247,22 +252,70 @@ class Robot:
                             sensors=tuple(self.resolve_sensor(s) for s in layout.sensors))
 
 
-@dataclass
 class Kinematics:
-    """Everything one configuration (and, moving, its velocity and acceleration) gives."""
+    """
+    Everything one configuration (and, moving, its velocity and acceleration) gives.
 
-    sensor_rotation: np.ndarray   # (n, 3, 3) base <- nominal frame i
-    sensor_position: np.ndarray   # (n, 3) nominal origin in base [m]
-    ee_rotation: np.ndarray       # (3, 3) base <- ee frame
-    ee_position: np.ndarray       # (3,)
-    link_world: np.ndarray        # (n, 6) links' own load on each sensor (weight, and when
-    #                               moving their inertial loads): base axes, moment about the
-    #                               sensor origin (zeros when off)
-    # The ee's motion in base axes, zero when still: angular velocity [rad/s], angular
-    # acceleration [rad/s^2], acceleration of its origin without gravity [m/s^2].
-    ee_angular_velocity: np.ndarray = field(default_factory=_zero3)
-    ee_angular_acceleration: np.ndarray = field(default_factory=_zero3)
-    ee_acceleration: np.ndarray = field(default_factory=_zero3)
+    Read from Pinocchio as two stacked arrays (the ee Jacobian and the probe wrenches of
+    the probe model, see probe_model) plus the ee pose: what the estimator's step uses. The
+    per-sensor frames and loads are derived from them on first use.
+    """
+
+    def __init__(self, loads, jacobian, ee_jacobian, wrenches, ee_pose, motion=None):
+        self._loads = loads
+        self._jacobian = jacobian        # (6, nv) world frame, of the probe model
+        self.ee_jacobian = ee_jacobian   # (6, nv) at the ee origin, base axes (the paper's J')
+        self.joint_wrench = wrenches     # (nv,) RNEA torques; at each probe, what it
+        #                                  transmits to its subtree (probe frame, [f; m])
+        self.ee_rotation = ee_pose[:3, :3]   # base <- ee frame
+        self.ee_position = ee_pose[:3, 3]
+        # The ee's motion in base axes, zero when still: angular velocity [rad/s], angular
+        # acceleration [rad/s^2], acceleration of its origin without gravity [m/s^2].
+        self.ee_angular_velocity, self.ee_angular_acceleration, self.ee_acceleration = (
+            motion if motion is not None else (_zero3(), _zero3(), _zero3()))
+
+    @cached_property
+    def _probe_pose(self):
+        """Rotation (k, 3, 3) and origin (k, 3) of each probe in base coordinates."""
+        # A free-flyer's world Jacobian columns are its action matrix [[R, [p]R], [0, R]].
+        blocks = self._jacobian[:, self._loads.probe_columns].transpose(1, 0, 2)
+        rotation = blocks[:, 3:, 3:]
+        skew = blocks[:, :3, 3:] @ np.transpose(rotation, (0, 2, 1))
+        return rotation, np.stack([skew[:, 2, 1], skew[:, 0, 2], skew[:, 1, 0]], axis=1)
+
+    @cached_property
+    def _sensor_pose(self):
+        rotation, origin = self._probe_pose
+        slot, local = self._loads.sensor_probe, self._loads.sensor_local
+        rot = rotation[slot]
+        return rot @ local[:, :3, :3], origin[slot] + rotate_rows(rot, local[:, :3, 3])
+
+    @property
+    def sensor_rotation(self):
+        """(n, 3, 3) base <- nominal frame i."""
+        return self._sensor_pose[0]
+
+    @property
+    def sensor_position(self):
+        """(n, 3) nominal origin in base [m]."""
+        return self._sensor_pose[1]
+
+    @cached_property
+    def link_world(self):
+        """
+        Give the links' own load on each sensor (weight, and moving their inertial loads).
+
+        (n, 6), base axes, moment about the sensor origin; zeros without link_gravity.
+        """
+        rotation, origin = self._probe_pose
+        slot = self._loads.sensor_probe
+        # The subtree exerts the opposite of what the probe transmits to it.
+        local = -self.joint_wrench[self._loads.probe_columns[slot]]
+        rot = rotation[slot]
+        force = rotate_rows(rot, local[:, :3])
+        moment = (rotate_rows(rot, local[:, 3:])
+                  + cross_rows(origin[slot] - self.sensor_position, force))
+        return np.concatenate([force, moment], axis=1)
 
     @property
     def link_load(self):
@@ -322,6 +375,43 @@ def with_link_inertials(model, links):
     return model
 
 
+def probe_model(model, probed, ee_frame):
+    """
+    Copy of `model` with a free-flyer "probe" right after each joint in `probed`.
+
+    A probe sits at its joint's frame and carries that joint's body; held at identity with
+    zero velocity and acceleration it changes no motion or load. Its RNEA torques are then
+    the full wrench the joint transmits to its subtree, and its world Jacobian columns are
+    the joint's pose: what would otherwise be read joint by joint from Pinocchio's
+    containers, at about a microsecond each from Python. -> (model, {joint: probe joint},
+    ee frame id, q index, v index), the indices of the original's entries in the probe
+    model's configuration and velocity.
+    """
+    out = pin.Model()
+    out.gravity = model.gravity
+    mapped = {0: 0}
+    probes = {}
+    index_q, index_v = [], []
+    for j in range(1, model.njoints):
+        joint = model.joints[j]
+        jid = out.addJoint(mapped[model.parents[j]], joint, model.jointPlacements[j],
+                           model.names[j])
+        new = out.joints[jid]
+        index_q += range(new.idx_q, new.idx_q + joint.nq)
+        index_v += range(new.idx_v, new.idx_v + joint.nv)
+        mapped[j] = jid
+        if j in probed:
+            jid = out.addJoint(jid, pin.JointModelFreeFlyer(), pin.SE3.Identity(),
+                               f'{model.names[j]}/probe')
+            probes[j] = jid
+            mapped[j] = jid
+        out.appendBodyToJoint(jid, model.inertias[j], pin.SE3.Identity())
+    frame = model.frames[ee_frame]
+    ee = out.addFrame(pin.Frame(frame.name, mapped[frame.parentJoint], 0, frame.placement,
+                                pin.FrameType.OP_FRAME))
+    return out, probes, ee, np.array(index_q, dtype=int), np.array(index_v, dtype=int)
+
+
 class LoadModel:
     """
     Sensor frames on a robot and the loads they carry.
@@ -355,17 +445,21 @@ class LoadModel:
             local = pin.SE3(pin.rpy.rpyToMatrix(*spec.rpy), np.asarray(spec.xyz, dtype=float))
             self.sensor_joint.append(body.parentJoint)
             self.sensor_placement.append(body.placement * local)
-        self.data = model.createData()
-        # Joint placements are read once per call for the joints that matter (Python access
-        # to Pinocchio's containers dominates the cost), then everything is vectorised.
-        self._joints = sorted(set(self.sensor_joint) | {ee_frame.parentJoint})
-        slot = {j: k for k, j in enumerate(self._joints)}
-        self._sensor_slot = np.array([slot[j] for j in self.sensor_joint])
-        self._ee_slot = slot[ee_frame.parentJoint]
-        self._ee_joint = ee_frame.parentJoint
-        self._sensor_local = np.stack([p.homogeneous for p in self.sensor_placement])
-        self._ee_local = ee_frame.placement.homogeneous
-        self._still = np.zeros(model.nv)
+        # One probe per joint that carries a sensor or the ee (see probe_model).
+        probed = sorted(set(self.sensor_joint) | {ee_frame.parentJoint})
+        (self.probe, probes, self._ee, self._index_q, self._index_v) = probe_model(
+            model, probed, self.ee_frame_id)
+        self.data = self.probe.createData()
+        slot = {j: k for k, j in enumerate(probed)}
+        self.probe_columns = np.array([range(self.probe.joints[probes[j]].idx_v,
+                                             self.probe.joints[probes[j]].idx_v + 6)
+                                       for j in probed])
+        self.sensor_probe = np.array([slot[j] for j in self.sensor_joint])
+        self.sensor_local = np.stack([p.homogeneous for p in self.sensor_placement])
+        self._q = pin.neutral(self.probe)
+        self._v = np.zeros(self.probe.nv)
+        self._a = np.zeros(self.probe.nv)
+        self._no_load = np.zeros(self.probe.nv)
 
     @property
     def sensor_names(self):
@@ -376,6 +470,21 @@ class LoadModel:
         """Whether any link carries mass: without it 'full' dynamics would model nothing."""
         return any(self.model.inertias[j].mass > 0 for j in range(1, self.model.njoints))
 
+    def sensor_rows(self, rows):
+        """
+        Map per-sensor rows e_i (e_i . L_i, L_i in nominal frame i) onto the probes: W.
+
+        With it, the rows on the ee wrench are kin.ee_jacobian @ W (one per column) and
+        the links' own contribution e_i . L_i,links is -kin.joint_wrench @ W.
+        """
+        w = np.zeros((self.probe.nv, len(rows)))
+        for i, (row, placement) in enumerate(zip(np.asarray(rows, dtype=float),
+                                                 self.sensor_placement)):
+            # L_i from the wrench in its joint's frame: the placement's inverse, on forces.
+            w[self.probe_columns[self.sensor_probe[i]], i] = (
+                placement.inverse().toDualActionMatrix().T @ row)
+        return w
+
     def evaluate(self, q, v=None, a=None):
         """
         Kinematics and the links' own loads at configuration q.
@@ -384,46 +493,30 @@ class LoadModel:
         inertial and Coriolis loads and the ee's motion; None means still. The static load
         is the same RNEA call with both zero.
         """
-        model, data = self.model, self.data
+        model, data = self.probe, self.data
         moving = v is not None or a is not None
-        v = self._still if v is None else np.asarray(v, dtype=float)
-        a = self._still if a is None else np.asarray(a, dtype=float)
-        # RNEA fills the local placements, velocities, accelerations (with gravity as a base
-        # acceleration, a_gf) and the forces each joint transmits; not the world placements.
-        pin.rnea(model, data, q, v, a)
-        pin.updateGlobalPlacements(model, data)
-        joint_pose = np.array([data.oMi[j].homogeneous for j in self._joints])
-        sensor = joint_pose[self._sensor_slot] @ self._sensor_local
-        ee = joint_pose[self._ee_slot] @ self._ee_local
-        rot, pos = sensor[:, :3, :3], sensor[:, :3, 3]
-        if self.link_gravity:
-            # data.f[j]: what joint j transmits to its subtree (joint frame, moment about the
-            # joint origin); the subtree exerts the opposite on the sensor.
-            local = -np.array([data.f[j].vector for j in self._joints])[self._sensor_slot]
-            joint = joint_pose[self._sensor_slot]
-            force = rotate_rows(joint[:, :3, :3], local[:, :3])
-            moment = (rotate_rows(joint[:, :3, :3], local[:, 3:])
-                      + cross_rows(joint[:, :3, 3] - pos, force))
-            link = np.concatenate([force, moment], axis=1)
+        self._q[self._index_q] = q
+        self._v[self._index_v] = 0.0 if v is None else v
+        self._a[self._index_v] = 0.0 if a is None else a
+        # RNEA's own forward pass does not fill the world placements: the Jacobian's does.
+        if moving:
+            pin.forwardKinematics(model, data, self._q, self._v, self._a)
+            pin.computeJointJacobians(model, data)
         else:
-            link = np.zeros((len(pos), 6))
-        if not moving:
-            return Kinematics(rot, pos, ee[:3, :3], ee[:3, 3], link)
-        return Kinematics(rot, pos, ee[:3, :3], ee[:3, 3], link, *self._ee_motion(ee))
-
-    def _ee_motion(self, ee):
-        """Return the ee's angular velocity and acceleration and its origin's acceleration."""
-        data = self.data
-        joint_rotation = data.oMi[self._ee_joint].rotation
-        velocity, spatial = data.v[self._ee_joint], data.a_gf[self._ee_joint]
-        w, v_origin = velocity.angular, velocity.linear
-        alpha = spatial.angular
-        # a_gf carries -g as a base acceleration: take it out of the linear part.
-        linear = spatial.linear + joint_rotation.T @ self.robot.gravity
-        arm = self._ee_local[:3, 3]
-        accel = (linear + np.cross(w, v_origin) + np.cross(alpha, arm)
-                 + np.cross(w, np.cross(w, arm)))
-        return joint_rotation @ w, joint_rotation @ alpha, joint_rotation @ accel
+            pin.computeJointJacobians(model, data, self._q)
+        jacobian = data.J.copy()
+        ee_jacobian = pin.getFrameJacobian(model, data, self._ee, pin.LOCAL_WORLD_ALIGNED)
+        ee_pose = pin.updateFramePlacement(model, data, self._ee).homogeneous
+        motion = None
+        if moving:
+            # The ee twist [v; w] at its origin, and its classical acceleration [a; alpha].
+            twist = ee_jacobian @ self._v
+            accel = pin.getFrameClassicalAcceleration(model, data, self._ee,
+                                                      pin.LOCAL_WORLD_ALIGNED).vector
+            motion = twist[3:], accel[3:], accel[:3]
+        wrenches = (pin.rnea(model, data, self._q, self._v, self._a).copy()
+                    if self.link_gravity else self._no_load)
+        return Kinematics(self, jacobian, ee_jacobian, wrenches, ee_pose, motion)
 
     def theoretical_loads(self, q, mass, com_ee):
         """L_i (n, 6) under a point weight `mass` at `com_ee` plus the links' own weight."""
