@@ -1,26 +1,30 @@
 #!/usr/bin/env python3
 """
-Measure the estimator node over DDS: achieved output rate and latency at given gauge rates.
+Measure the estimator node over DDS against the floor: a minimal Python relay node.
 
-Starts the estimator as its own process (private ROS domain, loopback discovery), feeds it
-joint_states and stamped gauges (sensor_msgs/JointState) from a thread of this process at
-each rate, and times every ee_wrench from the gauge stamp to its arrival here (so latency
-includes both DDS hops). Bounded in time; prints a table.
+For each rate, the relay and then the estimator run as their own process (the node under
+test), fed joint_states (positions and velocities) and stamped gauges (sensor_msgs/
+JointState) by a feeder process; this process receives ee_wrench with default QoS (reliable,
+depth 10). The relay has the estimator's subscriptions and QoS and executor, keeps the
+joint states and publishes each gauge message back as a WrenchStamped with its stamp. Per
+run: delivered fraction (ee_wrench received / gauges sent in the measured window), latency
+(gauge stamp -> ee_wrench arrival here: two DDS hops) p50/p99/max, CPU per sample of the
+node's process tree, and the estimator/relay ratios. Private ROS domain, loopback discovery,
+bounded in time; prints a Markdown table and the load average.
 
-    python scripts/bench_estimator.py [--rates 500 1000] [--seconds 10]
+    python scripts/bench_estimator.py [--rates 500 1000 2000 3000] [--seconds 10]
 """
 import argparse
+import json
 import os
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, REPO)
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
 import numpy as np  # noqa: E402
 import rclpy  # noqa: E402
@@ -33,179 +37,273 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from torque_calib_ros.core.calibration_file import write_calibration  # noqa: E402
 from torque_calib_ros.core.layout import load_layout  # noqa: E402
 from torque_calib_ros.core.robot import Robot  # noqa: E402
-from torque_calib_ros.nodes.diagnostics import DIAGNOSTICS_TOPIC  # noqa: E402
-from torque_calib_ros.nodes.stamps import time_message  # noqa: E402
+from torque_calib_ros.nodes.qos import create_publisher, SUBSCRIPTION_QOS  # noqa: E402
+from torque_calib_ros.nodes.run import run_node  # noqa: E402
+from torque_calib_ros.nodes.stamps import stamp_seconds, time_message  # noqa: E402
 from torque_calib_ros.sim.truth import (random_positions, random_wrenches,  # noqa: E402
                                         table1_sensors, TruthArm)
+from torque_calib_ros.tools.orchestrate import node_environment, private_domain  # noqa: E402
 
-DOMAIN_COUNT = 101
-STARTUP_TIMEOUT = 30.0   # s for the estimator process to come up
-DRAIN_TIME = 0.5         # s to collect the last outputs after feeding stops
-WARMUP = 1.0             # s fed before measuring (discovery, first-call costs)
-TABLE_SIZE = 200         # distinct (pose, wrench) inputs cycled through
+RATES = [500.0, 1000.0, 2000.0, 3000.0]   # Hz
+STARTUP_TIMEOUT = 30.0   # s for a node process to come up
+DISCOVERY_TIMEOUT = 30.0
+DRAIN_TIME = 1.0         # s to collect the last outputs after feeding stops
+WARMUP = 2.0             # s fed before measuring (discovery, first-call costs)
+TABLE_SIZE = 4000        # samples of the loop the feeder goes round
+LOOP_AMPLITUDE = 0.002   # rad per joint
+LOOP_RATE = 1000.0       # Hz the table's velocities are for
 STOP_TIMEOUT = 10.0
+SPIN_STEP = 0.01         # s
 MS = 1e3
-DIAGNOSTICS_DEPTH = 10
+US = 1e6
+DEFAULT_QOS_DEPTH = 10   # what create_subscription(..., 10) means: reliable, keep last 10
+READY = 'relay ready'
+CLOCK_TICKS = os.sysconf('SC_CLK_TCK')
 
 
-def percentile(values, q):
-    return float(np.percentile(values, q)) if values else float('nan')
+class Relay(Node):
+    """The floor: the estimator's inputs and output, nothing done in between."""
+
+    def __init__(self):
+        super().__init__('relay')
+        self.exit_code = None
+        self.joint_state = None
+        self.out = WrenchStamped()
+        self.pub = create_publisher(self, WrenchStamped, 'ee_wrench')
+        self.create_subscription(JointState, 'joint_states', self._joints, SUBSCRIPTION_QOS)
+        self.create_subscription(JointState, 'gauges', self._gauges, SUBSCRIPTION_QOS)
+        self.get_logger().info(READY)
+
+    def _joints(self, msg):
+        self.joint_state = msg
+
+    def _gauges(self, msg):
+        self.out.header.stamp = msg.header.stamp
+        self.pub.publish(self.out)
 
 
-class Bench:
-
-    def __init__(self, context, robot, layout, arm):
-        self.node = Node('bench_estimator', context=context)
-        self.joint_pub = self.node.create_publisher(JointState, 'joint_states',
-                                                    qos_profile_sensor_data)
-        self.gauge_pub = self.node.create_publisher(JointState, 'gauges',
-                                                    qos_profile_sensor_data)
-        self.node.create_subscription(WrenchStamped, 'ee_wrench', self._received,
-                                      qos_profile_sensor_data)
-        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                      self._diagnostics, DIAGNOSTICS_DEPTH)
-        self.published_rates = []
-        rng = np.random.default_rng(0)
-        poses = random_positions(robot, TABLE_SIZE, rng)
-        wrenches = random_wrenches(TABLE_SIZE, rng)
-        self.table = [(q.tolist(), arm.readings(q, wrench_ee=w, rng=rng).tolist())
-                      for q, w in zip(poses, wrenches)]
-        self.joint_names, self.sensor_names = robot.joint_names, layout.names
-        self.latencies = []
-        self.measuring = False
-
-    def _received(self, msg):
-        if self.measuring:
-            sent = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-            self.latencies.append(time.time() - sent)
-
-    def _diagnostics(self, msg):
-        """Keep the estimator's own output rate over its last second (while measuring)."""
-        if self.measuring:
-            for status in msg.status:
-                values = {kv.key: kv.value for kv in status.values}
-                self.published_rates.append(float(values['rate_hz']))
-
-    def feed(self, rate, seconds, stop):
-        """Publish at `rate` until `seconds` have passed; returns gauges sent while measuring."""
-        period = 1.0 / rate
-        start = time.perf_counter()
-        sent = 0
-        k = 0
-        while not stop.is_set():
-            due = start + k * period
-            now = time.perf_counter()
-            if now - start > WARMUP + seconds:
-                break
-            if due > now:
-                time.sleep(due - now)
-            self.measuring = time.perf_counter() - start >= WARMUP
-            positions, readings = self.table[k % TABLE_SIZE]
-            stamp = time_message(time.time())
-            js = JointState(name=self.joint_names, position=positions)
-            js.header.stamp = stamp
-            self.joint_pub.publish(js)
-            gauges = JointState(name=self.sensor_names, effort=readings)
-            gauges.header.stamp = stamp
-            self.gauge_pub.publish(gauges)
-            sent += self.measuring
-            k += 1
-        return sent
+def feed(rate, seconds, table_path):
+    """Publish joint states and gauges at `rate`; print the measured window as JSON."""
+    with open(table_path, encoding='utf-8') as f:
+        table = json.load(f)
+    rclpy.init()
+    node = Node('bench_feeder')
+    joints = node.create_publisher(JointState, 'joint_states', qos_profile_sensor_data)
+    gauges = node.create_publisher(JointState, 'gauges', qos_profile_sensor_data)
+    deadline = time.monotonic() + DISCOVERY_TIMEOUT
+    while joints.get_subscription_count() == 0 or gauges.get_subscription_count() == 0:
+        if time.monotonic() > deadline:
+            raise SystemExit('error: the node under test was not discovered')
+        time.sleep(SPIN_STEP)
+    js = JointState(name=table['joints'])
+    gauge = JointState(name=table['sensors'])
+    period = 1.0 / rate
+    start = time.perf_counter()
+    window = {'sent': 0, 'first': None, 'last': None}
+    k = 0
+    while True:
+        due = start + k * period
+        now = time.perf_counter()
+        if now - start > WARMUP + seconds:
+            break
+        if due > now:
+            time.sleep(due - now)
+        positions, velocities, readings = table['rows'][k % len(table['rows'])]
+        stamp_s = time.time()
+        stamp = time_message(stamp_s)
+        js.header.stamp = gauge.header.stamp = stamp
+        js.position, js.velocity = positions, velocities
+        gauge.effort = readings
+        joints.publish(js)
+        gauges.publish(gauge)
+        if due - start >= WARMUP:
+            window['sent'] += 1
+            window['first'] = window['first'] or stamp_seconds(stamp)
+            window['last'] = stamp_seconds(stamp)
+        k += 1
+    print(json.dumps(window), flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
 
 
-def start_estimator(calibration, urdf, log):
-    command = [sys.executable, '-m', 'torque_calib_ros.nodes.estimator', '--ros-args',
-               '-p', f'calibration_file:={calibration}', '-p', f'urdf_file:={urdf}',
-               '-p', "gauge_type:='joint_state'"]
-    env = dict(os.environ, PYTHONPATH=REPO, PYTHONUNBUFFERED='1',
-               RCUTILS_LOGGING_BUFFERED_STREAM='0')
-    return subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env)
+def process_tree_cpu(pid):
+    """User + system CPU seconds of pid and its descendants (the wheels re-execute once)."""
+    children, cpu = {}, {}
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry}/stat', encoding='ascii') as f:
+                fields = f.read().rsplit(')', 1)[1].split()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(entry))
+        cpu[int(entry)] = (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+    total, todo = 0.0, [pid]
+    while todo:
+        p = todo.pop()
+        total += cpu.get(p, 0.0)
+        todo += children.get(p, [])
+    return total
 
 
-def wait_for_start(path, process):
+def wait_for_log(path, process, text):
     deadline = time.monotonic() + STARTUP_TIMEOUT
     while time.monotonic() < deadline:
         with open(path, encoding='utf-8', errors='replace') as f:
-            if 'wrench ON the tool' in f.read():
+            if text in f.read():
                 return
         if process.poll() is not None:
             break
         time.sleep(0.1)
     with open(path, encoding='utf-8', errors='replace') as f:
-        raise SystemExit(f'error: the estimator did not start:\n{f.read()}')
+        raise SystemExit(f'error: the node under test did not start:\n{f.read()}')
 
 
-def run(rate, seconds, calibration, urdf, folder, robot, layout, arm):
-    log_path = os.path.join(folder, f'estimator_{rate:g}.log')
+def stop(process):
+    process.send_signal(subprocess.signal.SIGINT)
+    try:
+        process.wait(timeout=STOP_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait(timeout=STOP_TIMEOUT)
+
+
+def run(kind, rate, seconds, files, folder):
+    """One node under test at one rate -> its figures."""
+    env = node_environment()
+    env['PYTHONPATH'] = os.pathsep.join([REPO, env.get('PYTHONPATH', '')])
+    if kind == 'relay':
+        command, ready = [sys.executable, os.path.abspath(__file__), '--relay'], READY
+    else:
+        command = [sys.executable, '-m', 'torque_calib_ros.nodes.estimator', '--ros-args',
+                   '-p', f'calibration_file:={files["calibration"]}',
+                   '-p', f'urdf_file:={files["urdf"]}', '-p', "gauge_type:='joint_state'"]
+        ready = 'wrench ON the tool'
+    log_path = os.path.join(folder, f'{kind}_{rate:g}.log')
     context = Context()
     rclpy.init(context=context)
+    node = Node('bench_receiver', context=context)
+    received = []
+    node.create_subscription(WrenchStamped, 'ee_wrench',
+                             lambda m: received.append((time.time(), m.header.stamp)),
+                             DEFAULT_QOS_DEPTH)
+    executor = EventsExecutor(context=context)
+    executor.add_node(node)
     with open(log_path, 'wb') as log:
-        process = start_estimator(calibration, urdf, log)
+        process = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env)
+        feeder = None
         try:
-            wait_for_start(log_path, process)
-            bench = Bench(context, robot, layout, arm)
-            # The C++ events executor keeps this process's own overhead low, so what is
-            # measured is the estimator.
-            executor = EventsExecutor(context=context)
-            executor.add_node(bench.node)
-            stop = threading.Event()
-            result = {}
-            feeder = threading.Thread(
-                target=lambda: result.update(sent=bench.feed(rate, seconds, stop)))
-            feeder.start()
-            try:
-                deadline = time.monotonic() + WARMUP + seconds + DRAIN_TIME
-                while time.monotonic() < deadline:
-                    executor.spin_once(timeout_sec=0.01)
-            finally:
-                stop.set()
-                feeder.join(timeout=STOP_TIMEOUT)
-            bench.node.destroy_node()
-            executor.shutdown()
+            wait_for_log(log_path, process, ready)
+            deadline = time.monotonic() + DISCOVERY_TIMEOUT
+            while node.count_publishers('ee_wrench') == 0 and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=SPIN_STEP)
+            feeder = subprocess.Popen([sys.executable, os.path.abspath(__file__), '--feed',
+                                       str(rate), str(seconds), files['table']],
+                                      stdout=subprocess.PIPE, env=env, text=True)
+            while feeder.poll() is None and not received:
+                executor.spin_once(timeout_sec=SPIN_STEP)
+            start = time.monotonic()
+            cpu = []
+            while feeder.poll() is None:
+                if not cpu and time.monotonic() - start >= WARMUP:
+                    cpu.append((time.time(), process_tree_cpu(process.pid)))
+                executor.spin_once(timeout_sec=SPIN_STEP)
+            cpu.append((time.time(), process_tree_cpu(process.pid)))
+            drain = time.monotonic() + DRAIN_TIME
+            while time.monotonic() < drain:
+                executor.spin_once(timeout_sec=SPIN_STEP)
+            window = json.loads(feeder.stdout.read())
         finally:
-            process.send_signal(subprocess.signal.SIGINT)
-            try:
-                process.wait(timeout=STOP_TIMEOUT)
-            except subprocess.TimeoutExpired:
-                process.kill()
+            if feeder is not None and feeder.poll() is None:
+                feeder.kill()
+            stop(process)
+            executor.shutdown()
+            node.destroy_node()
             rclpy.try_shutdown(context=context)
-    lat = bench.latencies
-    # The first report covers a second that began before measuring.
-    published = bench.published_rates[1:]
-    return {'rate': rate, 'sent': result.get('sent', 0) / seconds,
-            'published': float(np.mean(published)) if published else float('nan'),
-            'received': len(lat) / seconds, 'p50': percentile(lat, 50) * MS,
-            'p99': percentile(lat, 99) * MS, 'max': (max(lat) if lat else float('nan')) * MS}
+    first, last = window['first'], window['last']
+    lat = [t - stamp_seconds(s) for t, s in received
+           if first <= stamp_seconds(s) <= last]
+    (t0, c0), (t1, c1) = cpu
+    return {'kind': kind, 'rate': rate, 'sent': window['sent'],
+            'delivered': len(lat) / max(window['sent'], 1),
+            'p50': np.percentile(lat, 50) * MS if lat else float('nan'),
+            'p99': np.percentile(lat, 99) * MS if lat else float('nan'),
+            'max': max(lat) * MS if lat else float('nan'),
+            # CPU over the measured window (the feed's last stretch included) per sample.
+            'cpu': (c1 - c0) / max((t1 - t0) * rate, 1) * US}
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
-    parser.add_argument('--rates', type=float, nargs='+', default=[500.0, 1000.0])
-    parser.add_argument('--seconds', type=float, default=10.0,
-                        help='measuring time per rate (after a %g s warm-up)' % WARMUP)
-    args = parser.parse_args()
-    os.environ.setdefault('ROS_DOMAIN_ID', str(os.getpid() % DOMAIN_COUNT + 1))
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+def write_inputs(folder):
+    """Write the calibration and the feeder's table of (positions, velocities, gauges)."""
     urdf = os.path.join(REPO, 'urdf', 'arm6.urdf')
     robot = Robot.from_file(urdf)
     layout = load_layout(os.path.join(REPO, 'config', 'sensors.yaml'))
     arm = TruthArm(robot, layout, table1_sensors(0.01, np.random.default_rng(0)))
+    calibration = os.path.join(folder, 'calibration.yaml')
+    write_calibration(calibration, arm.oracle_calibration())
+    rng = np.random.default_rng(0)
+    # A slow closed loop about a random pose under a constant push: smooth like a real arm
+    # (the fault monitor sees no jumps), slow enough that its inertial loads stay below the
+    # gauge noise whether the node models them or not. Velocities as at 1 kHz.
+    centre = random_positions(robot, 1, rng)[0]
+    phase = rng.uniform(0.0, 2.0 * np.pi, len(centre))
+    angle = 2.0 * np.pi * np.arange(TABLE_SIZE) / TABLE_SIZE
+    poses = centre + LOOP_AMPLITUDE * np.sin(angle[:, None] + phase)
+    velocities = (LOOP_AMPLITUDE * 2.0 * np.pi * LOOP_RATE / TABLE_SIZE
+                  * np.cos(angle[:, None] + phase))
+    wrench = random_wrenches(1, rng)[0]
+    rows = [(q.tolist(), v.tolist(), arm.readings(q, wrench_ee=wrench, rng=rng).tolist())
+            for q, v in zip(poses, velocities)]
+    table = os.path.join(folder, 'table.json')
+    with open(table, 'w', encoding='utf-8') as f:
+        json.dump({'joints': robot.joint_names, 'sensors': layout.names, 'rows': rows}, f)
+    return {'calibration': calibration, 'urdf': urdf, 'table': table}
+
+
+def report(rows, seconds, loads):
+    print(f'estimator vs relay over DDS, {os.cpu_count()} CPUs, {seconds:g} s per run after '
+          f'{WARMUP:g} s warm-up; latency = gauge stamp -> ee_wrench arrival (two DDS hops); '
+          f'CPU = the node process tree per gauge sample; load average (1 min) at the start '
+          f'of each run in the last column')
+    print('| rate [Hz] | node | delivered | p50 [ms] | p99 [ms] | max [ms] | CPU/sample [us] '
+          '| load |')
+    print('| --- | --- | --- | --- | --- | --- | --- | --- |')
+    for r, load in zip(rows, loads):
+        print(f'| {r["rate"]:g} | {r["kind"]} | {100 * r["delivered"]:.2f} % | {r["p50"]:.2f} '
+              f'| {r["p99"]:.2f} | {r["max"]:.2f} | {r["cpu"]:.0f} | {load:.2f} |')
+    print()
+    print('| rate [Hz] | delivered estimator/relay | p99 estimator/relay | CPU estimator/relay |')
+    print('| --- | --- | --- | --- |')
+    by = {(r['kind'], r['rate']): r for r in rows}
+    for rate in sorted({r['rate'] for r in rows}):
+        e, r = by[('estimator', rate)], by[('relay', rate)]
+        print(f'| {rate:g} | {e["delivered"] / r["delivered"]:.3f} | {e["p99"] / r["p99"]:.2f} '
+              f'| {e["cpu"] / r["cpu"]:.2f} |')
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    parser.add_argument('--rates', type=float, nargs='+', default=RATES)
+    parser.add_argument('--seconds', type=float, default=10.0,
+                        help='measuring time per run (after a %g s warm-up)' % WARMUP)
+    parser.add_argument('--relay', action='store_true', help=argparse.SUPPRESS)
+    parser.add_argument('--feed', nargs=3, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.relay:
+        return run_node(Relay, 'relay', sys.argv[:1])
+    if args.feed:
+        return feed(float(args.feed[0]), float(args.feed[1]), args.feed[2])
+    private_domain()
+    rows, loads = [], []
     with tempfile.TemporaryDirectory(prefix='bench_estimator.') as folder:
-        calibration = os.path.join(folder, 'calibration.yaml')
-        write_calibration(calibration, arm.oracle_calibration())
-        rows = [run(rate, args.seconds, calibration, urdf, folder, robot, layout, arm)
-                for rate in args.rates]
-    print(f'estimator over DDS, {os.cpu_count()} CPUs, {args.seconds:g} s per rate, '
-          'latency = gauge stamp -> ee_wrench arrival (two DDS hops)')
-    print('| gauge rate [Hz] | gauges sent [msg/s] | published (estimator diagnostics) '
-          '[msg/s] | ee_wrench received here [msg/s] | latency p50 [ms] | p99 [ms] | '
-          'max [ms] |')
-    print('| --- | --- | --- | --- | --- | --- | --- |')
-    for r in rows:
-        print(f'| {r["rate"]:g} | {r["sent"]:.1f} | {r["published"]:.1f} | '
-              f'{r["received"]:.1f} | {r["p50"]:.2f} | {r["p99"]:.2f} | {r["max"]:.2f} |')
-    lost = [r for r in rows if r['received'] < 0.99 * r['sent']]
-    return 1 if lost else 0
+        files = write_inputs(folder)
+        for rate in args.rates:
+            for kind in ('relay', 'estimator'):
+                loads.append(os.getloadavg()[0])
+                rows.append(run(kind, rate, args.seconds, files, folder))
+    report(rows, args.seconds, loads)
+    return 0
 
 
 if __name__ == '__main__':

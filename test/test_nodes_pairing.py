@@ -2,7 +2,7 @@
 import pytest
 
 from torque_calib_ros.nodes.messages import MessageError
-from torque_calib_ros.nodes.pairing import JointSample, PairingBuffer
+from torque_calib_ros.nodes.pairing import JointSample, PairingBuffer, STALL_SPAN
 
 pytestmark = pytest.mark.ros
 
@@ -92,3 +92,13 @@ def test_no_interpolation_across_a_large_step_or_gap():
     buffer.add(sample(stamp=100.02, arrival=5.0, q=(-3.1, 0.0)))
     joint = buffer.pair(100.011, arrival=5.0)
     assert buffer.positions_at(100.011, joint)[1] is False
+
+
+def test_ring_grows_to_span_max_sync_error_and_a_stall_at_the_rate_in_use():
+    """At 3 kHz the first 64 joint states span 21 ms: not enough behind a 20 ms stall."""
+    buffer = PairingBuffer(max_sync_error=0.01)
+    rate, count = 3000.0, 3000
+    for k in range(count):
+        buffer.add(sample(stamp=k / rate, arrival=k / rate, q=(k, 0)))
+    behind = count - 1 - int((0.01 + STALL_SPAN) * rate) + 1
+    assert buffer.pair(behind / rate, arrival=(count - 1) / rate).positions == [behind, 0]

@@ -150,6 +150,7 @@ class FaultMonitor:
         self._noise_var = self.noise**2
         self._noise_count = 0
         self._last_change = np.full(m, np.nan)
+        self._no_error = np.zeros(m)
         self._reset_window()
 
     def _reset_window(self):
@@ -193,10 +194,12 @@ class FaultMonitor:
             return bad
         changed = np.abs(z - previous) > self._unchanged
         self._last_change[changed] = t
-        quiet = t - self._last_change >= s.stuck_time
+        # The oldest change first: whether any gauge has been quiet for stuck_time at all.
+        quiet = (t - self._last_change >= s.stuck_time
+                 if t - self._last_change.min() >= s.stuck_time else None)
         # Witnesses of change: gauges still trusted (in range, in the solve), so one faulty
         # gauge cannot make its quiet neighbours look stuck.
-        witness = self.active & ~out if quiet.any() else None
+        witness = self.active & ~out if quiet is not None else None
         for k in np.flatnonzero(quiet) if witness is not None else ():
             others = np.sum(witness & (self._last_change > self._last_change[k]))
             if others >= STUCK_WITNESSES:
@@ -208,8 +211,9 @@ class FaultMonitor:
             # model, a real contact moves several rows, a jumping gauge only its own.
             with self._quiet_overflow():
                 surprise = np.abs(system.y - system.a @ self._solution) / system.sigma
-            jumped = surprise > s.jump_sigma
-            if jumped.any() and jumped.sum() == 1 and np.sum(surprise > SHARED_JUMP_SIGMA) == 1:
+            jumped = surprise > s.jump_sigma if surprise.max() > s.jump_sigma else None
+            if (jumped is not None and jumped.sum() == 1
+                    and np.sum(surprise > SHARED_JUMP_SIGMA) == 1):
                 k = int(np.argmax(jumped))
                 bad.setdefault(k, f'jumped by {surprise[k]:.0f} sigma while the other gauges '
                                   'agree with the last wrench')
@@ -218,14 +222,15 @@ class FaultMonitor:
     def _residual_stats(self, est):
         """Per-sample chi-square statistic, leave-one-out statistics, excluded rows' errors."""
         sys_, act = est.system, est.active
-        aw = sys_.a / sys_.sigma[:, None]
+        weight = 1.0 / sys_.sigma
+        aw = sys_.a * weight[:, None]
         with self._quiet_overflow():   # an absurd excluded reading gives inf: disagrees
-            r = sys_.y / sys_.sigma - aw @ est.solution
+            r = sys_.y * weight - aw @ est.solution
             r2 = r * r
-        leverage = np.sum((aw @ est.solution_covariance) * aw, axis=1)
+        leverage = ((aw @ est.solution_covariance) * aw).sum(axis=1)
         if act.all():
             total = float(r2.sum())
-            return total, total - r2 / np.maximum(1.0 - leverage, 1e-12), np.zeros(len(r))
+            return total, total - r2 / np.maximum(1.0 - leverage, 1e-12), self._no_error
         total = float(r2[act].sum())
         leave_out = np.where(act, total - r2 / np.maximum(1.0 - leverage, 1e-12), 0.0)
         with self._quiet_overflow():
@@ -283,9 +288,10 @@ class FaultMonitor:
             self._total[k], self._leave_out[k], self._agree[k] = total, leave_out, agree
             self._count += 1
             count = min(self._count, n)
-            # An excluded sensor's reading against its prediction from the others.
-            self._readmit(t, bad, reasons, self._agree[:count].sum(axis=0)
-                          <= self._threshold(1, count))
+            if not self.active.all():
+                # An excluded sensor's reading against its prediction from the others.
+                self._readmit(t, bad, reasons, self._agree[:count].sum(axis=0)
+                              <= self._threshold(1, count))
             if dof >= 1 and self._total[:count].sum() > self._threshold(dof, count):
                 est, message = self._isolate(t, system, est, dof, count, reasons)
         return self._result(est, reasons, before, message)

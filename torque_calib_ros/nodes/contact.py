@@ -7,6 +7,7 @@ rest_check). The node hands it every joint state and every estimate.
 """
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import InertiaStamped, WrenchStamped
+import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
@@ -33,7 +34,7 @@ class Refusal(Exception):
 
 def fill_wrench(msg, wrench):
     f, m = msg.wrench.force, msg.wrench.torque
-    f.x, f.y, f.z, m.x, m.y, m.z = (float(v) for v in wrench)
+    f.x, f.y, f.z, m.x, m.y, m.z = np.asarray(wrench, dtype=float).tolist()
 
 
 class ContactOutput:
@@ -79,9 +80,11 @@ class ContactOutput:
         self.rest.add(self.periods.still.still_since, estimate.wrench, estimate.covariance)
         self.filter.max_gap = self.pairing.stale_timeout
         smooth = self.filter.update(arrival if stamp is None else stamp, estimate.wrench)
-        self.filtered.header.stamp = out.header.stamp
-        fill_wrench(self.filtered, smooth)
-        self.pub_filtered.publish(self.filtered)
+        # Serialising for nobody costs more than asking whether anybody listens.
+        if self.pub_filtered.get_subscription_count():
+            self.filtered.header.stamp = out.header.stamp
+            fill_wrench(self.filtered, smooth)
+            self.pub_filtered.publish(self.filtered)
 
     def _validate(self, params):
         for param in params:

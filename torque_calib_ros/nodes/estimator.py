@@ -101,6 +101,7 @@ class EstimatorNode(PairedInputs, Node):
         self.estimator = None
         self.monitor = None
         self.fault = None
+        self._fault_logged = -float('inf')
         self.out = WrenchStamped()
         self.health = EstimatorHealth(clock_seconds(self.get_clock()))
         self.pub = create_publisher(self, WrenchStamped, 'ee_wrench')
@@ -195,7 +196,7 @@ class EstimatorNode(PairedInputs, Node):
         self.fault = self.monitor.update(arrival if stamp is None else stamp, readings, system,
                                          synchronous)
         if self.fault.changed or self.fault.suspects:
-            self._report_fault()
+            self._report_fault(arrival)
         if not self.fault.publish:
             self._drop(MessageError('withheld by the fault monitor', self.fault.message),
                        arrival, 'gauge message')
@@ -214,15 +215,16 @@ class EstimatorNode(PairedInputs, Node):
         return fault_status(f'{self.get_fully_qualified_name()}: sensor faults',
                             self.calibration.robot_fingerprint[:12], self.fault, self.monitor)
 
-    def _report_fault(self):
+    def _report_fault(self, now):
         """Say it at once: a diagnostics message of its own, and the log (throttled)."""
         if self.fault.changed:
-            self.pub_diagnostics.publish(diagnostic_array(
-                [self._fault_status()], clock_seconds(self.get_clock())))
-        if self.fault.suspects:
+            self.pub_diagnostics.publish(diagnostic_array([self._fault_status()], now))
+        # Throttled here: rclpy's throttle_duration_sec inspects the caller's source file on
+        # every call, about a tenth of a millisecond per suspect sample.
+        if self.fault.suspects and now - self._fault_logged >= FAULT_LOG_PERIOD:
+            self._fault_logged = now
             reasons = '; '.join(f'{n}: {r}' for n, r in self.fault.suspects.items())
-            self.get_logger().warning(f'{self.fault.message} ({reasons})',
-                                      throttle_duration_sec=FAULT_LOG_PERIOD)
+            self.get_logger().warning(f'{self.fault.message} ({reasons})')
 
     def _publish_diagnostics(self):
         now = clock_seconds(self.get_clock())

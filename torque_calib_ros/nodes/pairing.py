@@ -5,9 +5,13 @@ import math
 from torque_calib_ros.nodes.messages import MessageError
 from torque_calib_ros.nodes.stamps import clock_seconds, stamp_seconds
 
-# Joint states kept for pairing: 0.1 s at 500 Hz, 0.05 s at 1 kHz; pairs further apart than
-# max_sync_error (default 10 ms) are refused anyway.
+# Joint states kept for pairing, at first; the ring grows (see PairingBuffer.add) until it
+# spans max_sync_error plus STALL_SPAN at the rate in use, up to MAX_PAIRING_CAPACITY.
 PAIRING_CAPACITY = 64
+MAX_PAIRING_CAPACITY = 8192
+# After a stall of the node the joint states queued meanwhile may be taken before the
+# gauges of the same instants: their joint states must still be here then.
+STALL_SPAN = 0.05   # s
 # Interpolating between two joint states further apart than this in any joint would cut a
 # corner (or wrap a continuous joint the long way round): the nearest one is used instead.
 MAX_INTERPOLATION_STEP = 0.5   # rad or m
@@ -38,6 +42,13 @@ class PairingBuffer:
 
     def add(self, sample):
         """Store a joint state; returns the gauge item held for it, if any (see hold)."""
+        oldest = self._ring[self._next]
+        if (oldest is not None and len(self._ring) < MAX_PAIRING_CAPACITY
+                and sample.stamp - oldest.stamp < self.max_sync_error + STALL_SPAN):
+            # Too short for this rate: twice as long, oldest first, new slots at the end.
+            self._ring = (self._ring[self._next:] + self._ring[:self._next]
+                          + [None] * len(self._ring))
+            self._next = len(self._ring) // 2
         self._ring[self._next] = sample
         self._next = (self._next + 1) % len(self._ring)
         self.latest = sample

@@ -20,8 +20,15 @@ PUBLISHER_QOS = QoSProfile(depth=PUBLISHER_DEPTH, history=HistoryPolicy.KEEP_LAS
 LATCHED_QOS = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-# Depth for the jitter to survive, not the mean rate: a 50 ms stall at 1 kHz.
-SUBSCRIPTION_QOS = QoSProfile(depth=50, history=HistoryPolicy.KEEP_LAST,
+# Depth for the jitter to survive, not the mean rate: while the executor thread stalls (a
+# garbage collection, a busy neighbour on the same cores) the middleware keeps receiving
+# into this history, and what overflows it is lost. A 20 ms stall at 1 kHz is 20 messages;
+# this keeps STALL at the fastest gauge rate benchmarked (scripts/bench_estimator.py), as a
+# stall on a loaded machine seldom comes alone and catching up takes time too.
+MAX_RATE = 3000.0   # Hz
+STALL = 0.1         # s
+SUBSCRIPTION_DEPTH = int(MAX_RATE * STALL)
+SUBSCRIPTION_QOS = QoSProfile(depth=SUBSCRIPTION_DEPTH, history=HistoryPolicy.KEEP_LAST,
                               reliability=ReliabilityPolicy.BEST_EFFORT,
                               durability=DurabilityPolicy.VOLATILE)
 
