@@ -11,6 +11,7 @@ import time
 
 from conftest import ARM_URDF, SENSORS
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
 import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
@@ -29,6 +30,7 @@ pytestmark = pytest.mark.ros
 
 RATE = 1000.0      # Hz
 SAMPLES = 200      # 0.2 s of gauges: fewer than the subscription depth
+WARMUP_SAMPLES = 20
 STALL = 0.02       # s the executor thread is held
 STALL_EVERY = 0.04  # s
 STARTUP = 30.0     # s
@@ -55,9 +57,20 @@ sys.exit(run_node(make_node, NAME, sys.argv))
 """
 
 
-def feed(joints, gauges, robot, layout, readings, sent):
+def report_after(session, reports, t):
+    """Counts of the node's first report stamped a full period after t: all before t."""
+    def report():
+        return next((r for r in reports if stamp_seconds(r.header.stamp) > t + REPORT_PERIOD),
+                    None)
+    session.spin_until(lambda: report() is not None, DRAIN, 'a report')
+    values = {kv.key: kv.value for s in report().status if s.name.endswith('external wrench')
+              for kv in s.values}
+    return {'published': int(values['published']), 'dropped': int(values['dropped'])}
+
+
+def feed(joints, gauges, robot, layout, readings, sent, count):
     start = time.perf_counter()
-    for k in range(SAMPLES):
+    for k in range(count):
         due = start + k / RATE
         if due > time.perf_counter():
             time.sleep(due - time.perf_counter())
@@ -97,17 +110,26 @@ def test_a_20ms_stall_at_1khz_loses_no_sample(tmp_path):
             gauges = session.node.create_publisher(JointState, 'gauges', SUBSCRIPTION_QOS)
             session.spin_until(lambda: joints.get_subscription_count() > 0
                                and gauges.get_subscription_count() > 0, STARTUP, 'discovery')
+            # Until a wrench comes back: a reader drops samples of a writer it has not
+            # matched yet, and matching is not symmetric.
+            outputs = []
+            session.node.create_subscription(WrenchStamped, 'ee_wrench', outputs.append,
+                                             SUBSCRIPTION_QOS)
+
+            def answered():
+                feed(joints, gauges, robot, layout, readings, [], WARMUP_SAMPLES)
+                session.spin_for(REPORT_PERIOD / 10)
+                return bool(outputs)
+            session.spin_until(answered, STARTUP, 'a first wrench')
+            base = report_after(session, reports, time.time())
             before = log_path.read_text().count('stalled')
             sent = []
-            feeder = threading.Thread(target=feed,
-                                      args=(joints, gauges, robot, layout, readings, sent))
+            feeder = threading.Thread(target=feed, args=(joints, gauges, robot, layout,
+                                                         readings, sent, SAMPLES))
             feeder.start()
             session.spin_until(lambda: not feeder.is_alive(), DRAIN + SAMPLES / RATE,
                                'the feed')
-            fed = time.time()
-            # The first report stamped a full period after the feed ended counts it all.
-            session.spin_until(lambda: any(stamp_seconds(r.header.stamp) > fed + REPORT_PERIOD
-                                           for r in reports), DRAIN, 'a report after the feed')
+            last = report_after(session, reports, time.time())
             stalls = log_path.read_text().count('stalled') - before
         finally:
             process.send_signal(subprocess.signal.SIGINT)
@@ -115,9 +137,7 @@ def test_a_20ms_stall_at_1khz_loses_no_sample(tmp_path):
                 process.wait(timeout=STOP_TIMEOUT)
             except subprocess.TimeoutExpired:
                 process.kill()
-    last = next(r for r in reports if stamp_seconds(r.header.stamp) > fed + REPORT_PERIOD)
-    counts = {kv.key: kv.value for s in last.status if s.name.endswith('external wrench')
-              for kv in s.values}
     assert stalls >= 3, log_path.read_text()   # while the samples came or queued
     assert len(sent) == SAMPLES
-    assert (int(counts['published']), int(counts['dropped'])) == (SAMPLES, 0), counts
+    assert (last['published'] - base['published'], last['dropped'] - base['dropped']) == (
+        SAMPLES, 0), (base, last)

@@ -8,6 +8,7 @@ contact wrench only. The same low-pass filtered on ee_wrench_filtered, the paylo
 ~/payload; services ~/zero and ~/identify_payload (nodes/contact.py). Diagnostics on
 /diagnostics.
 """
+import gc
 import sys
 import time
 
@@ -148,6 +149,10 @@ class EstimatorNode(PairedInputs, Node):
             f'{self.estimator.model} model, {len(self.estimator.usable)} of '
             f'{len(cal.sensors)} sensors, wrench ON the tool in {self.out.header.frame_id} '
             f'axes on {self.pub.topic_name}')
+        # What start-up made (modules, models, calibration) is never garbage, yet every full
+        # collection would walk it: about 15 ms with the sample stream waiting. Frozen, the
+        # collector only sees what the samples allocate.
+        gc.freeze()
 
     def _apply_parameters(self, params):
         for param in params:
