@@ -58,7 +58,7 @@ sys.exit(run_node(make_node, NAME, sys.argv))
 
 
 def report_after(session, reports, t):
-    """Counts of the node's first report stamped a full period after t: all before t."""
+    """Return the counts of the first report stamped a full period after t (all before t)."""
     def report():
         return next((r for r in reports if stamp_seconds(r.header.stamp) > t + REPORT_PERIOD),
                     None)
