@@ -256,9 +256,10 @@ class Kinematics:
     """
     Everything one configuration (and, moving, its velocity and acceleration) gives.
 
-    Read from Pinocchio as two stacked arrays (the ee Jacobian and the probe wrenches of
-    the probe model, see probe_model) plus the ee pose: what the estimator's step uses. The
-    per-sensor frames and loads are derived from them on first use.
+    Read from Pinocchio as whole arrays of the probe model (see probe_model): its world
+    Jacobian, the ee Jacobian and the probe wrenches, plus the ee pose. The estimator's step
+    uses the ee Jacobian and the wrenches; the per-sensor frames and loads are derived on
+    first use.
     """
 
     def __init__(self, loads, jacobian, ee_jacobian, wrenches, ee_pose, motion=None):
