@@ -3,6 +3,7 @@ import dataclasses
 
 from conftest import ARM_URDF, make_truth_arm, MIXED_AXES_URDF, TILTED_GRAVITY
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from torque_calib_ros.core.estimation import WrenchEstimator
@@ -100,13 +101,15 @@ def test_batch_loads_and_gravity_regressor_are_the_per_sample_ones(arm):
     model = loads.model
     carries = np.array([[sj in model.supports[j] for sj in loads.sensor_joint] for j in bodies],
                        dtype=float)
+    data = model.createData()   # loads.data belongs to its probe model
     for k in range(len(q)):
         kin = loads.evaluate(robot.configuration(q[k]))
+        pin.forwardKinematics(model, data, robot.configuration(q[k]))
         np.testing.assert_allclose(many[k], loads.theoretical_loads(
             robot.configuration(q[k]), mass[k], com[k]), rtol=1e-12, atol=1e-12)
         one = [kin.sensor_rotation[None], kin.sensor_position[None]]
         for b, j in enumerate(bodies):
-            pose = loads.data.oMi[j]
+            pose = data.oMi[j]
             np.testing.assert_allclose(
                 regressor.links[:, k, :, :, 4 * b:4 * b + 4],
                 _unit_regressor(*one, pose.rotation[None], pose.translation[None],

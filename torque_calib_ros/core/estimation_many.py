@@ -56,30 +56,29 @@ def check_many(estimator, positions, readings, velocities, accelerations):
 
 
 def systems(estimator, kin, readings):
-    """Build (A, y) of every sample of a block: estimator.system with a sample axis."""
+    """
+    Build (A, y) of every sample of a block: estimator.system with a sample axis.
+
+    Row i is e_i X_i F with e_i the sensor's row (C_i, or the actual frame's unit row, whose
+    reading is scaled by 1 / gamma), written out in base axes; y_i less e_i . L_i,links.
+    """
     e = estimator
-    z = readings[:, e.usable] - e.bias
+    z = (readings[:, e.usable] - e.bias) * e._scale
     rot = kin.sensor_rotation
     weight, moment = kin.link_world[..., :3], kin.link_world[..., 3:]
-    ee = kin.ee_position[:, None, :]
-    if e.model == 'actual_frame':
-        direction = rotate_rows(rot, e.axis_direction)
-        point = kin.sensor_position + rotate_rows(rot, e.axis_point)
-        own = np.sum(rotate_rows(rot, e.rows[:, :3]) * weight + direction * moment, axis=-1)
-        a = np.concatenate([cross_rows(direction, ee - point), direction], axis=-1)
-        return a, z / e.gamma - own
     force_row = rotate_rows(rot, e.rows[:, :3])
     moment_row = rotate_rows(rot, e.rows[:, 3:])
-    a = np.concatenate([force_row + cross_rows(moment_row, ee - kin.sensor_position),
-                        moment_row], axis=-1)
+    lever = kin.ee_position[:, None, :] - kin.sensor_position
+    a = np.concatenate([force_row + cross_rows(moment_row, lever), moment_row], axis=-1)
     return a, z - np.sum(force_row * weight + moment_row * moment, axis=-1)
 
 
-def geometric_conditions(a, column_scale):
-    """core.estimation.geometric_condition of each (m, n) in the stack a (N, m, n)."""
-    scaled = a * column_scale
-    scaled /= np.linalg.norm(scaled, axis=-1, keepdims=True) + np.finfo(float).tiny
-    eig = np.linalg.eigvalsh(np.swapaxes(scaled, -1, -2) @ scaled)
+def geometric_conditions(a, scale_squared):
+    """Return the geometric condition of WeightedSolve for each (m, n) in a (N, m, n)."""
+    weights = 1.0 / ((a * a) @ scale_squared + np.finfo(float).tiny)
+    gram = np.swapaxes(a * weights[..., None], -1, -2) @ a
+    gram *= np.sqrt(np.outer(scale_squared, scale_squared))
+    eig = np.linalg.eigvalsh(gram)
     with np.errstate(divide='ignore', invalid='ignore'):
         ratio = np.sqrt(eig[:, -1] / eig[:, 0])
     return np.where(eig[:, 0] > 0, ratio, np.inf)
@@ -109,13 +108,13 @@ def solve_block(estimator, kin, a, y):
     n = len(y)
     if e.force_only:
         a = a[..., :3]
-        cond = geometric_conditions(a, 1.0)
+        cond = geometric_conditions(a, e._solve.scale_squared)
         f, cov3, damped = solve_weighted_many(a, y, e.sigma, cond, e.max_condition)
         wrench = np.concatenate([f, np.zeros((n, 3))], axis=1)
         cov = np.zeros((n, 6, 6))
         cov[:, :3, :3] = cov3
     else:
-        cond = geometric_conditions(a, e._column_scale)
+        cond = geometric_conditions(a, e._solve.scale_squared)
         wrench, cov, damped = solve_weighted_many(a, y, e.sigma, cond, e.max_condition)
     if e.frame == 'ee':
         change = np.zeros((n, 6, 6))
