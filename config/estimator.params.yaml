@@ -40,6 +40,15 @@
     # no output when the last joint state is older than this [s]. (range 0.001..60.0, changeable at
     # run time)
     stale_timeout: 0.1
+    # full: the links' (and the payload's) inertial and Coriolis loads from the joint velocities
+    # and accelerations are taken out, so a moving arm reads no phantom contact; static: their
+    # weight only (exact while still). Without link inertias in the URDF it is static. One of:
+    # full, static. (read only)
+    dynamics: 'full'
+    # bandwidth of the filters that differentiate joint states [Hz]: each stage (acceleration from
+    # velocities; velocity from positions when the joint states carry none) delays by 0.32 /
+    # bandwidth s. (range 0.01..1000.0, read only)
+    differentiation_bandwidth: 20.0
     # mass of the payload on the tool (gripper, part) [kg]: its weight is taken out of ee_wrench,
     # which is then the contact wrench only. (range 0.0..1000.0, changeable at run time)
     payload_mass: 0.0

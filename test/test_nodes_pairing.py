@@ -69,18 +69,38 @@ def test_gauges_older_than_every_joint_state_are_not_held():
     assert not buffer.hold('item', 2.0, MessageError('stale joint states', 'x'))
 
 
+def positions_at(buffer, gauge_stamp, joint):
+    state, interpolated = buffer.joint_at(gauge_stamp, joint)
+    return list(state.positions), interpolated
+
+
 def test_positions_between_two_joint_states_are_interpolated():
     buffer = PairingBuffer(max_sync_error=0.01)
     for k in range(5):
         buffer.add(sample(stamp=100.0 + 0.002 * k, arrival=5.0, q=(0.01 * k, -0.02 * k)))
     joint = buffer.pair(100.0051, arrival=5.0)
-    positions, interpolated = buffer.positions_at(100.0051, joint)
+    positions, interpolated = positions_at(buffer, 100.0051, joint)
     assert interpolated and positions == pytest.approx([0.0255, -0.051])
     exact = buffer.pair(100.004, arrival=5.0)
-    assert buffer.positions_at(100.004, exact) == ([0.02, -0.04], True)
+    assert positions_at(buffer, 100.004, exact) == ([0.02, -0.04], True)
     # Newer than every joint state: the nearest, and not of the gauge's instant.
     newest = buffer.pair(100.0095, arrival=5.0)
-    assert buffer.positions_at(100.0095, newest) == ([0.04, -0.08], False)
+    assert positions_at(buffer, 100.0095, newest) == ([0.04, -0.08], False)
+
+
+def test_velocities_and_accelerations_are_interpolated_with_the_positions():
+    buffer = PairingBuffer(max_sync_error=0.01)
+    for k in range(3):
+        buffer.add(JointSample(100.0 + 0.002 * k, 5.0, [0.01 * k], [0.5 * k], [-2.0 * k]))
+    state, interpolated = buffer.joint_at(100.003, buffer.pair(100.003, arrival=5.0))
+    assert interpolated and state.stamp == 100.003
+    assert state.velocities == pytest.approx([0.75])
+    assert state.accelerations == pytest.approx([-3.0])
+    without = PairingBuffer(max_sync_error=0.01)   # positions only: nothing made up
+    for k in range(2):
+        without.add(sample(stamp=100.0 + 0.002 * k, arrival=5.0, q=(0.01 * k,)))
+    state, _ = without.joint_at(100.001, without.pair(100.001, arrival=5.0))
+    assert state.velocities is None and state.accelerations is None
 
 
 def test_no_interpolation_across_a_large_step_or_gap():
@@ -88,7 +108,7 @@ def test_no_interpolation_across_a_large_step_or_gap():
     buffer.add(sample(stamp=100.0, arrival=5.0, q=(3.1, 0.0)))
     buffer.add(sample(stamp=100.002, arrival=5.0, q=(-3.1, 0.0)))   # a continuous joint wraps
     joint = buffer.pair(100.0012, arrival=5.0)
-    assert buffer.positions_at(100.0012, joint) == ([-3.1, 0.0], False)
+    assert positions_at(buffer, 100.0012, joint) == ([-3.1, 0.0], False)
     buffer.add(sample(stamp=100.02, arrival=5.0, q=(-3.1, 0.0)))
     joint = buffer.pair(100.011, arrival=5.0)
-    assert buffer.positions_at(100.011, joint)[1] is False
+    assert positions_at(buffer, 100.011, joint)[1] is False

@@ -1,4 +1,6 @@
 """The sim node over DDS: what it publishes, its truth convention, its operator routine."""
+import bisect
+
 from conftest import ARM_URDF, SENSORS
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
@@ -14,6 +16,7 @@ from torque_calib_ros.core.pose_planning import plan_poses
 from torque_calib_ros.core.poses_file import write_poses
 from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.nodes.robot_description import ROBOT_DESCRIPTION_QOS
+from torque_calib_ros.nodes.sim import parse_phase, PHASE_QOS
 from torque_calib_ros.sim.routine import mount_gravity
 from torque_calib_ros.sim.truth import CALIBRATION_BAR, table1_sensors, TruthArm
 from torque_calib_ros.tools.orchestrate import NodeProcess, Session
@@ -51,18 +54,22 @@ class Listener:
                                  qos_profile_sensor_data)
         node.create_subscription(String, 'sim/routine', lambda m: self.routine.append(m.data),
                                  ROBOT_DESCRIPTION_QOS)
+        self.phases = []
+        node.create_subscription(String, 'sim/phase', lambda m: self.phases.append(m.data),
+                                 PHASE_QOS)
 
 
 def test_validation_routine_publishes_the_truth_it_applies(tmp_path):
     """
     Gauges equal the truth model for the published joints and true wrench (noise off).
 
-    So sim/true_wrench has the ee_wrench convention: ON the tool, tool0 axes.
+    So sim/true_wrench has the ee_wrench convention: ON the tool, tool0 axes. While the arm
+    sways the gauges carry the links' full dynamics along the published motion.
     """
     with Session('listener') as session, NodeProcess('nodes.sim', str(tmp_path / 'sim.log'), {
             'routine': 'validation', 'gauge_type': 'joint_state', 'noise_torque': 0.0,
             'seed': SEED, 'validation_poses': 4, 'move_time': 0.2, 'ramp_time': 0.6,
-            'calibrate_node': ''}):
+            'moving_poses': 1, 'moving_speeds': [1.0], 'calibrate_node': ''}):
         heard = Listener(session, 'joint_state')
         session.spin_until(lambda: 'validation done' in heard.routine, WAIT, 'validation done')
         urdf = []
@@ -82,14 +89,42 @@ def test_validation_routine_publishes_the_truth_it_applies(tmp_path):
     arm = TruthArm(robot, layout, table1_sensors(0.0, np.random.default_rng(SEED)))
     ticks = sorted(set(heard.joints) & set(heard.gauges) & set(heard.truth))
     assert len(ticks) > 100
-    for t in ticks[::50]:
+    phases = sorted((start, phase) for phase, start in map(parse_phase, heard.phases))
+    assert 'moving 1' in {phase for _, phase in phases}
+    checked = {'still': 0, 'moving 1': 0}
+    dynamic = []
+    for before, t, after in list(zip(ticks, ticks[1:], ticks[2:]))[::25]:
+        if before < phases[0][0]:
+            continue   # before the oldest phase heard
+        phase, *others = {phases[bisect.bisect_right(phases, (k, '~')) - 1][1]
+                          for k in (before, t, after)}
+        if others or phase not in checked:   # across a change of phase: no derivative
+            continue
         gauges = heard.gauges[t]
         assert list(gauges.name) == layout.names
         w = heard.truth[t].wrench
+        v = [np.array(heard.joints[k].velocity) for k in (before, t, after)]
+        # The acceleration is not published: the three-point derivative of the velocities
+        # (second order on the uneven tick spacing).
+        h0, h1 = (t - before) / NS, (after - t) / NS
+        a = ((v[1] - v[0]) * h1 / h0 + (v[2] - v[1]) * h0 / h1) / (h0 + h1)
+        still = phase == 'still'
         expected = arm.readings(heard.joints[t].position,
                                 wrench_ee=[w.force.x, w.force.y, w.force.z,
-                                           w.torque.x, w.torque.y, w.torque.z])
-        assert list(gauges.effort) == pytest.approx(expected.tolist(), rel=1e-9)
+                                           w.torque.x, w.torque.y, w.torque.z],
+                                velocities=None if still else v[1],
+                                accelerations=None if still else a)
+        if still:
+            assert list(gauges.effort) == pytest.approx(expected.tolist(), rel=1e-9)
+        else:
+            # The stamps come from float seconds (~0.2 us steps at this epoch): 1e-4 of a tick.
+            assert np.linalg.norm(gauges.effort - expected) < 1e-3 * np.linalg.norm(expected)
+            static = arm.readings(heard.joints[t].position, wrench_ee=[
+                w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z])
+            dynamic.append(np.linalg.norm(gauges.effort - static) / np.linalg.norm(static))
+        checked[phase] += 1
+    assert min(checked.values()) > 10
+    assert max(dynamic) > 0.01   # the inertial loads are more than the tolerance above
 
 
 def fake_calibrate(session):

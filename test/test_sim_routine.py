@@ -7,7 +7,7 @@ from torque_calib_ros.core.pose_planning import PlannedPose
 from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.sim.routine import (calibration_steps, ChangeLoad, Hold, min_jerk,
                                           mount_gravity, Move, planned_steps, RoutinePlayer,
-                                          validation_steps)
+                                          Sway, validation_steps)
 
 G = 9.80665
 
@@ -18,22 +18,57 @@ def robot():
 
 
 def test_min_jerk_starts_and_ends_at_rest():
-    assert min_jerk(0.0) == (0.0, 0.0)
-    assert min_jerk(1.0) == (1.0, 0.0)
+    assert min_jerk(0.0) == (0.0, 0.0, 0.0)
+    assert min_jerk(1.0) == (1.0, 0.0, 0.0)
     assert min_jerk(0.5)[0] == pytest.approx(0.5)
-    assert min_jerk(2.0) == (1.0, 0.0)
+    assert min_jerk(2.0) == (1.0, 0.0, 0.0)
 
 
-def test_moves_are_smooth_and_holds_are_still():
-    target = np.array([1.0, -1.0])
-    player = RoutinePlayer([Move(target, 1.0), Hold(0.5)], start=[0.0, 0.0], t0=10.0)
-    assert player.state(10.0).positions == pytest.approx([0, 0])
-    mid = player.state(10.5)
-    assert mid.positions == pytest.approx([0.5, -0.5])
-    assert mid.velocities == pytest.approx([1.875, -1.875])   # 30/16 of the mean speed
-    hold = player.state(11.2)
-    assert hold.positions == pytest.approx(target) and not hold.velocities.any()
-    assert not hold.done and player.state(11.6).done
+def play(steps, t):
+    """Play steps at 500 Hz from 0 as the sim node does; -> the state at time t."""
+    player = RoutinePlayer(steps, np.zeros(6), t0=0.0)
+    for tick in np.arange(0.0, t, 0.002):
+        player.state(tick)
+    return player.state(t)
+
+
+def test_velocities_and_accelerations_are_the_derivatives_of_the_positions(robot):
+    """Central differences of the played positions: the truth model gets q, q-dot, q-ddot."""
+    steps = validation_steps(robot, np.random.default_rng(1), 1, 5.0, 0.4, 2.0, 1, [1.0])
+    dt = 1e-4
+    for t in (0.2, 0.3, 2.7 + 0.7 + 0.7, 2.7 + 0.7 + 2.9, 2 * 2.7 + 0.7 + 1.3):
+        q = [play(steps, t + d).positions for d in (-dt, 0.0, dt)]
+        state = play(steps, t)
+        assert state.velocities == pytest.approx((q[2] - q[0]) / (2 * dt), rel=1e-5,
+                                                 abs=1e-6)
+        assert state.accelerations == pytest.approx((q[2] - 2 * q[1] + q[0]) / dt**2,
+                                                    rel=1e-4, abs=1e-3)
+
+
+def test_moving_pushes_sway_every_joint_at_the_peak_speed_from_rest_to_rest(robot):
+    steps = validation_steps(robot, np.random.default_rng(0), 2, 5.0, 0.4, 2.0, 2, [0.5, 1.0])
+    sways = [s for s in steps if isinstance(s, Sway) and s.phase != 'settle']
+    assert [s.phase for s in sways] == ['moving 0.5'] * 3 + ['moving 1'] * 3
+    assert not sways[0].peak_wrench.any() and not sways[3].peak_wrench.any()   # no contact
+    assert all(np.linalg.norm(s.peak_wrench[:3]) == pytest.approx(5.0)
+               for s in sways if s.peak_wrench.any())
+    start = 2 * 2.7 + 0.7      # two still pushes, then the move and settle before the sway
+    period = 1.0 / 0.3
+    player = RoutinePlayer(steps, np.zeros(6), t0=0.0)
+    assert [player.state(t).phase for t in (0.2, 0.5, 1.0)] == ['move', 'settle', 'still']
+    for t in np.arange(1.0, start, 0.002):
+        player.state(t)
+    before = player.state(start - 1e-6)
+    sway = [player.state(start + f * period) for f in np.linspace(0.0, 0.999, 1000)]
+    assert sway[0].phase == 'settle' and sway[-1].phase == 'moving 0.5'
+    assert np.abs([s.velocities for s in sway]).max(axis=0) == pytest.approx([0.5] * 6,
+                                                                             rel=1e-3)
+    assert sway[0].velocities == pytest.approx(np.zeros(6))
+    end = player.state(start + period - 1e-6)
+    assert end.positions == pytest.approx(before.positions, abs=1e-5)
+    assert end.velocities == pytest.approx(np.zeros(6), abs=1e-5)
+    limits = robot.model.upperPositionLimit
+    assert all(np.all(np.abs(s.positions) <= limits) for s in sway)
 
 
 def test_a_stalled_tick_still_holds_every_pose():
@@ -87,12 +122,13 @@ def test_a_planned_session_visits_its_poses_and_moves_the_weight_only_when_told(
 
 def test_validation_pushes_ramp_to_max_force_along_x_y_z_first(robot):
     steps = validation_steps(robot, np.random.default_rng(0), 4, 5.0, 0.4, 2.0)
-    pushes = [s.peak_wrench for s in steps if isinstance(s, Hold)]
+    pushes = [s.peak_wrench for s in steps if isinstance(s, Hold) and s.phase == 'still']
     assert np.allclose(pushes[0][:3], [5, 0, 0]) and np.allclose(pushes[2][:3], [0, 0, 5])
     assert all(np.linalg.norm(p[:3]) == pytest.approx(5.0) for p in pushes)
     player = RoutinePlayer(steps, np.zeros(6), t0=0.0)
-    assert player.state(0.4 + 1.0).wrench[:3] == pytest.approx([5, 0, 0])   # peak mid-hold
-    assert player.state(0.4 + 0.5).wrench[0] == pytest.approx(2.5)
+    assert not player.state(0.5).wrench.any()                # settling after the move
+    assert player.state(0.7 + 1.0).wrench[:3] == pytest.approx([5, 0, 0])   # peak mid-hold
+    assert player.state(0.7 + 0.5).wrench[0] == pytest.approx(2.5)
 
 
 def test_mount_gravity():

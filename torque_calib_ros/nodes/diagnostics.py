@@ -2,7 +2,8 @@
 The estimator's health as diagnostic_msgs: rates, drops, conditioning, stale inputs, timing.
 
 The node reports what happens (a gauge message arrived, a wrench went out); this module
-keeps the counts of the current period and turns them into one DiagnosticStatus.
+keeps the counts of the current period and turns them into one DiagnosticStatus, with how
+the node takes the arm's motion into account (dynamics mode, velocity source, filter delay).
 """
 import statistics
 
@@ -54,8 +55,13 @@ class EstimatorHealth:
         self._damped += estimate.damped
         self._durations.append(duration)
 
-    def status(self, now, name, hardware_id, started, joint_age, stale_timeout, drops):
-        """Close the period; -> its DiagnosticStatus. `started`: the robot model is loaded."""
+    def status(self, now, name, hardware_id, started, joint_age, stale_timeout, drops,
+               dynamics=None):
+        """
+        Close the period; -> its DiagnosticStatus. `started`: the robot model is loaded.
+
+        `dynamics`: values about the joint motion (mode, velocity source, filter delay).
+        """
         elapsed = max(now - self._start, MIN_PERIOD)
         rate = (self.published - self._published_before) / elapsed
         gauge_rate = (self.received - self._received_before) / elapsed
@@ -82,6 +88,7 @@ class EstimatorHealth:
             'processing_max_ms': (f'{max(durations) * SECONDS_TO_MS:.3f}'
                                   if durations else 'n/a'),
         }
+        values.update(dynamics or {})
         values.update({f'dropped: {kind}': n for kind, n in sorted(drops.counts.items())})
         self._start_period(now)
         return DiagnosticStatus(level=level, name=name, message=message,

@@ -4,9 +4,10 @@ estimator: the external wrench on the tool from calibrated torque sensors, per g
 Publishes geometry_msgs/WrenchStamped on ee_wrench: the wrench the environment applies ON
 the tool, SI units, moment about the origin of header.frame_id (the ee frame, or the base
 frame with frame:=base), stamped with the gauge sample's time; with payload_mass set, the
-contact wrench only. The same low-pass filtered on ee_wrench_filtered, the payload on
-~/payload; services ~/zero and ~/identify_payload (nodes/contact.py). Diagnostics on
-/diagnostics.
+contact wrench only. With dynamics:=full (the default) the links' inertial loads of a
+moving arm are taken out as well as their weight (nodes/dynamics.py). The same low-pass
+filtered on ee_wrench_filtered, the payload on ~/payload; services ~/zero and
+~/identify_payload (nodes/contact.py). Diagnostics on /diagnostics.
 """
 import sys
 import time
@@ -26,6 +27,7 @@ from torque_calib_ros.nodes.contact_parameters import CONTACT_PARAMETERS
 from torque_calib_ros.nodes.diagnostics import (diagnostic_array, DIAGNOSTICS_QOS_DEPTH,
                                                 DIAGNOSTICS_TOPIC, EstimatorHealth)
 from torque_calib_ros.nodes.drops import DropCounter
+from torque_calib_ros.nodes.dynamics import check_dynamics, DYNAMICS_PARAMETERS, JointStates
 from torque_calib_ros.nodes.fault_status import FAULT_PARAMETERS, fault_status, monitor_settings
 from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader, MessageError
 from torque_calib_ros.nodes.pairing import PairedInputs, PairingBuffer
@@ -70,7 +72,7 @@ def parameters(link_gravity=True):
         link_gravity_parameter(link_gravity),
         ParameterSpec('stale_timeout', 0.1, 'no output when the last joint state is '
                       'older than this [s].', read_only=False, limits=(1e-3, 60.0)),
-    ) + CONTACT_PARAMETERS + FAULT_PARAMETERS
+    ) + DYNAMICS_PARAMETERS + CONTACT_PARAMETERS + FAULT_PARAMETERS
 
 
 class EstimatorNode(PairedInputs, Node):
@@ -93,7 +95,9 @@ class EstimatorNode(PairedInputs, Node):
         if p['model'] and p['model'] not in ESTIMATION_MODELS:
             raise InputError(f'model must be empty or one of {", ".join(ESTIMATION_MODELS)}, '
                              f'got {p["model"]!r}')
+        check_dynamics(p)
         self.p = p
+        self.joint_states = JointStates(p['differentiation_bandwidth'])
         self.gauges = GaugeReader(self.calibration.sensor_names, p['gauge_type'])
         self.pairing = PairingBuffer(p['max_sync_error'], p['stale_timeout'])
         self.drops = DropCounter()
@@ -123,13 +127,16 @@ class EstimatorNode(PairedInputs, Node):
             self.estimator = WrenchEstimator(robot, cal, model=p['model'] or None,
                                              frame=p['frame'], force_only=p['force_only'],
                                              link_gravity=p['link_gravity'],
-                                             moment_about='frame')
+                                             moment_about='frame', dynamics=p['dynamics'])
         except InputError as e:
             raise InputError(f'{self.calibration_file}: {e}') from None
         self.monitor = FaultMonitor(self.estimator, cal, monitor_settings(p))
         if self.monitor.residual_test_off:
             self.get_logger().warning(f'fault monitor: residual test off: '
                                       f'{self.monitor.residual_test_off}')
+        if self.estimator.dynamics != p['dynamics']:
+            self.get_logger().warning('dynamics: static: the URDF gives the links no mass, '
+                                      'so there are no inertial loads to model')
         for name, reason in self.estimator.dropped.items():
             self.get_logger().warning(f'sensor {name} is not used: {reason}')
         if cal.link_inertials:
@@ -144,9 +151,9 @@ class EstimatorNode(PairedInputs, Node):
         self.create_subscription(self.gauges.message_type, 'gauges', self._on_gauges,
                                  SUBSCRIPTION_QOS)
         self.get_logger().info(
-            f'{self.estimator.model} model, {len(self.estimator.usable)} of '
-            f'{len(cal.sensors)} sensors, wrench ON the tool in {self.out.header.frame_id} '
-            f'axes on {self.pub.topic_name}')
+            f'{self.estimator.model} model, {self.estimator.dynamics} dynamics, '
+            f'{len(self.estimator.usable)} of {len(cal.sensors)} sensors, wrench ON the tool '
+            f'in {self.out.header.frame_id} axes on {self.pub.topic_name}')
 
     def _apply_parameters(self, params):
         for param in params:
@@ -155,6 +162,9 @@ class EstimatorNode(PairedInputs, Node):
 
     def _joint_state_read(self, now, positions, velocities):
         self.contact.joint_state(now, positions, velocities)
+
+    def _joint_sample(self, stamp, arrival, positions, velocities):
+        return self.joint_states.sample(stamp, arrival, positions, velocities)
 
     def _on_gauges(self, msg):
         start = time.perf_counter()
@@ -181,11 +191,13 @@ class EstimatorNode(PairedInputs, Node):
             return
         if may_hold and self.pairing.hold_for_own(held, stamp, joint):
             return
-        positions, synchronous = self.pairing.positions_at(stamp, joint)
+        state, synchronous = self.pairing.joint_at(stamp, joint)
+        positions = state.positions
         if stamp is None:
             synchronous = abs(arrival - joint.arrival) <= self.p['fault_sync_tolerance']
         try:
-            system = self.estimator.linear_system(positions, readings, self.contact.payload)
+            system = self.estimator.linear_system(positions, readings, self.contact.payload,
+                                                  state.velocities, state.accelerations)
         except InputError as e:
             self._drop(MessageError('rejected by the estimator', str(e)), arrival,
                        'gauge message')
@@ -210,6 +222,12 @@ class EstimatorNode(PairedInputs, Node):
         self.contact.estimated(out, stamp, arrival, estimate)
         self.health.wrench_published(estimate, time.perf_counter() - start)
 
+    def _dynamics_status(self):
+        values = self.joint_states.status()
+        values['dynamics'] = self.p['dynamics'] if self.estimator is None else \
+            self.estimator.dynamics
+        return values
+
     def _fault_status(self):
         return fault_status(f'{self.get_fully_qualified_name()}: sensor faults',
                             self.calibration.robot_fingerprint[:12], self.fault, self.monitor)
@@ -231,7 +249,7 @@ class EstimatorNode(PairedInputs, Node):
             now, f'{self.get_fully_qualified_name()}: external wrench',
             self.calibration.robot_fingerprint[:12], self.estimator is not None,
             None if latest is None else now - latest.arrival, self.pairing.stale_timeout,
-            self.drops)
+            self.drops, self._dynamics_status())
         contact = self.contact.status(now, f'{self.get_fully_qualified_name()}: zero and payload')
         self.pub_diagnostics.publish(diagnostic_array([status, contact, self._fault_status()],
                                                       now))

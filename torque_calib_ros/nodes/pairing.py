@@ -18,6 +18,8 @@ class JointSample:
     stamp: float          # header stamp, or arrival time when the message had none
     arrival: float        # node clock when it arrived
     positions: list
+    velocities: object = None      # at the same stamp, when the node tracks them
+    accelerations: object = None
 
 
 class PairingBuffer:
@@ -72,16 +74,17 @@ class PairingBuffer:
         self._held = item
         return True
 
-    def positions_at(self, gauge_stamp, joint):
+    def joint_at(self, gauge_stamp, joint):
         """
-        Joint positions at a stamped gauge sample's instant; -> (positions, interpolated).
+        Give the joint state at a stamped gauge sample's instant: (JointSample, interpolated).
 
         Between the two joint states around it (at most max_sync_error apart), linearly
-        interpolated, so the arm's motion between samples is not an error; otherwise the
-        nearest one, `joint`, with interpolated False (unless it is of the same instant).
+        interpolated (velocities and accelerations too), so the arm's motion between
+        samples is not an error; otherwise the nearest one, `joint`, with interpolated
+        False (unless it is of the same instant).
         """
         if gauge_stamp is None or joint.stamp == gauge_stamp:
-            return joint.positions, gauge_stamp is not None
+            return joint, gauge_stamp is not None
         before = after = None
         for s in self._ring:
             if s is None:
@@ -91,12 +94,18 @@ class PairingBuffer:
             if s.stamp >= gauge_stamp and (after is None or s.stamp < after.stamp):
                 after = s
         if before is None or after is None or after.stamp - before.stamp > self.max_sync_error:
-            return joint.positions, False
+            return joint, False
         q0, q1 = before.positions, after.positions
         if max(abs(b - a) for a, b in zip(q0, q1)) > MAX_INTERPOLATION_STEP:
-            return joint.positions, False
+            return joint, False
         w = (gauge_stamp - before.stamp) / (after.stamp - before.stamp)
-        return [a + w * (b - a) for a, b in zip(q0, q1)], True
+
+        def between(x0, x1):
+            return None if x0 is None or x1 is None else [a + w * (b - a)
+                                                          for a, b in zip(x0, x1)]
+        return JointSample(gauge_stamp, joint.arrival, between(q0, q1),
+                           between(before.velocities, after.velocities),
+                           between(before.accelerations, after.accelerations)), True
 
     def pair(self, gauge_stamp, arrival):
         """-> the nearest JointSample; MessageError when there is none close enough."""
@@ -148,6 +157,10 @@ class PairedInputs:
     def _joint_state_read(self, now, positions, velocities):
         """Override to see every valid joint state (the calibrate node's still detection)."""
 
+    def _joint_sample(self, stamp, arrival, positions, velocities):
+        """Override to keep more than the positions with each joint state (the dynamics)."""
+        return JointSample(stamp, arrival, positions)
+
     def _on_joint_state(self, msg):
         now = clock_seconds(self.get_clock())
         try:
@@ -157,6 +170,7 @@ class PairedInputs:
             return
         self._joint_state_read(now, positions, velocities)
         stamp = stamp_seconds(msg.header.stamp)
-        held = self.pairing.add(JointSample(now if stamp is None else stamp, now, positions))
+        held = self.pairing.add(self._joint_sample(now if stamp is None else stamp, now,
+                                                   positions, velocities))
         if held is not None:
             self._use_gauge(*held, may_hold=False)

@@ -2,10 +2,12 @@
 sim: a simulated arm whose torque sensors crosstalk like the paper's Table 1.
 
 Publishes joint_states, gauges, the true external wrench (sim/true_wrench: ON the tool, tool
-axes, moment about its origin, frame_id = the ee frame, like ee_wrench) and
-robot_description. Its routines play an operator's calibration session (static poses,
-unloaded and with a weight at two points, setting the calibrate node's load parameters) and
-a validation session (pushes of 0-5 N on the tool).
+axes, moment about its origin, frame_id = the ee frame, like ee_wrench), robot_description
+and, on sim/phase, what the arm is doing from which stamp on. Its routines play an
+operator's calibration session (static poses, unloaded and with a weight at two points,
+setting the calibrate node's load parameters) and a validation session (pushes of 0-5 N on
+the tool, still and while the arm sways). The gauges carry the links' full dynamic loads
+along the commanded trajectory.
 """
 import sys
 
@@ -13,6 +15,7 @@ from geometry_msgs.msg import WrenchStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
@@ -32,13 +35,31 @@ from torque_calib_ros.nodes.robot_description import (ROBOT_DESCRIPTION_QOS,
 from torque_calib_ros.nodes.run import run_node
 from torque_calib_ros.nodes.stamps import clock_seconds, time_message
 from torque_calib_ros.sim.routine import (calibration_steps, mount_gravity, planned_steps,
-                                          RoutinePlayer, ROUTINES, validation_steps)
+                                          RoutinePlayer, ROUTINES, SWAY_FREQUENCY,
+                                          validation_steps)
 from torque_calib_ros.sim.truth import CALIBRATION_BAR, table1_sensors, TruthArm
 
 NAME = 'sim'
 DESCRIPTION = __doc__.strip().splitlines()[0]
 ROUTINE_TOPIC = 'sim/routine'
 TRUE_WRENCH_TOPIC = 'sim/true_wrench'
+# 'still', 'move', 'settle' or 'moving <peak joint speed>', then ' from <stamp in ns>': the
+# phase of every tick stamped from then on. Transient local, so a late listener learns the
+# last few.
+PHASE_TOPIC = 'sim/phase'
+PHASE_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
+NS = 1_000_000_000
+
+
+def phase_message(phase, stamp):
+    return String(data=f'{phase} from {stamp.sec * NS + stamp.nanosec}')
+
+
+def parse_phase(text):
+    """-> (phase, first stamp in ns) of a sim/phase message."""
+    phase, _, stamp = text.rpartition(' from ')
+    return phase, int(stamp)
 
 
 def parameters():
@@ -82,6 +103,13 @@ def parameters():
                       limits=(0.0, 1000.0)),
         ParameterSpec('ramp_time', 2.0, 'each validation push rises to max_force and '
                       'back to zero over this time [s].', limits=(0.01, 600.0)),
+        ParameterSpec('moving_poses', 4, 'validation pushes while the arm sways, per '
+                      'moving_speeds entry, after one sway without contact (0: still '
+                      'pushes only).', limits=(0, 100000)),
+        ParameterSpec('moving_speeds', [0.5, 1.0], 'peak joint speeds of the validation '
+                      f'sways: every joint on a {SWAY_FREQUENCY:g} Hz sinusoid [rad/s].'),
+        ParameterSpec('joint_velocities', True, 'fill JointState.velocity; false: positions '
+                      'only, as from a driver that sends no velocities.'),
         ParameterSpec('poses_file', '', 'poses YAML from `plan`: the calibration routine '
                       'visits these poses with their loads, in order (empty: '
                       'poses_per_load random poses per load).'),
@@ -102,6 +130,11 @@ class SimNode(Node):
         if coms.size == 0 or coms.size % 3 or not np.all(np.isfinite(coms)):
             raise InputError(f'load_coms must be x y z triples, got {list(p["load_coms"])}')
         self.load_coms = coms.reshape(-1, 3)
+        speeds = np.asarray(p['moving_speeds'], dtype=float)
+        if not (np.all(np.isfinite(speeds)) and np.all(speeds > 0)):
+            raise InputError(f'moving_speeds must be positive joint speeds [rad/s], '
+                             f'got {list(p["moving_speeds"])}')
+        self.moving_speeds = speeds.tolist()
         urdf = urdf_from_parameters('', p['urdf_file'])
         gravity = mount_gravity(p['mount_tilt'])
         self.robot = Robot(urdf, gravity=gravity)
@@ -124,6 +157,8 @@ class SimNode(Node):
         self.pub_gauges = create_publisher(self, self.gauges.message_type, 'gauges')
         self.pub_truth = create_publisher(self, WrenchStamped, TRUE_WRENCH_TOPIC)
         self.pub_routine = create_publisher(self, String, ROUTINE_TOPIC, ROBOT_DESCRIPTION_QOS)
+        self.pub_phase = create_publisher(self, String, PHASE_TOPIC, PHASE_QOS)
+        self.phase = None
         self.pub_urdf = create_publisher(self, String, ROBOT_DESCRIPTION_TOPIC,
                                          ROBOT_DESCRIPTION_QOS)
         self.pub_urdf.publish(String(data=urdf))
@@ -162,7 +197,8 @@ class SimNode(Node):
                                       self.load_coms, p['move_time'], p['dwell_time'])
         elif name == 'validation':
             steps = validation_steps(self.robot, rng, p['validation_poses'], p['max_force'],
-                                     p['move_time'], p['ramp_time'])
+                                     p['move_time'], p['ramp_time'], p['moving_poses'],
+                                     self.moving_speeds)
         else:
             steps = []
         # The calibration routine hangs its own weights; validation pushes an unloaded tool.
@@ -186,7 +222,8 @@ class SimNode(Node):
             self.remote_load.tell(state.pending_load, now)
         z, external = self.arm.measure(state.positions, wrench_ee=state.wrench,
                                        load_kg=state.load_mass, load_com=state.load_com,
-                                       rng=self.noise)
+                                       rng=self.noise, velocities=state.velocities,
+                                       accelerations=state.accelerations)
         self._publish(now, state, z, external)
         if state.done and not self.routine_done:
             self.routine_done = True
@@ -195,11 +232,15 @@ class SimNode(Node):
 
     def _publish(self, now, state, z, external):
         stamp = time_message(now)
+        if state.phase != self.phase:
+            self.phase = state.phase
+            self.pub_phase.publish(phase_message(state.phase, stamp))
         js = JointState()
         js.header.stamp = stamp
         js.name = self.robot.joint_names
         js.position = state.positions.tolist()
-        js.velocity = state.velocities.tolist()
+        if self.p['joint_velocities']:
+            js.velocity = state.velocities.tolist()
         self.pub_joints.publish(js)
         if self.gauges.gauge_type == 'array':
             gauges = Float64MultiArray(data=z.tolist())

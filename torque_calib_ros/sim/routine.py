@@ -3,8 +3,11 @@ What the simulated arm does over time: poses, moves, loads and applied wrenches.
 
 A routine is a list of steps played against a clock. Moves follow a minimum-jerk profile
 (zero velocity and acceleration at both ends), so a calibrate node sees clean still
-periods. A load change waits until the node driving the routine confirms that the operator
-side (the calibrate node's parameters) has been told. No ROS here.
+periods; sways are joint sinusoids from rest to rest, for pushes on a moving arm. Every
+state carries the commanded velocities and accelerations, from which the truth model
+computes the links' inertial loads. A load change waits until the node driving the
+routine confirms that the operator side (the calibrate node's parameters) has been told.
+No ROS here.
 """
 from dataclasses import dataclass, field
 import math
@@ -16,6 +19,15 @@ from torque_calib_ros.core.robot import STANDARD_GRAVITY
 from torque_calib_ros.sim.truth import random_positions
 
 ROUTINES = ('calibration', 'validation', 'idle')
+# What the arm is doing, for telling still and moving samples apart in an evaluation.
+STILL, MOVE, SETTLE, MOVING = 'still', 'move', 'settle', 'moving'
+SWAY_FREQUENCY = 0.3   # Hz
+SWAY_PERIODS = 1
+# The sim's moves are fast (a random pose in move_time, up to ~13 rad/s and 150 rad/s^2),
+# and a sway starts with a step in acceleration: a filtered acceleration lags either for
+# tens of ms. The validation lets this long pass before each push (and before the moving
+# phase of a sway begins), so its pushes measure the estimator, not that start-up.
+SETTLE_TIME = 0.3   # s
 # Validation pushes along the tool's x, y and z axes first (as in the paper's Fig. 9), then
 # in random directions.
 AXIS_PUSHES = np.eye(3)
@@ -32,6 +44,24 @@ class Hold:
     duration: float
     # ramped 0 -> peak -> 0 over the hold
     peak_wrench: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    phase: str = STILL
+
+
+@dataclass(frozen=True)
+class Sway:
+    """
+    q = q0 + A (1 - cos w t) about the pose reached, t from `start` to `start + duration`.
+
+    From t = 0 it starts at rest, though with a step in acceleration (A w^2), and after
+    whole periods it is back at q0 at rest. The peak joint speed is |A| w.
+    """
+
+    amplitude: np.ndarray   # per joint [rad]
+    frequency: float        # Hz
+    duration: float         # s
+    peak_wrench: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    start: float = 0.0      # s into the sinusoid
+    phase: str = MOVING
 
 
 @dataclass(frozen=True)
@@ -44,17 +74,20 @@ class ChangeLoad:
 class State:
     positions: np.ndarray
     velocities: np.ndarray
+    accelerations: np.ndarray
     wrench: np.ndarray            # external wrench ON the tool, ee axes, about the ee origin
     load_mass: float
     load_com: np.ndarray
     pending_load: ChangeLoad = None   # a load change waiting for confirmation
     done: bool = False
+    phase: str = STILL                # STILL, MOVE, or 'moving <peak joint speed>'
 
 
 def min_jerk(s):
-    """Position and velocity factors of the 5th-order minimum-jerk profile at s in [0, 1]."""
+    """Position, velocity and acceleration factors of the minimum-jerk profile, s in [0, 1]."""
     s = min(max(s, 0.0), 1.0)
-    return s**3 * (10.0 - 15.0 * s + 6.0 * s * s), 30.0 * s * s * (1.0 - s) ** 2
+    return (s**3 * (10.0 - 15.0 * s + 6.0 * s * s), 30.0 * s * s * (1.0 - s) ** 2,
+            60.0 * s * (1.0 - s) * (1.0 - 2.0 * s))
 
 
 def triangle(s):
@@ -89,21 +122,34 @@ class RoutinePlayer:
                 # The weight hangs on the arm from now on; the routine goes on once the
                 # operator side has confirmed it.
                 self.load_mass, self.load_com = step.mass, np.asarray(step.com, dtype=float)
-                return self._state(self.from_positions, self._zero, np.zeros(6), step)
+                return self._state(self.from_positions, np.zeros(6), pending=step)
             elapsed = t - self.step_start
             if elapsed < step.duration:
                 s = elapsed / step.duration
                 if isinstance(step, Move):
-                    p, v = min_jerk(s)
-                    delta = np.asarray(step.target) - self.from_positions
-                    return self._state(self.from_positions + p * delta,
-                                       v * delta / step.duration, np.zeros(6))
-                return self._state(self.from_positions, self._zero,
-                                   triangle(s) * np.asarray(step.peak_wrench))
+                    return self._move(step, s)
+                wrench = triangle(s) * np.asarray(step.peak_wrench)
+                if isinstance(step, Sway):
+                    return self._sway(step, elapsed, wrench)
+                return self._state(self.from_positions, wrench, phase=step.phase)
             # Carry the overshoot so a late tick does not stretch the routine, but never so
             # much that a stalled process skips the next step: each pose is still held.
             self._advance(max(self.step_start + step.duration, t - self._next_half()))
-        return self._state(self.from_positions, self._zero, np.zeros(6), done=True)
+        return self._state(self.from_positions, np.zeros(6), done=True)
+
+    def _move(self, step, s):
+        p, v, a = min_jerk(s)
+        delta = np.asarray(step.target) - self.from_positions
+        return self._state(self.from_positions + p * delta, np.zeros(6),
+                           v * delta / step.duration, a * delta / step.duration**2, MOVE)
+
+    def _sway(self, step, elapsed, wrench):
+        w = 2.0 * math.pi * step.frequency
+        t = step.start + elapsed
+        c, s = math.cos(w * t), math.sin(w * t)
+        amplitude = np.asarray(step.amplitude)
+        return self._state(self.from_positions + amplitude * (1.0 - c), wrench,
+                           amplitude * w * s, amplitude * w * w * c, step.phase)
 
     def _next_half(self):
         """Half the duration of the step after the current one (0 if there is none)."""
@@ -121,8 +167,9 @@ class RoutinePlayer:
         if self.pending_load() is load:
             self._advance(t)
 
-    def _state(self, q, qd, wrench, pending=None, done=False):
-        return State(q, qd, wrench, self.load_mass, self.load_com, pending, done)
+    def _state(self, q, wrench, qd=None, qdd=None, phase=STILL, pending=None, done=False):
+        return State(q, self._zero if qd is None else qd, self._zero if qdd is None else qdd,
+                     wrench, self.load_mass, self.load_com, pending, done, phase)
 
 
 def calibration_steps(robot, rng, poses_per_load, load_mass, load_coms, move_time,
@@ -148,22 +195,58 @@ def planned_steps(poses, move_time, dwell_time):
     return steps
 
 
-def validation_steps(robot, rng, poses, max_force, move_time, ramp_time):
+def push_direction(k, rng):
+    if k < len(AXIS_PUSHES):
+        return AXIS_PUSHES[k]
+    direction = rng.normal(size=3)
+    return direction / np.linalg.norm(direction)
+
+
+def validation_steps(robot, rng, poses, max_force, move_time, ramp_time, moving_poses=0,
+                     speeds=(), frequency=SWAY_FREQUENCY):
     """
     Known pushes on the tool at random poses: each raised to max_force, then released.
 
-    Played without the calibration weight (see RoutinePlayer's load arguments).
+    First `poses` pushes on the still arm; then, for each peak joint speed in `speeds`, one
+    sway with no contact and `moving_poses` sways with a push. Each move to a pose is
+    followed by SETTLE_TIME still. Played without the calibration weight (see
+    RoutinePlayer's load arguments).
     """
     steps = []
+    settle = Hold(SETTLE_TIME, phase=SETTLE)
     for k, q in enumerate(random_positions(robot, poses, rng)):
-        if k < len(AXIS_PUSHES):
-            direction = AXIS_PUSHES[k]
-        else:
-            direction = rng.normal(size=3)
-            direction /= np.linalg.norm(direction)
-        steps += [Move(q, move_time),
-                  Hold(ramp_time, np.concatenate([max_force * direction, np.zeros(3)]))]
+        steps += [Move(q, move_time), settle,
+                  Hold(ramp_time, push(max_force, push_direction(k, rng)))]
+    for speed in speeds:
+        for k, q in enumerate(random_positions(robot, moving_poses + 1, rng)):
+            peak = push(max_force, push_direction(k - 1, rng)) if k else np.zeros(6)
+            steps += [Move(q, move_time), settle, *sway(robot, q, speed, frequency, rng, peak)]
     return steps
+
+
+def push(force, direction):
+    return np.concatenate([force * direction, np.zeros(3)])
+
+
+def sway(robot, q, speed, frequency, rng, peak_wrench):
+    """
+    Sway every joint from pose q at peak speed `speed` [rad/s]: (settling, moving) steps.
+
+    Each joint swings toward the middle of its range where it has limits (so the sway stays
+    inside them), in a random direction where it has none.
+    """
+    model = robot.model
+    sign = rng.choice([-1.0, 1.0], size=len(q))
+    for k in range(len(q)):
+        joint = model.joints[k + 1]
+        if joint.nq == 1 and np.isfinite(model.upperPositionLimit[joint.idx_q]):
+            middle = 0.5 * (model.lowerPositionLimit[joint.idx_q]
+                            + model.upperPositionLimit[joint.idx_q])
+            sign[k] = 1.0 if q[k] < middle else -1.0
+    amplitude = sign * speed / (2.0 * math.pi * frequency)
+    return (Sway(amplitude, frequency, SETTLE_TIME, phase=SETTLE),
+            Sway(amplitude, frequency, SWAY_PERIODS / frequency - SETTLE_TIME, peak_wrench,
+                 SETTLE_TIME, f'{MOVING} {speed:g}'))
 
 
 def mount_gravity(tilt_deg):
