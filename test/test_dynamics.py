@@ -106,17 +106,25 @@ def test_joint_motion_tracks_a_sinusoid_with_the_stated_delay():
     v_est, a_est = joint_motion(times, q, bandwidth=bandwidth)
     late = times > 1.0
     delay = derivative_delay(bandwidth)
-    # Shifted by the stated delays (one stage for v, two for a, less the half step the hold
-    # on the newest input advances each) they agree to the discretisation's 0.5 % at 500 Hz.
-    _, v_late, _ = sinusoid(times[:, None] - delay + 0.001, np.array([0.3, 0.5]), 0.3)
-    _, _, a_late = sinusoid(times[:, None] - 2 * delay + 0.001, np.array([0.3, 0.5]), 0.3)
+    # Shifted by the stated delays (one stage for v, two for a) they agree closely.
+    _, v_late, _ = sinusoid(times[:, None] - delay, np.array([0.3, 0.5]), 0.3)
+    _, _, a_late = sinusoid(times[:, None] - 2 * delay, np.array([0.3, 0.5]), 0.3)
     assert np.abs(v_est[late] - v_late[late]).max() < 1e-2 * np.abs(v).max()
     assert np.abs(a_est[late] - a_late[late]).max() < 2e-2 * np.abs(a).max()
     unshifted = np.abs(a_est[late] - a[late]).max()
     assert unshifted > 3 * np.abs(a_est[late] - a_late[late]).max()
     with_velocity = joint_motion(times, q, velocities=v, bandwidth=bandwidth)[1]
-    _, _, a_one = sinusoid(times[:, None] - delay + 0.001, np.array([0.3, 0.5]), 0.3)
+    _, _, a_one = sinusoid(times[:, None] - delay, np.array([0.3, 0.5]), 0.3)
     assert np.abs(with_velocity[late] - a_one[late]).max() < 1e-2 * np.abs(a).max()
+
+
+def test_jittered_stamps_cost_nothing_on_a_ramp():
+    """The input is taken as linear between samples: a DDS stream's timing jitter is harmless."""
+    times = np.cumsum(np.random.default_rng(0).uniform(0.5e-3, 7e-3, 2000))
+    v_est, a_est = joint_motion(times, 0.7 * times[:, None], bandwidth=20.0)
+    settled = times > times[0] + 0.5
+    np.testing.assert_allclose(v_est[settled], 0.7, atol=1e-9)
+    np.testing.assert_allclose(a_est[settled], 0.0, atol=1e-6)
 
 
 def test_joint_motion_holds_on_repeated_stamps_and_restarts_after_a_gap():

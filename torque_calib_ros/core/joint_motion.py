@@ -7,8 +7,11 @@ Each derivative comes from a critically damped second-order state-variable filte
 
 whose x2 is the derivative of u through w^2 / (s + w)^2: unity gain at low frequency, a
 group delay of 2 / w there (about 0.32 / bandwidth s), and noise above the bandwidth rolled
-off at 40 dB per decade. It is discretised exactly for each step's own dt (zero-order hold
-on u, which adds dt / 2), so irregular or dropped stamps cost nothing but that step.
+off at 40 dB per decade. It is discretised exactly for each step's own dt with u moving
+linearly from one sample to the next (first-order hold), so irregular or dropped stamps
+cost nothing: a ramp comes out as its exact slope whatever the steps. (A zero-order hold
+would see each sample as a step whose timing varies with the stamps' jitter: a 2.5 ms late
+sample of a joint at 1 rad/s then reads as a 0.3 rad/s velocity blip at 20 Hz.)
 
 With measured velocities (JointState.velocity) they are used as they come and the
 acceleration is the filter's derivative of them. With positions only, a first filter gives
@@ -46,18 +49,24 @@ class DerivativeFilter:
     def reset(self, u):
         self.x1 = np.array(u, dtype=float)
         self.x2 = np.zeros_like(self.x1)
+        self.u = self.x1.copy()
 
     def step(self, u, dt):
-        """Advance by dt [s] with input u held over it; return the derivative estimate."""
+        """Advance by dt > 0 [s], the input moving linearly to u; return the derivative."""
         if self.x1 is None:
             self.reset(u)
             return self.x2.copy()
+        u = np.asarray(u, dtype=float)
         w = self.w
         e = np.exp(-w * dt)
-        # e^{A dt} of the critically damped pair, written out; u is the equilibrium of x1.
-        d1, d2 = self.x1 - u, self.x2
-        self.x1 = u + e * ((1.0 + w * dt) * d1 + dt * d2)
-        self.x2 = e * (-w * w * dt * d1 + (1.0 - w * dt) * d2)
+        slope = (u - self.u) / dt
+        # Along a ramp the filter settles to x1 = u - 2 slope / w, x2 = slope; the deviation
+        # from that decays by e^{A dt} of the critically damped pair, written out.
+        lag = 2.0 * slope / w
+        d1, d2 = self.x1 - (self.u - lag), self.x2 - slope
+        self.x1 = u - lag + e * ((1.0 + w * dt) * d1 + dt * d2)
+        self.x2 = slope + e * (-w * w * dt * d1 + (1.0 - w * dt) * d2)
+        self.u = u
         return self.x2.copy()
 
 
