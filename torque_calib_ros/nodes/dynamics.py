@@ -7,8 +7,7 @@ derivative (core.joint_motion), run on every joint state as it arrives.
 """
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation import DYNAMICS
-from torque_calib_ros.core.joint_motion import (check_bandwidth, DEFAULT_BANDWIDTH,
-                                                JointMotion)
+from torque_calib_ros.core.joint_motion import DEFAULT_BANDWIDTH, JointMotion
 from torque_calib_ros.nodes.diagnostics import SECONDS_TO_MS
 from torque_calib_ros.nodes.pairing import JointSample
 from torque_calib_ros.nodes.parameters import ParameterSpec
@@ -30,14 +29,10 @@ DYNAMICS_PARAMETERS = (
 
 
 def check_dynamics(p):
-    """Refuse a bad dynamics or differentiation_bandwidth value with one line."""
+    """Refuse a bad dynamics value with one line (the bandwidth's range is declared)."""
     if p['dynamics'] not in DYNAMICS:
         raise InputError(f'dynamics must be one of {", ".join(DYNAMICS)}, '
                          f'got {p["dynamics"]!r}')
-    try:
-        check_bandwidth(p['differentiation_bandwidth'])
-    except InputError as e:
-        raise InputError(f'parameter differentiation_bandwidth: {e}') from None
 
 
 class JointStates:

@@ -82,6 +82,7 @@ class EstimatorNode(PairedInputs, Node):
         self.exit_code = None
         p = declare_parameters(self, [s for s in parameters() if s.name != 'link_gravity'
                                       and s not in CONTACT_PARAMETERS])
+        check_dynamics(p)
         path = p['calibration_file']
         if not path:
             raise InputError('parameter calibration_file is required (the calibration YAML '
@@ -95,7 +96,6 @@ class EstimatorNode(PairedInputs, Node):
         if p['model'] and p['model'] not in ESTIMATION_MODELS:
             raise InputError(f'model must be empty or one of {", ".join(ESTIMATION_MODELS)}, '
                              f'got {p["model"]!r}')
-        check_dynamics(p)
         self.p = p
         self.joint_states = JointStates(p['differentiation_bandwidth'])
         self.gauges = GaugeReader(self.calibration.sensor_names, p['gauge_type'])

@@ -1,9 +1,18 @@
-"""Validation files: samples CSV with the true wrench on the tool in true_* columns."""
+"""
+Validation: samples CSV with the true wrench in true_* columns; force errors per phase.
+
+The sim's validation routine tells on sim/phase what the arm does from which stamp on
+(nodes/sim.py); errors are summarised for the phases that measure the estimator (still
+pushes, and pushes while moving at each speed), besides the phantom force: the error on
+ticks with no contact at all.
+"""
+import bisect
 import csv
 
 import numpy as np
 
 from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.sim.routine import MOVING, STILL
 
 WRENCH_COLUMNS = ('fx', 'fy', 'fz', 'tx', 'ty', 'tz')
 TRUTH_COLUMNS = tuple(f'true_{c}' for c in WRENCH_COLUMNS)
@@ -22,3 +31,50 @@ def truth_columns(path):
         return np.array([[float(r[c]) for c in TRUTH_COLUMNS] for r in rows])
     except (TypeError, ValueError):
         raise InputError(f'{path}: the true_* columns are not all numbers') from None
+
+
+def force_rms(errors):
+    return float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1)))) if len(errors) else \
+        float('nan')
+
+
+class Phases:
+    """The sim's phases as (first stamp in ns, phase) in stamp order."""
+
+    def __init__(self):
+        self.starts = []
+
+    def add(self, phase, start):
+        bisect.insort(self.starts, (start, phase))
+
+    def of(self, stamp):
+        """Phase of the tick stamped `stamp` [ns]; None before the first phase heard."""
+        k = bisect.bisect_right(self.starts, (stamp, chr(0x10FFFF))) - 1
+        return self.starts[k][1] if k >= 0 else None
+
+    def evaluated(self):
+        """List the phases that measure the estimator: still first, then by speed."""
+        names = {phase for _, phase in self.starts}
+        moving = sorted((p for p in names if p.startswith(MOVING + ' ')),
+                        key=lambda p: float(p.split()[1]))
+        return ([STILL] if STILL in names else []) + moving
+
+
+def phase_errors(phases, stamps, errors, true_forces):
+    """
+    Force RMS error per evaluated phase: {phase: {'rms', 'phantom', 'ticks'}}.
+
+    `errors` and `true_forces` (N, 3) belong to `stamps` [ns]; the phantom is the RMS over
+    the ticks with no true force (nan when there are none).
+    """
+    labels = [phases.of(t) for t in stamps]
+    errors, true_forces = np.asarray(errors), np.asarray(true_forces)
+    out = {}
+    for phase in phases.evaluated():
+        rows = np.array([label == phase for label in labels], dtype=bool)
+        if not rows.any():
+            continue
+        free = rows & ~np.any(true_forces, axis=1)
+        out[phase] = {'rms': force_rms(errors[rows]), 'phantom': force_rms(errors[free]),
+                      'ticks': int(rows.sum())}
+    return out
