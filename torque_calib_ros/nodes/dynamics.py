@@ -14,6 +14,10 @@ from torque_calib_ros.nodes.parameters import ParameterSpec
 
 # Above a few hundred Hz the derivative of joint states at usual rates is mostly noise.
 MAX_BANDWIDTH = 1000.0   # Hz
+# Joint motion below this (rad/s, rad/s^2) loads a sensor by far less than any gauge
+# resolves: the model's still path then gives the same wrench at a third of the cost. The
+# filters' outputs decay towards zero after a move but reach it only after many seconds.
+AT_REST = 1e-9
 
 DYNAMICS_PARAMETERS = (
     ParameterSpec('dynamics', 'full', "full: the links' (and the payload's) inertial and "
@@ -33,6 +37,14 @@ def check_dynamics(p):
     if p['dynamics'] not in DYNAMICS:
         raise InputError(f'dynamics must be one of {", ".join(DYNAMICS)}, '
                          f'got {p["dynamics"]!r}')
+
+
+def motion(sample):
+    """-> (velocities, accelerations) of a JointSample for the estimator; None at rest."""
+    v, a = sample.velocities, sample.accelerations
+    if v is None or (max(map(abs, v)) < AT_REST and max(map(abs, a)) < AT_REST):
+        return None, None
+    return v, a
 
 
 class JointStates:

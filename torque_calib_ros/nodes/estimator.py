@@ -27,7 +27,8 @@ from torque_calib_ros.nodes.contact_parameters import CONTACT_PARAMETERS
 from torque_calib_ros.nodes.diagnostics import (diagnostic_array, DIAGNOSTICS_QOS_DEPTH,
                                                 DIAGNOSTICS_TOPIC, EstimatorHealth)
 from torque_calib_ros.nodes.drops import DropCounter
-from torque_calib_ros.nodes.dynamics import check_dynamics, DYNAMICS_PARAMETERS, JointStates
+from torque_calib_ros.nodes.dynamics import (check_dynamics, DYNAMICS_PARAMETERS, JointStates,
+                                             motion)
 from torque_calib_ros.nodes.fault_status import FAULT_PARAMETERS, fault_status, monitor_settings
 from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader, MessageError
 from torque_calib_ros.nodes.pairing import PairedInputs, PairingBuffer
@@ -197,7 +198,7 @@ class EstimatorNode(PairedInputs, Node):
             synchronous = abs(arrival - joint.arrival) <= self.p['fault_sync_tolerance']
         try:
             system = self.estimator.linear_system(positions, readings, self.contact.payload,
-                                                  state.velocities, state.accelerations)
+                                                  *motion(state))
         except InputError as e:
             self._drop(MessageError('rejected by the estimator', str(e)), arrival,
                        'gauge message')

@@ -220,10 +220,13 @@ class SimNode(Node):
         self.positions = state.positions
         if state.pending_load is not None:
             self.remote_load.tell(state.pending_load, now)
+        # At rest the model's still path gives the same loads at half the cost.
+        moving = state.velocities.any() or state.accelerations.any()
         z, external = self.arm.measure(state.positions, wrench_ee=state.wrench,
                                        load_kg=state.load_mass, load_com=state.load_com,
-                                       rng=self.noise, velocities=state.velocities,
-                                       accelerations=state.accelerations)
+                                       rng=self.noise,
+                                       velocities=state.velocities if moving else None,
+                                       accelerations=state.accelerations if moving else None)
         self._publish(now, state, z, external)
         if state.done and not self.routine_done:
             self.routine_done = True

@@ -6,15 +6,20 @@ demo: sim -> calibrate -> estimator over DDS on this machine, ending with an acc
    node auto-captures still periods; the sim sets its
    load_mass/load_com over the parameter service when it hangs the weight.
 2. ~/compute fits and writes the calibration YAML.
-3. Two estimator nodes (the paper's actual_frame model, the compliance model) run while
-   the sim pushes the tool with known 0-5 N forces; their ee_wrench is compared with
-   sim/true_wrench. The naive estimate (each gauge read as Ctz times the torque about its
-   nominal axis, J in the nominal joint frames: what the paper improves on) and both models
-   are also computed in this process on the same recorded data.
+3. Two estimator nodes of the compliance model, one with dynamics full (the links'
+   inertial loads taken out), one static (their weight only), run while the sim pushes the
+   tool with known 0-5 N forces, first still, then while every joint sways on a 0.3 Hz
+   sinusoid at 0.5 and at 1 rad/s peak speed (one sway per speed without contact: the
+   phantom force); their ee_wrench is compared with sim/true_wrench. The naive estimate
+   (each gauge read as Ctz times the torque about its nominal axis, J in the nominal joint
+   frames: what the paper improves on), the paper's actual_frame model and the compliance
+   model are also computed in this process on the same recorded data, both ways.
 
 The gauges go out as stamped sensor_msgs/JointState (gauge_type joint_state), so every
-ee_wrench is matched to the true wrench of its own gauge sample. Everything runs in a
-private ROS domain with discovery on this host only.
+ee_wrench is matched to the true wrench of its own gauge sample. The estimators' fault
+monitors only report (exclude_faulty false): the table measures the estimate, and with
+static dynamics the monitor would rightly withhold it while the arm moves. Everything runs
+in a private ROS domain with discovery on this host only.
 """
 import argparse
 import os
@@ -34,6 +39,7 @@ from std_srvs.srv import Trigger
 
 from torque_calib_ros.core.calibration_file import read_calibration
 from torque_calib_ros.core.estimation import MODELS, NOMINAL, WrenchEstimator
+from torque_calib_ros.core.joint_motion import DEFAULT_BANDWIDTH, joint_motion
 from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.pose_planning import plan_poses
 from torque_calib_ros.core.poses_file import write_poses
@@ -42,17 +48,21 @@ from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader
 from torque_calib_ros.nodes.package_files import bundled_file
 from torque_calib_ros.nodes.robot_description import ROBOT_DESCRIPTION_QOS
-from torque_calib_ros.nodes.sim import ROUTINE_TOPIC, TRUE_WRENCH_TOPIC
-from torque_calib_ros.sim.routine import mount_gravity
+from torque_calib_ros.nodes.sim import (parse_phase, PHASE_QOS, PHASE_TOPIC, ROUTINE_TOPIC,
+                                        TRUE_WRENCH_TOPIC)
+from torque_calib_ros.sim.routine import mount_gravity, MOVING, STILL
 from torque_calib_ros.sim.truth import CALIBRATION_BAR
 from torque_calib_ros.tools.orchestrate import (claim_domain, NodeProcess, private_domain,
                                                 Session, Timeout)
+from torque_calib_ros.tools.validation import phase_errors, Phases
 
 MOUNT_TILT = 20.0          # deg about base x: lets gravity excite the base-yaw sensor
 POSES_PER_LOAD = 30
 LOAD_KG = 0.5
 VALIDATION_POSES = 12
-TIME_LIMIT = 240.0         # s, the whole demo
+MOVING_POSES = 3           # pushes per speed while the arm sways (after one without contact)
+MOVING_SPEEDS = (0.5, 1.0)   # rad/s, peak joint speed of the sways
+TIME_LIMIT = 420.0         # s, the whole demo
 STARTUP_TIMEOUT = 30.0     # s for a node process to come up
 SERVICE_TIMEOUT = 60.0     # s for ~/compute (a fit takes about a second)
 # Fast operator: short moves and dwells; the calibrate node's still_time and
@@ -62,8 +72,14 @@ DWELL_TIME = 0.5
 STILL_TIME = 0.25
 AVERAGE_WINDOW = 0.2
 RAMP_TIME = 2.0
-# Offline estimates (three models in this process) use at most this many validation ticks.
-OFFLINE_TICKS = 2000
+# Offline estimates (three models, two dynamics, in this process) use at most this many
+# validation ticks per phase.
+OFFLINE_TICKS = 1000
+# The estimator nodes: (model, dynamics) by name; the name is also the ee_wrench topic suffix.
+NODES = {'compliance': ('compliance', 'full'), 'compliance_static': ('compliance', 'static')}
+# Offline rows of the table: every model with the full dynamics, the two models of the
+# paper and beyond it with the static one too.
+OFFLINE = [(NOMINAL, 'full')] + [(m, 'full') for m in MODELS] + [(m, 'static') for m in MODELS]
 PROGRESS_EVERY = 10        # print every n-th calibration sample line
 MS = 1e3
 NS = 1_000_000_000
@@ -84,11 +100,14 @@ class Recorder:
         self.gauge_reader = GaugeReader(sensor_names, 'joint_state')
         self.routine = []
         self.recording = False
-        self.positions, self.gauges, self.truth = {}, {}, {}
+        self.positions, self.velocities, self.gauges, self.truth = {}, {}, {}, {}
+        self.phases = Phases()
         self.outputs = {model: [] for model in ee_topics}
         self.heard = dict.fromkeys(ee_topics, 0)   # outputs before recording too
         node.create_subscription(String, ROUTINE_TOPIC, self._routine,
                                  ROBOT_DESCRIPTION_QOS)
+        node.create_subscription(String, PHASE_TOPIC,
+                                 lambda msg: self.phases.add(*parse_phase(msg.data)), PHASE_QOS)
         node.create_subscription(JointState, 'joint_states', self._joint_state,
                                  qos_profile_sensor_data)
         node.create_subscription(JointState, 'gauges', self._gauge, qos_profile_sensor_data)
@@ -109,7 +128,8 @@ class Recorder:
 
     def _joint_state(self, msg):
         if self.recording:
-            self.positions[self._key(msg.header.stamp)] = self.joints.read(msg)[0]
+            key = self._key(msg.header.stamp)
+            self.positions[key], self.velocities[key] = self.joints.read(msg)
 
     def _gauge(self, msg):
         if self.recording:
@@ -131,35 +151,52 @@ def wrench_list(msg):
     return [f.x, f.y, f.z, m.x, m.y, m.z]
 
 
-def force_rms(errors):
-    return float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1)))) if len(errors) else \
-        float('nan')
-
-
 def common_ticks(recorder, seed):
     """
     Pick the validation ticks heard completely (inputs, truth, every node's output).
 
-    At most OFFLINE_TICKS of them, drawn at random; both columns of the table use them.
+    At most OFFLINE_TICKS of each evaluated phase, drawn at random; every column uses them.
     """
     ticks = set(recorder.positions) & set(recorder.gauges) & set(recorder.truth)
     outputs = {model: {t: w for t, w, _, _ in out} for model, out in recorder.outputs.items()}
     for by_stamp in outputs.values():
         ticks &= set(by_stamp)
-    ticks = sorted(ticks)
-    if len(ticks) > OFFLINE_TICKS:
-        ticks = sorted(np.random.default_rng(seed).choice(ticks, OFFLINE_TICKS, replace=False))
-    return ticks, outputs
+    rng = np.random.default_rng(seed)
+    chosen = []
+    for phase in recorder.phases.evaluated():
+        mine = sorted(t for t in ticks if recorder.phases.of(t) == phase)
+        if len(mine) > OFFLINE_TICKS:
+            mine = rng.choice(mine, OFFLINE_TICKS, replace=False).tolist()
+        chosen += mine
+    return sorted(chosen), outputs
+
+
+def recorded_motion(recorder):
+    """
+    Joint velocities and accelerations by stamp, as an estimator node gets them.
+
+    The velocities as recorded (differentiated when the joint states had none), the
+    accelerations from the nodes' filter run over the whole recorded stream.
+    """
+    stamps = sorted(recorder.positions)
+    velocities = [recorder.velocities[t] for t in stamps]
+    v, a = joint_motion(np.array(stamps) / NS, [recorder.positions[t] for t in stamps],
+                        None if any(x is None for x in velocities) else velocities,
+                        DEFAULT_BANDWIDTH)
+    return {t: (v[k], a[k]) for k, t in enumerate(stamps)}
 
 
 def force_errors(recorder, ticks, estimators, outputs):
     """Force errors against the truth: offline per estimator, and of each node's output."""
+    motion = recorded_motion(recorder)
     offline = {name: [] for name in estimators}
     online = {model: [] for model in outputs}
     for t in ticks:
         truth = np.asarray(recorder.truth[t][:3])
+        v, a = motion[t]
         for name, estimator in estimators.items():
-            wrench = estimator.estimate(recorder.positions[t], recorder.gauges[t]).wrench
+            wrench = estimator.estimate(recorder.positions[t], recorder.gauges[t],
+                                        velocities=v, accelerations=a).wrench
             offline[name].append(wrench[:3] - truth)
         for model, by_stamp in outputs.items():
             online[model].append(np.asarray(by_stamp[t][:3]) - truth)
@@ -193,10 +230,12 @@ class LogFollower:
 
 class Demo:
 
-    def __init__(self, out_dir, poses_per_load, validation_poses, seed, time_limit, say):
+    def __init__(self, out_dir, poses_per_load, validation_poses, seed, time_limit, say,
+                 moving_poses=MOVING_POSES):
         self.out = out_dir
         self.poses_per_load, self.validation_poses, self.seed = (poses_per_load,
                                                                  validation_poses, seed)
+        self.moving_poses = moving_poses
         self.start = time.monotonic()
         self.deadline = self.start + time_limit
         self.say = say
@@ -233,7 +272,7 @@ class Demo:
         with Session('demo') as session:
             layout = load_layout(self.sensors_file)
             robot = Robot.from_file(self.urdf_file)
-            topics = {model: f'ee_wrench_{model}' for model in MODELS}
+            topics = {name: f'ee_wrench_{name}' for name in NODES}
             recorder = Recorder(session, layout.names, robot.joint_names, topics)
             self.plan(layout, gravity)
             calibrate = self.launch('nodes.calibrate', 'calibrate', {
@@ -246,13 +285,15 @@ class Demo:
                 'mount_tilt': MOUNT_TILT, 'gauge_type': 'joint_state', 'seed': self.seed,
                 'poses_per_load': self.poses_per_load, 'move_time': MOVE_TIME,
                 'dwell_time': DWELL_TIME, 'validation_poses': self.validation_poses,
+                'moving_poses': self.moving_poses, 'moving_speeds': list(MOVING_SPEEDS),
                 'ramp_time': RAMP_TIME, 'load_mass': LOAD_KG, 'poses_file': self.poses_file})
             self.calibrate_phase(session, recorder, calibrate)
             calibration = self.compute(session, calibrate)
-            estimators = {model: self.launch('nodes.estimator', f'estimator_{model}', {
-                'calibration_file': self.calibration_file, 'model': model,
+            estimators = {name: self.launch('nodes.estimator', f'estimator_{name}', {
+                'calibration_file': self.calibration_file, 'model': NODES[name][0],
+                'dynamics': NODES[name][1], 'exclude_faulty': False,
                 'gauge_type': 'joint_state'}, ros_args=('-r', f'ee_wrench:={topic}'))
-                for model, topic in topics.items()}
+                for name, topic in topics.items()}
             for process in estimators.values():
                 process.wait_for_log('wrench ON the tool', self.remaining(STARTUP_TIMEOUT))
             # Discovery takes a moment: validate once every estimator's output gets here.
@@ -299,8 +340,11 @@ class Demo:
         return read_calibration(self.calibration_file)
 
     def validate(self, session, recorder, sim):
+        speeds = ' and '.join(f'{v:g}' for v in MOVING_SPEEDS)
         self.log(f'validation routine: {self.validation_poses} pushes ramped 0 -> 5 N -> 0 '
-                 'on the tool; two estimator nodes publish ee_wrench')
+                 f'on the still tool, then at {speeds} rad/s peak joint speed one sway '
+                 f'without contact and {self.moving_poses} with a push each; two estimator '
+                 'nodes (dynamics full, static) publish ee_wrench')
         client = session.node.create_client(SetParameters, '/sim/set_parameters')
         request = SetParameters.Request(
             parameters=[Parameter('routine', value='validation').to_parameter_msg()])
@@ -318,22 +362,27 @@ class Demo:
 
     def results(self, calibration, recorder):
         robot = Robot.from_file(self.urdf_file, gravity=calibration.gravity)
-        offline = {model: WrenchEstimator(robot, calibration, model=model)
-                   for model in (NOMINAL,) + MODELS}
-        rates = {model: rate_statistics(recorder, model, calibration.ee_frame)
-                 for model in MODELS}
-        for model, stats in rates.items():
+        offline = {(model, dynamics): WrenchEstimator(robot, calibration, model=model,
+                                                      dynamics=dynamics)
+                   for model, dynamics in OFFLINE}
+        rates = {name: rate_statistics(recorder, name, calibration.ee_frame) for name in NODES}
+        for name, stats in rates.items():
             if stats['wrong_frames']:
-                raise DemoError(f'{model} estimator published frame_id '
+                raise DemoError(f'{name} estimator published frame_id '
                                 f'{stats["wrong_frames"]}, expected {calibration.ee_frame}')
         ticks, outputs = common_ticks(recorder, self.seed)
         if not ticks:
             raise DemoError('no validation tick was heard from every estimator node')
         offline_errors, online_errors = force_errors(recorder, ticks, offline, outputs)
-        return {'offline': {name: force_rms(e) for name, e in offline_errors.items()},
-                'online': {name: force_rms(e) for name, e in online_errors.items()},
-                'ticks': len(ticks), 'heard': len(recorder.truth), 'rates': rates,
-                'calibration': calibration, 'recorder': recorder}
+        truth = [recorder.truth[t][:3] for t in ticks]
+
+        def by_phase(errors):
+            return {name: phase_errors(recorder.phases, ticks, e, truth)
+                    for name, e in errors.items()}
+        return {'offline': by_phase(offline_errors), 'online': by_phase(online_errors),
+                'phases': recorder.phases.evaluated(), 'ticks': len(ticks),
+                'heard': len(recorder.truth), 'rates': rates, 'calibration': calibration,
+                'recorder': recorder}
 
 
 ROW_NAMES = {NOMINAL: 'naive: Ctz x torque about the nominal axis',
@@ -341,21 +390,52 @@ ROW_NAMES = {NOMINAL: 'naive: Ctz x torque about the nominal axis',
              'compliance': 'compliance: all 6 coefficients'}
 
 
+def phase_title(phase):
+    return phase if phase == STILL else f'{phase.split()[1]} rad/s'
+
+
+def node_of(model, dynamics):
+    return next((name for name, spec in NODES.items() if spec == (model, dynamics)), None)
+
+
+def cell(errors, phase, what='rms'):
+    value = errors.get(phase, {}).get(what, float('nan'))
+    return f'{value:.4f}'
+
+
 def format_table(result):
     offline, online, cal = result['offline'], result['online'], result['calibration']
-    lines = [f'Force RMS error against sim/true_wrench: pushes of 0-5 N at random poses, '
-             f'{result["ticks"]} ticks (calibration: {cal.samples} samples; model chosen by '
-             f'the fit: {cal.model})', '',
-             f'| {"model":45} | offline [N] | estimator node over DDS [N] |',
-             f'| {"-" * 45} | ----------- | --------------------------- |']
-    for name in (NOMINAL,) + MODELS:
-        node = f'{online[name]:.4f}' if name in online else '-'
-        lines.append(f'| {ROW_NAMES[name]:45} | {offline[name]:11.4f} | {node:>27} |')
+    phases = result['phases']
+    moving = [p for p in phases if p.startswith(MOVING)]
+    head = ''.join(f' {phase_title(p) + " offline":>17} | {"DDS":>7} |' for p in phases)
+    rule = ''.join(f' {"-" * 17} | {"-" * 7} |' for _ in phases)
+    lines = [f'Force RMS error [N] against sim/true_wrench: pushes of 0-5 N, still and while '
+             f'every joint sways (0.3 Hz, peak joint speed in the header), {result["ticks"]} '
+             'ticks '
+             f'(calibration: {cal.samples} samples; model chosen by the fit: {cal.model})', '',
+             f'| {"model":45} | {"dynamics":8} |{head}',
+             f'| {"-" * 45} | {"-" * 8} |{rule}']
+    for model, dynamics in OFFLINE:
+        node = node_of(model, dynamics)
+        cells = ''.join(f' {cell(offline[(model, dynamics)], p):>17} | '
+                        f'{cell(online[node], p) if node else "-":>7} |' for p in phases)
+        lines.append(f'| {ROW_NAMES[model]:45} | {dynamics:8} |{cells}')
+    head = ''.join(f' {phase_title(p) + " offline":>17} | {"DDS":>7} |' for p in moving)
+    rule = ''.join(f' {"-" * 17} | {"-" * 7} |' for _ in moving)
+    lines += ['', 'Phantom force [N] while moving with no contact at all (RMS of the estimate, '
+              'compliance model):', '', f'| {"dynamics":8} |{head}', f'| {"-" * 8} |{rule}']
+    for dynamics in ('static', 'full'):
+        node = node_of('compliance', dynamics)
+        cells = ''.join(f' {cell(offline[("compliance", dynamics)], p, "phantom"):>17} | '
+                        f'{cell(online[node], p, "phantom") if node else "-":>7} |'
+                        for p in moving)
+        lines.append(f'| {dynamics:8} |{cells}')
     lines += ['', f'offline = the core estimator in this process on the recorded joint states '
-              f'and gauges; the same ticks for both columns (of {result["heard"]} heard).']
-    for model in MODELS:
-        s = result['rates'][model]
-        lines.append(f'estimator_{model}: {s["rate"]:.1f} ee_wrench/s for {s["gauge_rate"]:.1f} '
+              "and gauges (velocities as recorded, accelerations by the nodes' filter); the "
+              f'same ticks for every column (of {result["heard"]} heard).']
+    for name in NODES:
+        s = result['rates'][name]
+        lines.append(f'estimator_{name}: {s["rate"]:.1f} ee_wrench/s for {s["gauge_rate"]:.1f} '
                      f'gauge msgs/s; latency gauge stamp -> ee_wrench here p50 '
                      f'{s["latency_p50"]:.2f} ms, p99 {s["latency_p99"]:.2f} ms')
     return '\n'.join(lines)
@@ -372,7 +452,10 @@ def parse_args(argv):
                         help='calibration poses per load: the plan has three times as many '
                         '(default %(default)s)')
     parser.add_argument('--validation-poses', type=int, default=VALIDATION_POSES,
-                        help='validation pushes (default %(default)s)')
+                        help='validation pushes on the still arm (default %(default)s)')
+    parser.add_argument('--moving-poses', type=int, default=MOVING_POSES,
+                        help='validation pushes while the arm sways, per speed (default '
+                        '%(default)s)')
     parser.add_argument('--seed', type=int, default=0, help='sim random seed')
     parser.add_argument('--time-limit', type=float, default=TIME_LIMIT,
                         help='give up after this many seconds (default %(default)s)')
@@ -397,7 +480,7 @@ def main(argv=None):
     print(f'demo: ROS_DOMAIN_ID {domain} (discovery on this host only), files in {out}',
           flush=True)
     demo = Demo(out, args.poses_per_load, args.validation_poses, args.seed, args.time_limit,
-                lambda text: print(text, flush=True))
+                lambda text: print(text, flush=True), args.moving_poses)
     try:
         result = demo.run()
     except (DemoError, Timeout) as e:
