@@ -291,8 +291,8 @@ class Kinematics:
         """
         arm = self.ee_rotation @ np.asarray(com_ee, dtype=float)
         w = self.ee_angular_velocity
-        accel = (self.ee_acceleration + np.cross(self.ee_angular_acceleration, arm)
-                 + np.cross(w, np.cross(w, arm)))
+        accel = (self.ee_acceleration + cross_rows(self.ee_angular_acceleration, arm)
+                 + cross_rows(w, cross_rows(w, arm)))
         force = mass * (np.asarray(gravity, dtype=float) - accel)
         return np.concatenate([force, cross_rows(arm, force)])
 
@@ -421,8 +421,8 @@ class LoadModel:
         # a_gf carries -g as a base acceleration: take it out of the linear part.
         linear = spatial.linear + joint_rotation.T @ self.robot.gravity
         arm = self._ee_local[:3, 3]
-        accel = (linear + np.cross(w, v_origin) + np.cross(alpha, arm)
-                 + np.cross(w, np.cross(w, arm)))
+        accel = (linear + cross_rows(w, v_origin) + cross_rows(alpha, arm)
+                 + cross_rows(w, cross_rows(w, arm)))
         return joint_rotation @ w, joint_rotation @ alpha, joint_rotation @ accel
 
     def theoretical_loads(self, q, mass, com_ee):
