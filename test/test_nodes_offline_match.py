@@ -26,7 +26,11 @@ def test_each_published_wrench_is_the_offline_estimate_of_its_inputs(tmp_path):
     with Session('probe_offline') as session, NodeProcess('nodes.estimator', str(
             tmp_path / 'estimator.log'), {'calibration_file': arm.calibration,
                                           'urdf_file': str(ARM_URDF),
-                                          'gauge_type': 'joint_state'}) as node:
+                                          'gauge_type': 'joint_state',
+                                          # Each sample jumps to a new pose: read as motion
+                                          # it would be differentiated; the moving case is
+                                          # test_nodes_dynamics.py's.
+                                          'dynamics': 'static'}) as node:
         node.wait_for_log('wrench ON the tool', STARTUP)
         feed = Feed(session, arm, 'joint_state')
         for k in range(SAMPLES):

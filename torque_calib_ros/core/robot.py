@@ -345,8 +345,8 @@ class Kinematics:
         """
         arm = self.ee_rotation @ np.asarray(com_ee, dtype=float)
         w = self.ee_angular_velocity
-        accel = (self.ee_acceleration + np.cross(self.ee_angular_acceleration, arm)
-                 + np.cross(w, np.cross(w, arm)))
+        accel = (self.ee_acceleration + cross_rows(self.ee_angular_acceleration, arm)
+                 + cross_rows(w, cross_rows(w, arm)))
         force = mass * (np.asarray(gravity, dtype=float) - accel)
         return np.concatenate([force, cross_rows(arm, force)])
 
