@@ -24,7 +24,7 @@ from torque_calib_ros.tools.orchestrate import NodeProcess, Session
 pytestmark = pytest.mark.ros
 
 STARTUP = 30.0
-WAIT = 30.0
+WAIT = 60.0
 SEED = 4
 NS = 1_000_000_000
 

@@ -32,11 +32,17 @@ def play(steps, t):
     return player.state(t)
 
 
+def starts(steps):
+    """Start time of each step, played from 0."""
+    return np.concatenate([[0.0], np.cumsum([s.duration for s in steps])])
+
+
 def test_velocities_and_accelerations_are_the_derivatives_of_the_positions(robot):
     """Central differences of the played positions: the truth model gets q, q-dot, q-ddot."""
     steps = validation_steps(robot, np.random.default_rng(1), 1, 5.0, 0.4, 2.0, 1, [1.0])
+    t0 = starts(steps)
     dt = 1e-4
-    for t in (0.2, 0.3, 2.7 + 0.7 + 0.7, 2.7 + 0.7 + 2.9, 2 * 2.7 + 0.7 + 1.3):
+    for t in (0.2 * t0[1], 0.7 * t0[1], t0[6] + 0.5, t0[6] + 2.9, t0[10] + 1.3):
         q = [play(steps, t + d).positions for d in (-dt, 0.0, dt)]
         state = play(steps, t)
         assert state.velocities == pytest.approx((q[2] - q[0]) / (2 * dt), rel=1e-5,
@@ -52,10 +58,12 @@ def test_moving_pushes_sway_every_joint_at_the_peak_speed_from_rest_to_rest(robo
     assert not sways[0].peak_wrench.any() and not sways[3].peak_wrench.any()   # no contact
     assert all(np.linalg.norm(s.peak_wrench[:3]) == pytest.approx(5.0)
                for s in sways if s.peak_wrench.any())
-    start = 2 * 2.7 + 0.7      # two still pushes, then the move and settle before the sway
+    t0 = starts(steps)
+    start = t0[8]              # two still pushes, then the move and settle before the sway
     period = 1.0 / 0.3
     player = RoutinePlayer(steps, np.zeros(6), t0=0.0)
-    assert [player.state(t).phase for t in (0.2, 0.5, 1.0)] == ['move', 'settle', 'still']
+    assert [player.state(t).phase for t in (0.5 * t0[1], t0[1] + 0.1, t0[2] + 0.1)] == [
+        'move', 'settle', 'still']
     for t in np.arange(1.0, start, 0.002):
         player.state(t)
     before = player.state(start - 1e-6)
@@ -126,9 +134,21 @@ def test_validation_pushes_ramp_to_max_force_along_x_y_z_first(robot):
     assert np.allclose(pushes[0][:3], [5, 0, 0]) and np.allclose(pushes[2][:3], [0, 0, 5])
     assert all(np.linalg.norm(p[:3]) == pytest.approx(5.0) for p in pushes)
     player = RoutinePlayer(steps, np.zeros(6), t0=0.0)
-    assert not player.state(0.5).wrench.any()                # settling after the move
-    assert player.state(0.7 + 1.0).wrench[:3] == pytest.approx([5, 0, 0])   # peak mid-hold
-    assert player.state(0.7 + 0.5).wrench[0] == pytest.approx(2.5)
+    t0 = starts(steps)
+    assert not player.state(t0[1] + 0.1).wrench.any()        # settling after the move
+    assert player.state(t0[2] + 1.0).wrench[:3] == pytest.approx([5, 0, 0])   # peak mid-hold
+    assert player.state(t0[2] + 0.5).wrench[0] == pytest.approx(2.5)
+
+
+def test_validation_moves_keep_within_the_joint_velocity_limits(robot):
+    steps = validation_steps(robot, np.random.default_rng(0), 4, 5.0, 0.4, 2.0, 1, [1.0],
+                             start=np.full(6, 0.5))
+    at = np.full(6, 0.5)
+    for move in (s for s in steps if isinstance(s, Move)):
+        speed = 1.875 * np.abs(move.target - at).max() / move.duration
+        assert speed <= robot.model.velocityLimit.max() + 1e-9 and move.duration >= 0.4
+        at = move.target
+    assert max(s.duration for s in steps if isinstance(s, Move)) > 1.0   # slowed down
 
 
 def test_mount_gravity():

@@ -92,7 +92,9 @@ def parameters():
                       'centres of mass of the weight in the ee frame, x y z per point '
                       '[m]; two points off the line through the last wrist link make '
                       'the last wrist sensor identifiable.'),
-        ParameterSpec('move_time', 0.6, 'duration of each move between poses [s].',
+        ParameterSpec('move_time', 0.6, 'duration of each move between poses [s]; the '
+                      "validation's moves take longer where the URDF's joint velocity "
+                      'limits say so.',
                       limits=(0.01, 60.0)),
         ParameterSpec('dwell_time', 1.0, 'time still at each calibration pose [s]; '
                       "must exceed the calibrate node's still_time.",
@@ -198,7 +200,7 @@ class SimNode(Node):
         elif name == 'validation':
             steps = validation_steps(self.robot, rng, p['validation_poses'], p['max_force'],
                                      p['move_time'], p['ramp_time'], p['moving_poses'],
-                                     self.moving_speeds)
+                                     self.moving_speeds, start=self.positions)
         else:
             steps = []
         # The calibration routine hangs its own weights; validation pushes an unloaded tool.

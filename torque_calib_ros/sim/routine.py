@@ -28,6 +28,8 @@ SWAY_PERIODS = 1
 # tens of ms. The validation lets this long pass before each push (and before the moving
 # phase of a sway begins), so its pushes measure the estimator, not that start-up.
 SETTLE_TIME = 0.3   # s
+# Peak over mean speed of the minimum-jerk profile (30/16).
+MIN_JERK_PEAK = 1.875
 # Validation pushes along the tool's x, y and z axes first (as in the paper's Fig. 9), then
 # in random directions.
 AXIS_PUSHES = np.eye(3)
@@ -203,25 +205,42 @@ def push_direction(k, rng):
 
 
 def validation_steps(robot, rng, poses, max_force, move_time, ramp_time, moving_poses=0,
-                     speeds=(), frequency=SWAY_FREQUENCY):
+                     speeds=(), frequency=SWAY_FREQUENCY, start=None):
     """
     Known pushes on the tool at random poses: each raised to max_force, then released.
 
     First `poses` pushes on the still arm; then, for each peak joint speed in `speeds`, one
-    sway with no contact and `moving_poses` sways with a push. Each move to a pose is
-    followed by SETTLE_TIME still. Played without the calibration weight (see
-    RoutinePlayer's load arguments).
+    sway with no contact and `moving_poses` sways with a push. The moves from `start` (zero
+    when None) to each pose keep within the URDF's joint velocity limits (and last at least
+    move_time), each followed by SETTLE_TIME still: a faster move would load the gauges with
+    inertial loads no arm sees, and the fault monitor's live noise with them. Played without
+    the calibration weight (see RoutinePlayer's load arguments).
     """
     steps = []
     settle = Hold(SETTLE_TIME, phase=SETTLE)
+    at = np.zeros(len(robot.joint_names)) if start is None else np.asarray(start, dtype=float)
     for k, q in enumerate(random_positions(robot, poses, rng)):
-        steps += [Move(q, move_time), settle,
+        steps += [limited_move(robot, at, q, move_time), settle,
                   Hold(ramp_time, push(max_force, push_direction(k, rng)))]
+        at = q
     for speed in speeds:
         for k, q in enumerate(random_positions(robot, moving_poses + 1, rng)):
             peak = push(max_force, push_direction(k - 1, rng)) if k else np.zeros(6)
-            steps += [Move(q, move_time), settle, *sway(robot, q, speed, frequency, rng, peak)]
+            steps += [limited_move(robot, at, q, move_time), settle,
+                      *sway(robot, q, speed, frequency, rng, peak)]
+            at = q
     return steps
+
+
+def limited_move(robot, start, target, move_time):
+    """Move from start to target in move_time, or slower where a joint's speed limit says."""
+    model = robot.model
+    duration = move_time
+    for k, (a, b) in enumerate(zip(start, target)):
+        limit = model.velocityLimit[model.joints[k + 1].idx_v]
+        if np.isfinite(limit) and limit > 0:
+            duration = max(duration, MIN_JERK_PEAK * abs(b - a) / limit)
+    return Move(np.asarray(target, dtype=float), duration)
 
 
 def push(force, direction):
