@@ -48,7 +48,7 @@
     # bandwidth of the filters that differentiate joint states [Hz]: each stage (acceleration from
     # velocities; velocity from positions when the joint states carry none) delays by 0.32 /
     # bandwidth s. (range 0.01..1000.0, read only)
-    differentiation_bandwidth: 20.0
+    differentiation_bandwidth: 40.0
     # mass of the payload on the tool (gripper, part) [kg]: its weight is taken out of ee_wrench,
     # which is then the contact wrench only. (range 0.0..1000.0, changeable at run time)
     payload_mass: 0.0

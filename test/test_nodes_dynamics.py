@@ -6,9 +6,9 @@ dynamics:=static the links' inertial loads read as contact (the phantom force). 
 the driver's velocities in JointState and with positions only (velocities differentiated
 over the stamps). The error while moving is mostly the acceleration filter's delay: one
 stage with velocities, two without; positions only run at twice the default bandwidth,
-which gives the same delay (the sim's positions carry no encoder noise). At the default
-20 Hz, positions only, the error at 1 rad/s was 2.3x to 4x the still error, depending on
-the poses. The calibration is the sim's truth, so what is measured is the dynamics;
+which gives the same delay (the sim's positions carry no encoder noise). At 20 Hz,
+positions only, the error at 1 rad/s was 2.3x to 4x the still error, depending on the
+poses. The calibration is the sim's truth, so what is measured is the dynamics;
 the fault monitor only reports (exclude_faulty:=false): with static dynamics it would
 rightly find the sensors inconsistent while the arm moves and withhold the estimate.
 """
@@ -20,7 +20,7 @@ import pytest
 from std_msgs.msg import String
 
 from torque_calib_ros.core.calibration_file import write_calibration
-from torque_calib_ros.core.joint_motion import DEFAULT_BANDWIDTH
+from torque_calib_ros.core.joint_motion import CAUSAL_BANDWIDTH
 from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.nodes.sim import parse_phase, PHASE_QOS, PHASE_TOPIC, TRUE_WRENCH_TOPIC
@@ -120,8 +120,8 @@ def run(tmp_path, velocities, bandwidth):
     return heard
 
 
-@pytest.fixture(scope='module', params=[(True, DEFAULT_BANDWIDTH),
-                                        (False, 2 * DEFAULT_BANDWIDTH)],
+@pytest.fixture(scope='module', params=[(True, CAUSAL_BANDWIDTH),
+                                        (False, 2 * CAUSAL_BANDWIDTH)],
                 ids=['velocities', 'positions_only'])
 def moving(request, tmp_path_factory):
     velocities, bandwidth = request.param
@@ -137,7 +137,7 @@ def test_diagnostics_report_dynamics_and_the_velocity_source(moving):
         assert values['velocity_source'] == ('measured' if velocities else 'differentiated')
         assert float(values['differentiation_bandwidth_hz']) == bandwidth
         assert float(values['acceleration_delay_ms']) == pytest.approx(
-            1e3 / (np.pi * DEFAULT_BANDWIDTH), abs=0.1)   # the same in both runs
+            1e3 / (np.pi * CAUSAL_BANDWIDTH), abs=0.1)   # the same in both runs
 
 
 def test_moving_error_with_full_dynamics_within_3x_the_still_error(moving):

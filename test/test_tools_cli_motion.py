@@ -66,11 +66,11 @@ def test_full_dynamics_from_columns_or_positions_beats_static(data, capsys):
     assert '20 Hz, 2 filter stages forward and backward, no delay' in line
     line, _ = estimate(data, capsys, 'positions.csv', '--causal')
     causal = settled_force_rms(data, 'positions.csv')
-    assert '20 Hz, 2 causal filter stages as the node, acceleration delay 32 ms' in line
+    assert '40 Hz, 2 causal filter stages as the node, acceleration delay 16 ms' in line
     line, static = estimate(data, capsys, 'moving.csv', '--dynamics', 'static')
     assert line.startswith('dynamics: static')
     # At 1 rad/s: the columns as good as a still arm; positions looked at both ways about
-    # as good; the node's causal filters pay their 32 ms; static reads the motion as contact.
+    # as good; the node's causal filters pay their 16 ms; static reads the motion as contact.
     assert columns < 0.1 and zero_phase < 0.1 and causal < 0.4 and static > 3.0
 
 

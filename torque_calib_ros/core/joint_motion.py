@@ -20,7 +20,12 @@ import numpy as np
 
 from torque_calib_ros.core.errors import InputError
 
+# Offline (zero-phase) there is no delay to trade: the bandwidth only sets what noise gets
+# through, and 20 Hz keeps a 17-bit encoder's steps out (docs/dynamics.md).
 DEFAULT_BANDWIDTH = 20.0   # Hz
+# Live (causal) each stage delays by 0.32 / bandwidth: 40 Hz (8 ms) keeps a 1 rad/s motion
+# within 3x the still error with the driver's velocities.
+CAUSAL_BANDWIDTH = 40.0   # Hz
 # A gap longer than this is a restart, not a step: the filters start again.
 MAX_GAP = 0.5   # s
 
@@ -87,7 +92,7 @@ class JointMotion:
     slope of the first two positions, the acceleration from zero.
     """
 
-    def __init__(self, bandwidth=DEFAULT_BANDWIDTH):
+    def __init__(self, bandwidth=CAUSAL_BANDWIDTH):
         self.bandwidth = check_bandwidth(bandwidth)
         self._velocity = DerivativeFilter(bandwidth, start_on_slope=True)
         self._acceleration = DerivativeFilter(bandwidth)
@@ -124,15 +129,17 @@ class JointMotion:
         return self.velocities, self.accelerations
 
 
-def joint_motion(stamps, positions, velocities=None, bandwidth=DEFAULT_BANDWIDTH,
-                 zero_phase=False):
+def joint_motion(stamps, positions, velocities=None, bandwidth=None, zero_phase=False):
     """
     Return (velocities, accelerations), each (N, n), of a recorded time series.
 
     Causal: the estimator node's filters, row by row in stamp order, so offline and online
     agree. zero_phase: each forward stage is followed by the same filter's low-pass run
     backward in time, which cancels its delay: a recording can look ahead, a live arm not.
+    bandwidth None: DEFAULT_BANDWIDTH zero-phase, CAUSAL_BANDWIDTH causal.
     """
+    if bandwidth is None:
+        bandwidth = DEFAULT_BANDWIDTH if zero_phase else CAUSAL_BANDWIDTH
     stamps = np.asarray(stamps, dtype=float)
     positions = np.asarray(positions, dtype=float)
     motion = JointMotion(bandwidth)

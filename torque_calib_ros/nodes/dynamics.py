@@ -7,7 +7,7 @@ derivative (core.joint_motion), run on every joint state as it arrives.
 """
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation import DYNAMICS
-from torque_calib_ros.core.joint_motion import DEFAULT_BANDWIDTH, JointMotion
+from torque_calib_ros.core.joint_motion import CAUSAL_BANDWIDTH, JointMotion
 from torque_calib_ros.nodes.diagnostics import SECONDS_TO_MS
 from torque_calib_ros.nodes.pairing import JointSample
 from torque_calib_ros.nodes.parameters import ParameterSpec
@@ -25,7 +25,7 @@ DYNAMICS_PARAMETERS = (
                   'so a moving arm reads no phantom contact; static: their weight only '
                   '(exact while still). Without link inertias in the URDF it is static.',
                   constraints='One of: ' + ', '.join(DYNAMICS) + '.'),
-    ParameterSpec('differentiation_bandwidth', DEFAULT_BANDWIDTH, 'bandwidth of the '
+    ParameterSpec('differentiation_bandwidth', CAUSAL_BANDWIDTH, 'bandwidth of the '
                   'filters that differentiate joint states [Hz]: each stage (acceleration '
                   'from velocities; velocity from positions when the joint states carry '
                   'none) delays by 0.32 / bandwidth s.', limits=(0.01, MAX_BANDWIDTH)),

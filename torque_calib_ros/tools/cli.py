@@ -22,7 +22,8 @@ from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation import (DEFAULT_MAX_CONDITION, FRAMES, MODELS, NOMINAL,
                                               WrenchEstimator)
 from torque_calib_ros.core.fit import fit_calibration
-from torque_calib_ros.core.joint_motion import check_bandwidth, DEFAULT_BANDWIDTH
+from torque_calib_ros.core.joint_motion import (CAUSAL_BANDWIDTH, check_bandwidth,
+                                                DEFAULT_BANDWIDTH)
 from torque_calib_ros.core.link_inertia import DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR, MODES
 from torque_calib_ros.core.robot import Robot, STANDARD_GRAVITY
 from torque_calib_ros.core.samples import format_table, read_samples, Samples, write_samples
@@ -116,7 +117,8 @@ def run_estimate(args, out):
                            loads=False, extra=TRUTH_COLUMNS)
     check_limits(args.samples, samples, robot)
     velocities, accelerations, source = joint_motion_of(
-        samples, args.dynamics, args.differentiation_bandwidth, estimator.loads.has_inertia,
+        samples, args.dynamics, args.differentiation_bandwidth or (
+            CAUSAL_BANDWIDTH if args.causal else DEFAULT_BANDWIDTH), estimator.loads.has_inertia,
         zero_phase=not args.causal)
     out.write(source + '\n')
     est = estimator.estimate_many(samples.positions, samples.readings,
@@ -266,9 +268,10 @@ def _parser():
                      help="full: the links' inertial loads too, from the v:/a: columns or, "
                      'without them, differentiated from positions over the stamps; static: '
                      'their weight only')
-    est.add_argument('--differentiation-bandwidth', type=bandwidth, default=DEFAULT_BANDWIDTH,
+    est.add_argument('--differentiation-bandwidth', type=bandwidth, default=None,
                      metavar='HZ', help='bandwidth of the joint-motion filters (default '
-                     '%(default)s, as the estimator node)')
+                     f'{DEFAULT_BANDWIDTH:g}, or {CAUSAL_BANDWIDTH:g} with --causal as the '
+                     'estimator node)')
     est.add_argument('--causal', action='store_true',
                      help='differentiate as the estimator node does, looking back only (with '
                      'its delay); by default a recording is filtered forward and backward, '

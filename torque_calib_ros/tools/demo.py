@@ -39,7 +39,7 @@ from std_srvs.srv import Trigger
 
 from torque_calib_ros.core.calibration_file import read_calibration
 from torque_calib_ros.core.estimation import MODELS, NOMINAL, WrenchEstimator
-from torque_calib_ros.core.joint_motion import DEFAULT_BANDWIDTH, joint_motion
+from torque_calib_ros.core.joint_motion import CAUSAL_BANDWIDTH, joint_motion
 from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.pose_planning import plan_poses
 from torque_calib_ros.core.poses_file import write_poses
@@ -182,7 +182,7 @@ def recorded_motion(recorder):
     velocities = [recorder.velocities[t] for t in stamps]
     v, a = joint_motion(np.array(stamps) / NS, [recorder.positions[t] for t in stamps],
                         None if any(x is None for x in velocities) else velocities,
-                        DEFAULT_BANDWIDTH)
+                        CAUSAL_BANDWIDTH)
     return {t: (v[k], a[k]) for k, t in enumerate(stamps)}
 
 
