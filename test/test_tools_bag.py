@@ -68,7 +68,7 @@ class Session:
         for k, pose in enumerate(plan.poses):
             mass, com, target = pose.load_kg, pose.load_com, pose.positions
             for tick in range(int(MOVE * RATE)):
-                p, v = min_jerk(tick / (MOVE * RATE))
+                p, v, _ = min_jerk(tick / (MOVE * RATE))
                 self._tick(t, q + p * (target - q), v * (target - q) / MOVE, mass, com, 0.0, rng)
                 t += 1 / RATE
             q = target

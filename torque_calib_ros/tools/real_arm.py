@@ -164,8 +164,10 @@ def measure(folder, seed=0, log=print):
                        seed)
     calibration = os.path.join(folder, 'calibration.yaml')
     write_calibration(calibration, arm.fit())
+    # ArmFeed's gauges carry the links' weight only (its moves between poses are faster than
+    # any arm's): the estimator models the same, so its moving ticks stay consistent.
     parameters = {'calibration_file': calibration, 'urdf_file': bundled_file('urdf', 'arm6.urdf'),
-                  'gauge_type': 'joint_state'}
+                  'gauge_type': 'joint_state', 'dynamics': 'static'}
     figures = Figures()
     heard = os.path.join(folder, 'listener.json')
     with NodeProcess('nodes.estimator', os.path.join(folder, 'estimator.log'),
