@@ -10,8 +10,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.kinematics_many import BatchLoadModel, BLOCK, rotate_rows
-from torque_calib_ros.core.robot import cross_rows
+from torque_calib_ros.core.kinematics_many import BatchLoadModel, BLOCK
+from torque_calib_ros.core.robot import cross_rows, rotate_rows
 
 
 @dataclass

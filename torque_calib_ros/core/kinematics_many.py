@@ -16,21 +16,11 @@ import numpy as np
 import pinocchio as pin
 
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.robot import cross_rows
+from torque_calib_ros.core.robot import cross_rows, rotate_rows, skew_stack
 
 # Samples a block where a caller walks a whole file: keeps the temporaries in cache and the
 # memory flat in the length of the file.
 BLOCK = 2048
-
-
-def rotate_rows(rotation, vectors):
-    """(..., 3, 3) times (..., 3), written out: numpy's matmul is slow on 3 x 3 stacks."""
-    return (rotation[..., 0] * vectors[..., 0, None] + rotation[..., 1] * vectors[..., 1, None]
-            + rotation[..., 2] * vectors[..., 2, None])
-
-
-def _skew(v):
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 def _transpose(r):
@@ -65,8 +55,8 @@ class JointChain:
                                  'and prismatic joints are supported')
         # Rodrigues' formula premultiplied by the placement: R0 exp(q [w]) =
         # R0 + sin q (R0 [w]) + (1 - cos q) (R0 [w]^2).
-        self.rodrigues = [(r @ _skew(w), r @ _skew(w) @ _skew(w))
-                          for r, w in zip(self.rotation, self.angular)]
+        skews = skew_stack(np.reshape(self.angular, (-1, 3)))
+        self.rodrigues = [(r @ k, r @ k @ k) for r, k in zip(self.rotation, skews)]
         inertias = [model.inertias[j] for j in range(model.njoints)]
         self.mass = [float(i.mass) for i in inertias]
         self.com = [np.array(i.lever) for i in inertias]

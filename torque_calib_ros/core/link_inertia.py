@@ -21,8 +21,8 @@ import pinocchio as pin
 
 from torque_calib_ros.core.bilinear import solve_bilinear, weighted_sensor_fit
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.kinematics_many import BatchLoadModel, BLOCK, rotate_rows
-from torque_calib_ros.core.robot import cross_rows
+from torque_calib_ros.core.kinematics_many import BatchLoadModel, BLOCK
+from torque_calib_ros.core.robot import cross_rows, rotate_rows
 
 MODES = ('identify', 'urdf')
 DEFAULT_MASS_PRIOR = 0.20   # one sigma, relative to the URDF mass

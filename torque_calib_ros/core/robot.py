@@ -35,8 +35,9 @@ def cross_rows(a, b):
 
 
 def rotate_rows(rotation, vectors):
-    """(n, 3, 3) @ (n, 3) row by row."""
-    return (rotation @ vectors[..., None])[..., 0]
+    """(..., 3, 3) times (..., 3), written out: numpy's matmul is slow on 3 x 3 stacks."""
+    return (rotation[..., 0] * vectors[..., 0, None] + rotation[..., 1] * vectors[..., 1, None]
+            + rotation[..., 2] * vectors[..., 2, None])
 
 
 def skew_stack(v):
