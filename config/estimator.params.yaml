@@ -97,3 +97,7 @@
     # readings beyond the range seen in calibration by this fraction of its span are saturated
     # or absurd. (range 0.0..1000000.0, read only)
     range_margin: 1.0
+    # moving arm: the error of the links' inertial and Coriolis loads, as a fraction of them,
+    # that the residual and jump checks allow (with the lag of the differentiated joint
+    # accelerations); raise it when the URDF's inertias are rough. (range 0.0..10.0, read only)
+    fault_dynamics_error: 0.03

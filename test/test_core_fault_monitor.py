@@ -11,6 +11,7 @@ from torque_calib_ros.core.estimation import WrenchEstimator
 from torque_calib_ros.core.fault_monitor import (chi2_threshold, FaultMonitor,
                                                  MonitorSettings)
 from torque_calib_ros.core.fit import fit_calibration
+from torque_calib_ros.core.joint_motion import JointMotion
 from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.sim import routine, truth
@@ -197,3 +198,67 @@ def test_the_paper_model_that_misfits_has_no_residual_test(setup):
     monitor = FaultMonitor(WrenchEstimator(robot, cal, model='actual_frame'), cal)
     assert 'does not fit' in monitor.residual_test_off and 's6' in monitor.residual_test_off
     assert FaultMonitor(WrenchEstimator(robot, cal), cal).residual_test_off is None
+
+
+@pytest.fixture(scope='module')
+def moving(setup):
+    """Give the demo's validation moves and sways (played with the node's causal filter)."""
+    robot, arm, cal, _ = setup
+    steps = routine.validation_steps(robot, np.random.default_rng(2), 2, 5.0, 0.6, 2.0, 1,
+                                     (1.0,))
+    return steps, sum(getattr(s, 'duration', 0.0) for s in steps)
+
+
+def play_moving(setup, steps, seconds, fault=None, dynamics_error=None, motion_delay=None):
+    """Run the monitor on full dynamics, v and a as the node has them: -> (suspects, est)."""
+    robot, arm, cal, _ = setup
+    est = WrenchEstimator(robot, cal, dynamics='full')
+    motion = JointMotion()
+    settings = MonitorSettings(motion_delay=motion.delay if motion_delay is None
+                               else motion_delay)
+    if dynamics_error is not None:
+        settings.dynamics_error = dynamics_error
+    monitor = FaultMonitor(est, cal, settings)
+    player = routine.RoutinePlayer(steps, np.zeros(6), 0.0)
+    rng = np.random.default_rng(3)
+    suspects = []
+    for k in range(int(seconds * RATE)):
+        t = k / RATE
+        state = player.state(t)
+        z = arm.readings(state.positions, wrench_ee=state.wrench, rng=rng,
+                         velocities=state.velocities, accelerations=state.accelerations)
+        if fault is not None:
+            z = fault.apply(t, z)
+        v, a = motion.update(t, state.positions, state.velocities)
+        system = est.linear_system(state.positions, z, velocities=v, accelerations=a)
+        result = monitor.update(t, z, system)
+        suspects.append((t, set(result.suspects), result.publish))
+    return suspects, est
+
+
+def test_a_moving_arm_is_not_taken_for_a_fault(setup, moving):
+    # Moves within the URDF's speed limits and sways at 1 rad/s: inertial loads up to a
+    # thousand gauge sigmas, accelerations from the causal filter 8 ms late.
+    steps, seconds = moving
+    suspects, _ = play_moving(setup, steps, seconds)
+    assert all(publish and not names for _, names, publish in suspects)
+    # Without the allowance for the dynamic model's error, the same run raises alarms: the
+    # check above is not empty.
+    suspects, _ = play_moving(setup, steps, seconds, dynamics_error=0.0, motion_delay=0.0)
+    assert sum(1 for _, names, _ in suspects if names) > 0.05 * len(suspects)
+
+
+# s1 carries the largest inertial loads: while it sways, a bias must stand out of
+# dynamics_error times them (60 sigma does not there; it does on s7 and s4).
+@pytest.mark.parametrize('kind,sensor,size', [('bias', 7, 60.0), ('bias', 1, 150.0),
+                                              ('stuck', 1, 0.0)])
+def test_a_fault_is_named_while_the_arm_moves(setup, moving, kind, sensor, size):
+    steps, seconds = moving
+    _, arm, _, _ = setup
+    start = seconds - 4.0   # in the last sway, pushed
+    suspects, est = play_moving(setup, steps, seconds,
+                                GaugeFault(kind, sensor, start, size * arm.noise[sensor]))
+    name = est.sensor_names[sensor]
+    named = next(t for t, names, _ in suspects if name in names) - start
+    assert 0.0 <= named < 1.0
+    assert all(names <= {name} for _, names, _ in suspects)

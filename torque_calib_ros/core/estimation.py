@@ -14,6 +14,7 @@ from torque_calib_ros.core.actual_frame import sensing_row
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation_many import estimate_many
 from torque_calib_ros.core.robot import cross_rows, LoadModel, skew_stack
+from torque_calib_ros.core.small_linalg import eigenvalues, inverse
 
 MODELS = ('actual_frame', 'compliance')
 # Baseline without the paper: each gauge taken as Ctz times the torque about its nominal axis.
@@ -34,6 +35,9 @@ class LinearSystem:
     a: np.ndarray            # (m, n), n = 3 with force_only
     y: np.ndarray            # (m,)
     sigma: np.ndarray        # (m,) noise of each row
+    # (m,) the links' inertial and Coriolis part of y (what the joint motion adds to the
+    # link loads), None while still: its model error is not in sigma (the fault monitor's).
+    dynamic: np.ndarray = None
 
 
 @dataclass
@@ -60,39 +64,36 @@ class WeightedSolve:
     Also the geometric condition of a: with unit rows and unit-consistent columns, rows
     normalised so a quiet sensor does not look like a singularity, force columns over a
     characteristic length (column_scale) so N and N m weigh alike; this is what a singular
-    pose raises. Above max_condition the normal equations are Tikhonov-damped. Both Gram
-    matrices (geometric, weighted) come from one product and go to one symmetric
-    eigendecomposition: on a 6x6 system the call overhead is the cost, and it gives the
-    condition, the inverse, the damped inverse and the covariance at once.
+    pose raises. Above max_condition the normal equations are Tikhonov-damped. On a 6 x 6
+    system the call overhead is the cost: the condition is one eigenvalue call, the
+    undamped solve one inverse (small_linalg), each product a BLAS dot.
     """
 
     def __init__(self, column_scale, max_condition=DEFAULT_MAX_CONDITION):
         column_scale = np.asarray(column_scale, dtype=float)
         self.max_condition = max_condition
         self.scale_squared = column_scale * column_scale
-        self._gram_scale = np.stack([np.outer(column_scale, column_scale),
-                                     np.ones((len(column_scale),) * 2)])
+        self._gram_scale = np.outer(column_scale, column_scale)
 
     def __call__(self, a, y, sigma):
         """-> (x, covariance, geometric condition, damped)."""
-        weights = np.empty((2, len(y)))
+        at = a.T
+        weighted = at * (1.0 / (sigma * sigma))
         # A zero row (a sensor that sees nothing here) stays zero instead of dividing by 0.
-        np.divide(1.0, (a * a) @ self.scale_squared + _TINY, out=weights[0])
-        np.divide(1.0, sigma * sigma, out=weights[1])
-        gram = (a.T * weights[:, None, :]) @ a
-        gram *= self._gram_scale
-        eig, vec = np.linalg.eigh(gram)
-        low, high = eig[0, 0], eig[0, -1]
+        geometric = (at * (1.0 / ((a * a).dot(self.scale_squared) + _TINY))).dot(a)
+        geometric *= self._gram_scale
+        eig = eigenvalues(geometric)
+        low, high = float(eig[0]), float(eig[-1])
         condition = math.sqrt(high / low) if low > 0 else math.inf
-        damped = condition > self.max_condition
-        normal, vec = eig[1], vec[1]
-        rhs = a.T @ (y * weights[1])
-        if damped:
+        gram = weighted.dot(a)
+        rhs = weighted.dot(y)
+        if condition > self.max_condition:
+            normal, vec = np.linalg.eigh(gram)
             gain = 1.0 / (normal + normal.sum() / len(normal) / self.max_condition)
-            cov = (vec * (normal * gain * gain)) @ vec.T
-            return vec @ (gain * (vec.T @ rhs)), cov, condition, damped
-        cov = (vec * (1.0 / normal)) @ vec.T
-        return cov @ rhs, cov, condition, damped
+            cov = (vec * (normal * gain * gain)).dot(vec.T)
+            return vec.dot(gain * vec.T.dot(rhs)), cov, condition, True
+        cov = inverse(gram)
+        return cov.dot(rhs), cov, condition, False
 
 
 class WrenchEstimator:
@@ -159,7 +160,7 @@ class WrenchEstimator:
         # Readings -> the usable ones; a slice (a view) when every sensor is usable.
         self.usable_index = (slice(None) if len(self.usable) == len(self.sensor_names)
                              else np.array(self.usable))
-        self._all_rows = np.ones(len(self.usable), dtype=bool)
+        self.all_rows = np.ones(len(self.usable), dtype=bool)
         self._to_ee = np.zeros((6, 6))   # blockdiag(R^T, R^T), filled per sample
         self._limits = robot.position_limits()
         # Gauge units whatever the model: what the fault monitor's per-gauge checks compare to.
@@ -176,8 +177,9 @@ class WrenchEstimator:
         """Build (A, y) of A F = y for one configuration; F at the ee in base axes."""
         # Row i is e_i X_i F (e_i: the sensor's row, C_i or the actual-frame row C_i / gamma)
         # and y_i the scaled gauge less e_i L_i of the links, both in one product each.
-        a = (kin.ee_jacobian @ self._w).T
-        y = (readings[self.usable_index] - self.bias) * self._scale + kin.joint_wrench @ self._w
+        a = kin.ee_jacobian.dot(self._w).T
+        y = (readings[self.usable_index] - self.bias) * self._scale + kin.joint_wrench.dot(
+            self._w)
         return a, y
 
     def check_motion(self, values, what):
@@ -188,7 +190,7 @@ class WrenchEstimator:
         if values.shape != (len(self.robot.joint_names),):
             raise InputError(f'expected {len(self.robot.joint_names)} joint {what}, '
                              f'got {values.size}')
-        if not np.isfinite(values).all():
+        if (values * 0.0).any():
             raise InputError(f'joint {what} contain NaN or inf')
         return values
 
@@ -207,7 +209,8 @@ class WrenchEstimator:
             if not np.isfinite(positions).all():
                 raise InputError('joint positions contain NaN or inf')
             self.robot.check_positions(positions)
-        if not np.isfinite(readings[self.usable_index]).all():
+        # x * 0 is NaN exactly for NaN and inf, and overflows for nothing.
+        if (readings[self.usable_index] * 0.0).any():
             raise InputError('gauge readings contain NaN or inf')
         return positions, readings
 
@@ -223,15 +226,17 @@ class WrenchEstimator:
         velocities = self.check_motion(velocities, 'velocities')
         accelerations = self.check_motion(accelerations, 'accelerations')
         q = self.robot.configuration(positions)
+        weighed = payload is not None and payload.mass
         if self.dynamics == 'full':
-            kin = self.loads.evaluate(q, velocities, accelerations)
+            kin = self.loads.evaluate(q, velocities, accelerations, ee_motion=weighed)
         else:
             kin = self.loads.evaluate(q)
         a, y = self.system(kin, readings)
-        if payload is not None and payload.mass:
+        if weighed:
             # What the payload's weight makes the gauges read is taken out before the solve.
             y = y - a @ kin.point_mass_wrench(payload.mass, payload.com, self.robot.gravity)
-        return LinearSystem(kin, a[:, :3] if self.force_only else a, y, self.sigma)
+        dynamic = None if kin.inertial_wrench is None else kin.inertial_wrench.dot(self._w)
+        return LinearSystem(kin, a[:, :3] if self.force_only else a, y, self.sigma, dynamic)
 
     def estimate(self, positions, readings, payload=None, active=None, velocities=None,
                  accelerations=None):
@@ -256,7 +261,7 @@ class WrenchEstimator:
         """Weighted solve of `system` on the active rows (all when None)."""
         kin = system.kin
         if active is None or active.all():
-            active = self._all_rows if active is None else active
+            active = self.all_rows if active is None else active
             a, y, sigma = system.a, system.y, system.sigma
         else:
             a, y, sigma = system.a[active], system.y[active], system.sigma[active]
@@ -270,7 +275,7 @@ class WrenchEstimator:
         if self.frame == 'ee':
             rot = self._to_ee
             rot[:3, :3] = rot[3:, 3:] = kin.ee_rotation.T
-            wrench, cov = rot @ wrench, rot @ cov @ rot.T
+            wrench, cov = rot.dot(wrench), rot.dot(cov).dot(rot.T)
         elif self.moment_about == 'frame':
             # Base axes about the base origin: m_0 = m_E + p_E x f.
             shift = np.eye(6)

@@ -16,9 +16,15 @@ Two kinds of evidence, combined per sample:
 
 A named sensor is excluded from the solve (when allowed and the rest keep it determined)
 and re-admitted after its prediction from the others has agreed for `hold_time`.
+
+While the arm moves, the links' inertial loads can reach a thousand gauge sigmas, and the
+model of them errs by a few percent (inertials) and by the lag of the filtered joint
+accelerations: the residual and jump checks allow for both (see _live_system), so motion
+is not taken for a fault; a fault is then seen once it stands out of that allowance.
 """
 import contextlib
 from dataclasses import dataclass, field
+import math
 from statistics import NormalDist
 from typing import Dict, Tuple
 
@@ -52,6 +58,12 @@ NOISE_WARMUP = 100   # samples before the residual test starts
 NOISE_CLIP = 25.0
 # Without a calibration range: readings this many noise sigmas from the bias are absurd.
 NO_RANGE_SIGMA = 1e6
+# The rate of change of the links' inertial loads is followed by an envelope that decays
+# with this time constant [s]: a lagging acceleration errs after the rate has peaked too.
+LAG_ENVELOPE_TIME = 0.05
+# The lag error against delay x rate, in the moves of the simulated validation: 1.1 at the
+# 90th percentile (core/fault_monitor.py's docs: docs/dynamics.md).
+LAG_FACTOR = 1.5
 
 
 def chi2_threshold(dof, false_alarm=FALSE_ALARM):
@@ -94,10 +106,19 @@ class MonitorSettings:
     jump_sigma: float = 30.0    # one-sample change, in noise sigmas, that is a jump
     range_margin: float = 1.0   # beyond the calibration range by this fraction of its span
     exclude_faulty: bool = True
+    # Model error of the links' inertial and Coriolis loads, as a fraction of them: the
+    # identified masses and CoMs are fitted on still samples, the rotational inertias are
+    # the URDF's. With exact joint motion the simulated arm's row errors are 0.2 % of those
+    # loads at the median, 2 % at the 90th percentile.
+    dynamics_error: float = 0.03
+    # Delay of the joint accelerations [s] (the causal filters'): their error is about
+    # delay x the rate of change of the inertial loads. The estimator node sets it.
+    motion_delay: float = 0.0
 
     def check(self):
         for name, low in (('window', 2), ('hold_time', 0.0), ('stuck_time', 0.0),
-                          ('jump_sigma', 1.0), ('range_margin', 0.0)):
+                          ('jump_sigma', 1.0), ('range_margin', 0.0), ('dynamics_error', 0.0),
+                          ('motion_delay', 0.0)):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= low):
                 raise InputError(f'fault monitor: {name} must be at least {low}, got {value!r}')
@@ -132,24 +153,33 @@ class FaultMonitor:
                             * self.noise)
         self.high = np.where(np.isfinite(hi), hi + margin, estimator.bias + NO_RANGE_SIGMA
                              * self.noise)
+        # One test on the sample path: |z - mid| > half is outside [low, high].
+        self._mid, self._half = (self.high + self.low) / 2.0, (self.high - self.low) / 2.0
         self.residual_test_off = residual_test_off(estimator, calibration)
         n = self.settings.window
         self._thresholds = {dof: chi2_threshold(np.arange(1, n + 1) * dof)
                             for dof in range(1, m)}
         self.active = np.ones(m, dtype=bool)
+        self._used = m          # active.sum(), kept with every change of active
+        self._version = 0       # counts the changes of active
         self.last_bad = np.full(m, -np.inf)
         self.reasons = {}
         self._previous = None
         self._unchanged = STUCK_FRACTION * self.noise
         self._solution = None
+        self._test_solution = None   # the tests' solve of the last sample, when its own
         self.samples = self.checked = 0   # samples seen, and those the residual test used
-        self._history = (None, None)      # the last two readings, for the live noise
+        self._last = None                 # the last readings and their change before
+        self._last_diff = None
         # Row units per gauge unit (1 for the compliance model, 1 / gamma for actual_frame).
-        self._row_per_gauge = estimator.sigma / self.noise
+        self._row_per_gauge_squared = (estimator.sigma / self.noise)**2
         self._absurd_until = -1
         self._noise_var = self.noise**2
+        self._floor_var = self.noise**2
         self._noise_count = 0
         self._last_change = np.full(m, np.nan)
+        self._dynamic = None        # (t, the last system's dynamic part)
+        self._lag_rate = np.zeros(m)
         self._no_error = np.zeros(m)
         self._reset_window()
 
@@ -160,81 +190,145 @@ class FaultMonitor:
         self._agree = np.zeros((n, m))
         self._count = 0
 
-    def _live_system(self, z, system):
-        """Update the live noise with z; -> system weighted by it (each row's own units)."""
-        older, last = self._history
-        if older is not None:
-            var = self._noise_var
-            with self._quiet_overflow():
-                d2 = (z - 2.0 * last + older)**2 / 6.0
-            if self.samples <= self._absurd_until:
-                d2 = np.where(np.isfinite(d2), d2, var)
-            if self._noise_count >= NOISE_WARMUP:
-                np.minimum(d2, NOISE_CLIP * var, out=d2)
-            var += max(1.0 / (self._noise_count + 1), 1.0 / NOISE_SAMPLES) * (d2 - var)
-            self._noise_count += 1
-        self._history = (last, z)
-        live = np.maximum(np.sqrt(self._noise_var), self.noise)
-        return LinearSystem(system.kin, system.a, system.y, live * self._row_per_gauge)
+    def _track(self, z):
+        """
+        Update the live noise and the change of each gauge with z; -> changed (bool, m).
+
+        The noise is the running mean of squared second differences (see NOISE_SAMPLES);
+        changed is a change beyond STUCK_FRACTION of the noise since the last sample.
+        """
+        last = self._last
+        self._last = z
+        if last is None:
+            return None
+        with self._quiet_overflow():
+            diff = z - last
+            if self._last_diff is not None:
+                var = self._noise_var
+                d2 = diff - self._last_diff
+                d2 *= d2
+                d2 *= 1.0 / 6.0
+                if self.samples <= self._absurd_until:
+                    d2 = np.where(np.isfinite(d2), d2, var)
+                if self._noise_count >= NOISE_WARMUP:
+                    np.minimum(d2, NOISE_CLIP * var, out=d2)
+                d2 -= var
+                d2 *= max(1.0 / (self._noise_count + 1), 1.0 / NOISE_SAMPLES)
+                var += d2
+                self._noise_count += 1
+            self._last_diff = diff
+            return np.abs(diff) > self._unchanged
+
+    def _live_system(self, t, system):
+        """
+        -> (the system weighted by the live noise, the same weighted for the tests).
+
+        The published solve weighs each row by its live gauge noise (in the row's units).
+        The tests (residual, jump) add, while the arm moves, the error of its inertial load
+        in quadrature: dynamics_error of that load, and LAG_FACTOR x motion_delay x its rate
+        of change (an envelope of it). Still, both are the same system. The tests need
+        their own solve: the published one spreads a large row's model error over the
+        others' residuals; and the published estimate keeps the noise weights, since
+        weighing it by the model error made it worse in the simulated moves (the rows
+        share that error, it is not independent between them).
+        """
+        live = np.maximum(self._noise_var, self._floor_var)
+        live *= self._row_per_gauge_squared
+        dynamic = system.dynamic
+        system = LinearSystem(system.kin, system.a, system.y, np.sqrt(live), dynamic)
+        if dynamic is None:
+            self._dynamic = None
+            return system, system
+        model = dynamic * self.settings.dynamics_error
+        model *= model
+        model += live
+        previous = self._dynamic
+        self._dynamic = (t, dynamic)
+        if previous is not None and t > previous[0] and self.settings.motion_delay > 0.0:
+            dt = t - previous[0]
+            rate = np.abs(dynamic - previous[1])
+            rate *= 1.0 / dt
+            envelope = self._lag_rate
+            envelope *= math.exp(-dt / LAG_ENVELOPE_TIME)
+            np.maximum(envelope, rate, out=envelope)
+            lag = envelope * (LAG_FACTOR * self.settings.motion_delay)
+            lag *= lag
+            model += lag
+        else:
+            self._lag_rate.fill(0.0)
+        return system, LinearSystem(system.kin, system.a, system.y, np.sqrt(model), dynamic)
 
     def _threshold(self, dof, count):
         return self._thresholds[dof][count - 1]
 
-    def _sensor_checks(self, t, z, out, system):
+    def _sensor_checks(self, t, z, out, changed, system, last_test):
         """Per-sensor faults of this sample that need no redundancy: index -> reason."""
         s = self.settings
         bad = {}
-        for k in np.flatnonzero(out) if out.any() else ():
+        for k in np.flatnonzero(out) if out is not None else ():
             bad[k] = (f'reading {z[k]:.6g} outside the range seen in calibration '
                       f'[{self.low[k]:.6g}, {self.high[k]:.6g}] (saturated or absurd)')
-        previous = self._previous
-        self._previous = z
-        if previous is None:
-            self._last_change[:] = t
+        if changed is None:
+            self._last_change.fill(t)
             return bad
-        changed = np.abs(z - previous) > self._unchanged
-        self._last_change[changed] = t
-        # The oldest change first: whether any gauge has been quiet for stuck_time at all.
-        quiet = (t - self._last_change >= s.stuck_time
-                 if t - self._last_change.min() >= s.stuck_time else None)
+        if changed.all():
+            # Every gauge changed: none can be stuck (the usual case with gauge noise).
+            self._last_change.fill(t)
+        else:
+            self._last_change[changed] = t
+            self._stuck(t, z, out, bad)
+        last = self._solution if last_test is None else last_test
+        if last is not None and system is not None:
+            # Each row against the previous wrench at this pose: the arm's motion is in the
+            # model, a real contact moves several rows, a jumping gauge only its own.
+            with self._quiet_overflow():
+                surprise = system.y - system.a.dot(last)
+                surprise /= system.sigma
+                np.abs(surprise, out=surprise)
+            if surprise.max() > s.jump_sigma:
+                jumped = surprise > s.jump_sigma
+                if jumped.sum() == 1 and np.sum(surprise > SHARED_JUMP_SIGMA) == 1:
+                    k = int(np.argmax(jumped))
+                    bad.setdefault(k, f'jumped by {surprise[k]:.0f} sigma while the other '
+                                      'gauges agree with the last wrench')
+        return bad
+
+    def _stuck(self, t, z, out, bad):
+        """Add the gauges quiet for stuck_time while enough trusted others changed."""
+        s = self.settings
+        if t - self._last_change.min() < s.stuck_time:
+            return
+        quiet = t - self._last_change >= s.stuck_time
         # Witnesses of change: gauges still trusted (in range, in the solve), so one faulty
         # gauge cannot make its quiet neighbours look stuck.
-        witness = self.active & ~out if quiet is not None else None
-        for k in np.flatnonzero(quiet) if witness is not None else ():
+        witness = self.active if out is None else self.active & ~out
+        for k in np.flatnonzero(quiet):
             others = np.sum(witness & (self._last_change > self._last_change[k]))
             if others >= STUCK_WITNESSES:
                 bad.setdefault(k, f'reading stuck at {z[k]:.6g} for '
                                   f'{t - self._last_change[k]:.3f} s while {others} other '
                                   'gauges change')
-        if self._solution is not None and system is not None:
-            # Each row against the previous wrench at this pose: the arm's motion is in the
-            # model, a real contact moves several rows, a jumping gauge only its own.
-            with self._quiet_overflow():
-                surprise = np.abs(system.y - system.a @ self._solution) / system.sigma
-            jumped = surprise > s.jump_sigma if surprise.max() > s.jump_sigma else None
-            if (jumped is not None and jumped.sum() == 1
-                    and np.sum(surprise > SHARED_JUMP_SIGMA) == 1):
-                k = int(np.argmax(jumped))
-                bad.setdefault(k, f'jumped by {surprise[k]:.0f} sigma while the other gauges '
-                                  'agree with the last wrench')
-        return bad
 
     def _residual_stats(self, est):
         """Per-sample chi-square statistic, leave-one-out statistics, excluded rows' errors."""
         sys_, act = est.system, est.active
-        weight = 1.0 / sys_.sigma
-        aw = sys_.a * weight[:, None]
+        aw = sys_.a / sys_.sigma[:, None]
         with self._quiet_overflow():   # an absurd excluded reading gives inf: disagrees
-            r = sys_.y * weight - aw @ est.solution
-            r2 = r * r
-        leverage = ((aw @ est.solution_covariance) * aw).sum(axis=1)
-        if act.all():
-            total = float(r2.sum())
-            return total, total - r2 / np.maximum(1.0 - leverage, 1e-12), self._no_error
-        total = float(r2[act].sum())
-        leave_out = np.where(act, total - r2 / np.maximum(1.0 - leverage, 1e-12), 0.0)
+            r = sys_.y - sys_.a.dot(est.solution)
+            r /= sys_.sigma
+            r *= r
+        leverage = (aw.dot(est.solution_covariance) * aw).sum(axis=1)
+        if act is self.estimator.all_rows or act.all():
+            total = float(r.sum())
+            leverage -= 1.0
+            np.minimum(leverage, -1e-12, out=leverage)
+            r /= leverage
+            r += total
+            return total, r, self._no_error
+        total = float(r[act].sum())
+        leave_out = np.where(act, total - r / np.maximum(1.0 - leverage, 1e-12), 0.0)
         with self._quiet_overflow():
-            agree = np.where(act, 0.0, r2 / (1.0 + leverage))
+            agree = np.where(act, 0.0, r / (1.0 + leverage))
         return total, leave_out, agree
 
     def _quiet_overflow(self):
@@ -256,13 +350,18 @@ class FaultMonitor:
         # A copy: the last readings are kept, and the caller may reuse its array.
         z = np.array(readings, dtype=float)[self.estimator.usable_index]
         self.samples += 1
-        out = (z < self.low) | (z > self.high)
+        out = np.abs(z - self._mid) > self._half
         if out.any():
             # Its square overflows until it has left the last readings kept.
             self._absurd_until = self.samples + 3
-        system = self._live_system(z, system)
-        before = (set(self.reasons), self.active.tobytes())
-        bad = self._sensor_checks(t, z, out, system if synchronous else None)
+        else:
+            out = None
+        changed = self._track(z)
+        system, tested = self._live_system(t, system)
+        before = (set(self.reasons), self._version)
+        last_test, self._test_solution = self._test_solution, None
+        bad = self._sensor_checks(t, z, out, changed, tested if synchronous else None,
+                                  last_test)
         reasons = {k: r for k, r in self.reasons.items() if not self.active[k] or k in bad}
         if bad:
             self.last_bad[list(bad)] = t
@@ -272,7 +371,7 @@ class FaultMonitor:
         est = self._solve(system)
         if est is None:
             return self._result(None, reasons, before, TOO_FEW)
-        dof = int(self.active.sum()) - self.unknowns
+        dof = self._used - self.unknowns
         message = 'all sensors agree' if dof else 'no redundant sensor: residual test off'
         if self.residual_test_off:
             message = f'residual test off: {self.residual_test_off}'
@@ -282,13 +381,15 @@ class FaultMonitor:
             message = 'near a singularity: residual test paused'
         elif synchronous and self._noise_count >= NOISE_WARMUP:
             self.checked += 1
-            total, leave_out, agree = self._residual_stats(est)
+            test = est if tested is system else self._solve(tested) or est
+            self._test_solution = test.solution
+            total, leave_out, agree = self._residual_stats(test)
             n = s.window
             k = self._count % n
             self._total[k], self._leave_out[k], self._agree[k] = total, leave_out, agree
             self._count += 1
             count = min(self._count, n)
-            if not self.active.all():
+            if self._used < len(self.names):
                 # An excluded sensor's reading against its prediction from the others.
                 self._readmit(t, bad, reasons, self._agree[:count].sum(axis=0)
                               <= self._threshold(1, count))
@@ -298,13 +399,15 @@ class FaultMonitor:
 
     def _readmit(self, t, bad, reasons, agree):
         """Re-admit excluded sensors clear of faults (and agreeing, when known) for hold_time."""
-        if self.active.all():
+        if self._used == len(self.names):
             return
         for j in np.flatnonzero(~self.active):
             if j in bad or (agree is not None and not agree[j]):
                 self.last_bad[j] = t
             elif t - self.last_bad[j] >= self.settings.hold_time:
                 self.active[j] = True
+                self._used += 1
+                self._version += 1
                 reasons.pop(j, None)
                 self._reset_window()
 
@@ -341,23 +444,26 @@ class FaultMonitor:
     def _exclude(self, k):
         if self.settings.exclude_faulty and self.active[k]:
             self.active[k] = False
+            self._used -= 1
+            self._version += 1
             self._reset_window()
 
     def _solve(self, system):
         """Solve on the active rows; None when they no longer determine the wrench."""
-        if self.active.sum() < self.unknowns:
+        if self._used < self.unknowns:
             return None
         # The estimate keeps its mask: a copy, unless it is all rows (the estimator's own).
-        est = self.estimator.solve(system, None if self.active.all() else self.active.copy())
+        est = self.estimator.solve(system, None if self._used == len(self.names)
+                                   else self.active.copy())
         return None if est.condition > DETERMINED_CONDITION else est
 
     def _result(self, est, reasons, before, message):
         self.reasons = reasons
         self._solution = None if est is None else est.solution
         suspects = {self.names[k]: r for k, r in sorted(reasons.items())} if reasons else {}
-        excluded = (() if self.active.all() else
+        excluded = (() if self._used == len(self.names) else
                     tuple(self.names[k] for k in np.flatnonzero(~self.active)))
-        changed = (set(reasons), self.active.tobytes()) != before
+        changed = (set(reasons), self._version) != before
         if est is not None and suspects and not excluded:
             message = 'suspect sensors still used (exclude_faulty is false)'
         elif est is not None and excluded:

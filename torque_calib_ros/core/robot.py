@@ -187,6 +187,8 @@ class Robot:
     def check_positions(self, positions):
         """Raise InputError naming the first joint far outside its limits."""
         lower, upper = self._limits
+        if ((positions >= lower) & (positions <= upper)).all():
+            return
         outside = np.flatnonzero((positions < lower) | (positions > upper))
         if outside.size:
             k = outside[0]
@@ -263,8 +265,10 @@ class Kinematics:
     first use.
     """
 
-    def __init__(self, loads, jacobian, ee_jacobian, wrenches, ee_pose, motion=None):
+    def __init__(self, loads, jacobian, ee_jacobian, wrenches, ee_pose, motion=None,
+                 inertial=None):
         self._loads = loads
+        self.inertial_wrench = inertial  # (nv,) the motion's part of joint_wrench; None still
         self._jacobian = jacobian        # (6, nv) world frame, of the probe model
         self.ee_jacobian = ee_jacobian   # (6, nv) at the ee origin, base axes (the paper's J')
         self.joint_wrench = wrenches     # (nv,) RNEA torques; at each probe, what it
@@ -272,9 +276,11 @@ class Kinematics:
         self.ee_rotation = ee_pose[:3, :3]   # base <- ee frame
         self.ee_position = ee_pose[:3, 3]
         # The ee's motion in base axes, zero when still: angular velocity [rad/s], angular
-        # acceleration [rad/s^2], acceleration of its origin without gravity [m/s^2].
+        # acceleration [rad/s^2], acceleration of its origin without gravity [m/s^2]. False:
+        # moving, but evaluated without it (ee_motion=False), so there is none to read.
+        self.has_ee_motion = motion is not False
         self.ee_angular_velocity, self.ee_angular_acceleration, self.ee_acceleration = (
-            motion if motion is not None else (_zero3(), _zero3(), _zero3()))
+            motion if motion else (_zero3(), _zero3(), _zero3()))
 
     @cached_property
     def _probe_pose(self):
@@ -344,6 +350,9 @@ class Kinematics:
         Its weight, less its inertial force m a when the arm moves (a point mass has no
         rotational inertia): a = a_E + alpha x r + omega x (omega x r).
         """
+        if not self.has_ee_motion:
+            raise ValueError('point_mass_wrench on a moving sample evaluated with '
+                             'ee_motion=False')
         arm = self.ee_rotation @ np.asarray(com_ee, dtype=float)
         w = self.ee_angular_velocity
         accel = (self.ee_acceleration + cross_rows(self.ee_angular_acceleration, arm)
@@ -462,6 +471,7 @@ class LoadModel:
         self._v = np.zeros(self.probe.nv)
         self._a = np.zeros(self.probe.nv)
         self._no_load = np.zeros(self.probe.nv)
+        self._was_moving = False
 
     @property
     def sensor_names(self):
@@ -487,38 +497,48 @@ class LoadModel:
                 placement.inverse().toDualActionMatrix().T @ row)
         return w
 
-    def evaluate(self, q, v=None, a=None):
+    def evaluate(self, q, v=None, a=None, ee_motion=True):
         """
         Kinematics and the links' own loads at configuration q.
 
         v and a (joint velocities and accelerations, joint_names order) add the links'
-        inertial and Coriolis loads and the ee's motion; None means still. The static load
-        is the same RNEA call with both zero.
+        inertial and Coriolis loads and, with ee_motion, the ee's motion (what a moving
+        payload needs; the estimator's step asks for it only then). None means still: the
+        static load is the same RNEA call with both zero.
         """
         model, data = self.probe, self.data
         moving = v is not None or a is not None
         self._q[self._index_q] = q
-        self._v[self._index_v] = 0.0 if v is None else v
-        self._a[self._index_v] = 0.0 if a is None else a
-        # RNEA's own forward pass does not fill the world placements: the Jacobian's does.
         if moving:
-            pin.forwardKinematics(model, data, self._q, self._v, self._a)
-            pin.computeJointJacobians(model, data)
-        else:
-            pin.computeJointJacobians(model, data, self._q)
+            self._v[self._index_v] = 0.0 if v is None else v
+            self._a[self._index_v] = 0.0 if a is None else a
+        elif self._was_moving:
+            self._v.fill(0.0)
+            self._a.fill(0.0)
+        self._was_moving = moving
+        # RNEA's own forward pass does not fill the world placements: the Jacobian's does.
+        pin.computeJointJacobians(model, data, self._q)
         jacobian = data.J.copy()
         ee_jacobian = pin.getFrameJacobian(model, data, self._ee, pin.LOCAL_WORLD_ALIGNED)
         ee_pose = pin.updateFramePlacement(model, data, self._ee).homogeneous
+        wrenches = (pin.rnea(model, data, self._q, self._v, self._a).copy()
+                    if self.link_gravity else self._no_load)
+        # The part of the links' load that the motion adds: what a filter's lag or the
+        # inertials' error makes uncertain (the fault monitor weighs it).
+        inertial = (wrenches - pin.computeGeneralizedGravity(model, data, self._q)
+                    if moving and self.link_gravity else None)
         motion = None
-        if moving:
-            # The ee twist [v; w] at its origin, and its classical acceleration [a; alpha].
-            twist = ee_jacobian @ self._v
+        if moving and ee_motion:
+            # The ee twist [v; w] at its origin, and its classical acceleration [a; alpha]
+            # (RNEA keeps only the accelerations with gravity, a_gf).
+            pin.forwardKinematics(model, data, self._q, self._v, self._a)
+            twist = ee_jacobian.dot(self._v)
             accel = pin.getFrameClassicalAcceleration(model, data, self._ee,
                                                       pin.LOCAL_WORLD_ALIGNED).vector
             motion = twist[3:], accel[3:], accel[:3]
-        wrenches = (pin.rnea(model, data, self._q, self._v, self._a).copy()
-                    if self.link_gravity else self._no_load)
-        return Kinematics(self, jacobian, ee_jacobian, wrenches, ee_pose, motion)
+        elif moving:
+            motion = False
+        return Kinematics(self, jacobian, ee_jacobian, wrenches, ee_pose, motion, inertial)
 
     def theoretical_loads(self, q, mass, com_ee):
         """L_i (n, 6) under a point weight `mass` at `com_ee` plus the links' own weight."""

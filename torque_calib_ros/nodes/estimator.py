@@ -171,6 +171,10 @@ class EstimatorNode(PairedInputs, Node):
         self.contact.joint_state(now, positions, velocities)
 
     def _joint_sample(self, stamp, arrival, positions, velocities):
+        if self.monitor is not None:
+            # The accelerations lag by one filter stage, two when differentiated twice.
+            self.monitor.settings.motion_delay = self.joint_states.motion.delay * (
+                1 if velocities is not None else 2)
         return self.joint_states.sample(stamp, arrival, positions, velocities)
 
     def _on_gauges(self, msg):

@@ -25,13 +25,19 @@ FAULT_PARAMETERS = (
     ParameterSpec('range_margin', _DEFAULTS.range_margin, 'readings beyond the range seen in '
                   'calibration by this fraction of its span are saturated or absurd.',
                   limits=(0.0, 1e6)),
+    ParameterSpec('fault_dynamics_error', _DEFAULTS.dynamics_error, 'moving arm: the '
+                  "error of the links' inertial and Coriolis loads, as a fraction of them, "
+                  'that the residual and jump checks allow (with the lag of the '
+                  "differentiated joint accelerations); raise it when the URDF's inertias "
+                  'are rough.', limits=(0.0, 10.0)),
 )
 
 
 def monitor_settings(p):
     return MonitorSettings(window=p['fault_window'], hold_time=p['fault_hold_time'],
                            stuck_time=p['stuck_time'], jump_sigma=p['jump_sigma'],
-                           range_margin=p['range_margin'], exclude_faulty=p['exclude_faulty'])
+                           range_margin=p['range_margin'], exclude_faulty=p['exclude_faulty'],
+                           dynamics_error=p['fault_dynamics_error'])
 
 
 def fault_status(name, hardware_id, result, monitor=None):

@@ -97,9 +97,14 @@ class PairingBuffer:
         if gauge_stamp is None or joint.stamp == gauge_stamp:
             return joint, gauge_stamp is not None
         before = after = None
-        for s in self._ring:
-            if s is None:
-                continue
+        # Newest first, as in pair(): once older than max_sync_error before the gauge, no
+        # joint state further back can bracket it.
+        oldest = gauge_stamp - self.max_sync_error
+        ring, n = self._ring, len(self._ring)
+        for k in range(1, n + 1):
+            s = ring[(self._next - k) % n]
+            if s is None or s.stamp < oldest:
+                break
             if s.stamp <= gauge_stamp and (before is None or s.stamp > before.stamp):
                 before = s
             if s.stamp >= gauge_stamp and (after is None or s.stamp < after.stamp):
