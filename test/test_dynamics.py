@@ -65,6 +65,24 @@ def test_moving_link_loads_match_body_sum(robot, layout):
         assert np.abs(got - loads.evaluate(q).link_load).max() > 0.1
 
 
+def test_the_inertial_part_is_the_load_less_the_weight(robot, layout):
+    # What the fault monitor weighs as the dynamic model's error; none while still.
+    loads = LoadModel(robot, layout)
+    rng = np.random.default_rng(4)
+    q = robot.configuration(rng.uniform(-3, 3, 6))
+    v, a = rng.uniform(-2, 2, 6), rng.uniform(-5, 5, 6)
+    moving, still = loads.evaluate(q, v, a, ee_motion=False), loads.evaluate(q)
+    assert still.inertial_wrench is None
+    np.testing.assert_allclose(moving.inertial_wrench,
+                               moving.joint_wrench - still.joint_wrench, atol=1e-9)
+    # Evaluated without the ee's motion, a moving sample refuses a payload's inertial force.
+    with pytest.raises(ValueError, match='ee_motion'):
+        moving.point_mass_wrench(1.0, (0, 0, 0.1), robot.gravity)
+    # The still evaluation after a moving one is still again (the probe's buffers zeroed).
+    np.testing.assert_array_equal(still.joint_wrench,
+                                  loads.evaluate(q, np.zeros(6), np.zeros(6)).joint_wrench)
+
+
 def test_still_is_zero_motion(robot, layout):
     loads = LoadModel(robot, layout)
     q = robot.configuration(np.linspace(-1, 1, 6))

@@ -60,7 +60,8 @@ class StillDetector:
     def update(self, t, positions, velocities=None):
         positions = np.asarray(positions, dtype=float)
         if velocities is not None:
-            self.speed = float(np.max(np.abs(velocities), initial=0.0))
+            # A few joints: Python's max beats numpy's call overhead on every joint state.
+            self.speed = float(max(map(abs, velocities), default=0.0))
         elif self._previous is not None and t > self._previous[0]:
             dt = t - self._previous[0]
             self.speed = float(np.max(np.abs(positions - self._previous[1]), initial=0.0) / dt)

@@ -64,6 +64,8 @@ LAG_ENVELOPE_TIME = 0.05
 # The lag error against delay x rate, in the moves of the simulated validation: 1.1 at the
 # 90th percentile (core/fault_monitor.py's docs: docs/dynamics.md).
 LAG_FACTOR = 1.5
+# Variance ratio (tests' / solve's) below which every row's sigma is within 1 %.
+SAME_TEST_SOLVE = 1.02
 
 
 def chi2_threshold(dof, false_alarm=FALSE_ALARM):
@@ -256,6 +258,9 @@ class FaultMonitor:
             model += lag
         else:
             self._lag_rate.fill(0.0)
+        if not (model > live * SAME_TEST_SOLVE).any():
+            # A slow arm: the allowance moves no sigma by 1 %, the published solve will do.
+            return system, system
         return system, LinearSystem(system.kin, system.a, system.y, np.sqrt(model), dynamic)
 
     def _threshold(self, dof, count):
