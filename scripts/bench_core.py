@@ -2,10 +2,12 @@
 Benchmark of the core estimator step (kinematics, link dynamics, solve), no DDS.
 
     python scripts/bench_core.py [--calls 5000]
-Prints per-call latency percentiles for each model with the links' full dynamics (joint
-velocities and accelerations given, as on a moving arm), alone and with the sensor fault
-monitor (core/fault_monitor.py) on every sample as the estimator node runs it, and the load
-average it ran under; docs/performance.md quotes its output.
+Prints per-call latency percentiles for each model with the links' full dynamics, on a
+1 kHz stream of an arm whose every joint sways at 1 rad/s peak (0.3 Hz sinusoids, their
+exact velocities and accelerations), alone and with the sensor fault monitor
+(core/fault_monitor.py, with the node's 40 Hz filter delay) on every sample as the
+estimator node runs it, and the load average it ran under; docs/performance.md quotes its
+output.
 """
 import argparse
 import os
@@ -20,14 +22,16 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from torque_calib_ros.core.estimation import WrenchEstimator  # noqa: E402
-from torque_calib_ros.core.fault_monitor import FaultMonitor  # noqa: E402
+from torque_calib_ros.core.fault_monitor import FaultMonitor, MonitorSettings  # noqa: E402
 from torque_calib_ros.core.fit import fit_calibration  # noqa: E402
+from torque_calib_ros.core.joint_motion import CAUSAL_BANDWIDTH, derivative_delay  # noqa: E402
 from torque_calib_ros.core.layout import load_layout  # noqa: E402
 from torque_calib_ros.core.robot import Robot  # noqa: E402
-from torque_calib_ros.sim import truth  # noqa: E402
+from torque_calib_ros.sim import motion, truth  # noqa: E402
 
 TILTED = (0.0, 3.354072, -9.215237)
-SPEED = 1.0   # rad/s and rad/s^2: a briskly moving arm
+SPEED = 1.0    # rad/s peak: a briskly moving arm
+RATE = 1000.0  # Hz
 
 
 def main():
@@ -43,19 +47,22 @@ def main():
     start = time.perf_counter()
     cal = fit_calibration(robot, layout, samples)
     fit_s = time.perf_counter() - start
-    positions = truth.random_positions(robot, args.calls, rng)
-    velocities = rng.uniform(-SPEED, SPEED, positions.shape)
-    accelerations = rng.uniform(-SPEED, SPEED, positions.shape)
-    readings = np.array([arm.readings(q, velocities=v, accelerations=a, rng=rng)
-                         for q, v, a in zip(positions, velocities, accelerations)])
+    stamps = np.arange(args.calls) / RATE
+    positions, velocities, accelerations = motion.sinusoids(robot, stamps, SPEED, rng)
+    wrenches = motion.pushes(stamps, rng)
+    readings = np.array([arm.readings(q, wrench_ee=f, velocities=v, accelerations=a, rng=rng)
+                         for q, f, v, a in zip(positions, wrenches, velocities,
+                                               accelerations)])
     print(f'python {platform.python_version()}, {platform.machine()}, '
-          f'{len(samples)} samples, 8 sensors, dynamics=full (moving), '
+          f'{len(samples)} samples, 8 sensors, dynamics=full, {RATE:g} Hz, joints at '
+          f'{SPEED:g} rad/s peak, '
           f'load average {os.getloadavg()[0]:.2f} at start')
     print(f'fit_calibration (incl. 5-fold model choice): {fit_s:.2f} s')
     print(f'{"model":<29}{"p50 us":>9}{"p99 us":>9}{"max rate Hz":>13}')
     for model in ('actual_frame', 'compliance'):
         est = WrenchEstimator(robot, cal, model=model, dynamics='full')
-        monitor = FaultMonitor(est, cal)
+        monitor = FaultMonitor(est, cal, MonitorSettings(
+            motion_delay=derivative_delay(CAUSAL_BANDWIDTH)))
 
         def system(k):
             return est.linear_system(positions[k], readings[k], velocities=velocities[k],
@@ -63,7 +70,7 @@ def main():
 
         for name, step in ((model, lambda k: est.solve(system(k))),
                            (f'{model} + fault monitor',
-                            lambda k: monitor.update(k * 1e-3, readings[k], system(k)))):
+                            lambda k: monitor.update(stamps[k], readings[k], system(k)))):
             times = np.empty(args.calls)
             for k in range(args.calls):
                 t0 = time.perf_counter()

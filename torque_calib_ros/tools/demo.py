@@ -16,10 +16,12 @@ demo: sim -> calibrate -> estimator over DDS on this machine, ending with an acc
    model are also computed in this process on the same recorded data, both ways.
 
 The gauges go out as stamped sensor_msgs/JointState (gauge_type joint_state), so every
-ee_wrench is matched to the true wrench of its own gauge sample. The estimators' fault
-monitors only report (exclude_faulty false): the table measures the estimate, and with
-static dynamics the monitor would rightly withhold it while the arm moves. Everything runs
-in a private ROS domain with discovery on this host only.
+ee_wrench is matched to the true wrench of its own gauge sample. The full-dynamics
+estimator runs its fault monitor as a user would (exclude_faulty true) and the demo counts
+its fault warnings, which on this healthy arm should be none; the static one's only
+reports (exclude_faulty false): it would rightly withhold the estimate while the arm moves,
+and the table measures it. Everything runs in a private ROS domain with discovery on this
+host only.
 """
 import argparse
 import os
@@ -291,9 +293,10 @@ class Demo:
             calibration = self.compute(session, calibrate)
             estimators = {name: self.launch('nodes.estimator', f'estimator_{name}', {
                 'calibration_file': self.calibration_file, 'model': NODES[name][0],
-                'dynamics': NODES[name][1], 'exclude_faulty': False,
+                'dynamics': NODES[name][1], 'exclude_faulty': NODES[name][1] == 'full',
                 'gauge_type': 'joint_state'}, ros_args=('-r', f'ee_wrench:={topic}'))
                 for name, topic in topics.items()}
+            self.estimator_logs = {name: p.log_path for name, p in estimators.items()}
             for process in estimators.values():
                 process.wait_for_log('wrench ON the tool', self.remaining(STARTUP_TIMEOUT))
             # Discovery takes a moment: validate once every estimator's output gets here.
@@ -382,7 +385,19 @@ class Demo:
         return {'offline': by_phase(offline_errors), 'online': by_phase(online_errors),
                 'phases': recorder.phases.evaluated(), 'ticks': len(ticks),
                 'heard': len(recorder.truth), 'rates': rates, 'calibration': calibration,
-                'recorder': recorder}
+                'recorder': recorder,
+                'faults': {name: fault_warnings(path) for name, path in
+                           getattr(self, 'estimator_logs', {}).items()}}
+
+
+FAULT_WARNING = re.compile(r'\[WARN\].*(disagree|jumped by|stuck at|outside the range|'
+                           r'withheld by the fault monitor)')
+
+
+def fault_warnings(log_path):
+    """Count the fault monitor's warnings in a node's log (throttled to one a second)."""
+    with open(log_path, encoding='utf-8', errors='replace') as f:
+        return sum(1 for line in f if FAULT_WARNING.search(line))
 
 
 ROW_NAMES = {NOMINAL: 'naive: Ctz x torque about the nominal axis',
@@ -438,6 +453,11 @@ def format_table(result):
         lines.append(f'estimator_{name}: {s["rate"]:.1f} ee_wrench/s for {s["gauge_rate"]:.1f} '
                      f'gauge msgs/s; latency gauge stamp -> ee_wrench here p50 '
                      f'{s["latency_p50"]:.2f} ms, p99 {s["latency_p99"]:.2f} ms')
+    for name, count in result.get('faults', {}).items():
+        note = ('excluding; a healthy arm should give none' if NODES[name][1] == 'full' else
+                'reporting only; static dynamics: the motion reads as faults')
+        lines.append(f'estimator_{name}: {count} fault warnings in its log (fault monitor '
+                     f'{note})')
     return '\n'.join(lines)
 
 
