@@ -96,7 +96,7 @@
     fault_sync_tolerance: 0.0005
     # readings beyond the range seen in calibration by this fraction of its span are saturated
     # or absurd. (range 0.0..1000000.0, read only)
-    range_margin: 1.0
+    range_margin: 3.0
     # moving arm: the error of the links' inertial and Coriolis loads, as a fraction of them,
     # that the residual and jump checks allow (with the lag of the differentiated joint
     # accelerations); raise it when the URDF's inertias are rough. (range 0.0..10.0, read only)

@@ -106,7 +106,10 @@ class MonitorSettings:
     hold_time: float = 1.0      # s an excluded sensor must agree before re-admission
     stuck_time: float = 0.05    # s without change (while others change) = stuck
     jump_sigma: float = 30.0    # one-sample change, in noise sigmas, that is a jump
-    range_margin: float = 1.0   # beyond the calibration range by this fraction of its span
+    # Beyond the calibration range by this many of its spans: absurd. Calibration loads are
+    # small; in the demo's validation (5 N pushes at poses the plan did not visit) a
+    # healthy upper_arm_bend read 1.002 spans beyond. A rail inside this margin is stuck.
+    range_margin: float = 3.0
     exclude_faulty: bool = True
     # Model error of the links' inertial and Coriolis loads, as a fraction of them: the
     # identified masses and CoMs are fitted on still samples, the rotational inertias are
