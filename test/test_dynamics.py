@@ -6,7 +6,8 @@ import pytest
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation import WrenchEstimator
-from torque_calib_ros.core.joint_motion import derivative_delay, joint_motion, JointMotion
+from torque_calib_ros.core.joint_motion import (derivative_delay, joint_motion, joint_motion_rows,
+                                                JointMotion)
 from torque_calib_ros.core.robot import LoadModel, Robot
 
 
@@ -162,6 +163,36 @@ def test_joint_motion_holds_on_repeated_stamps_and_restarts_after_a_gap():
     v3, a3 = motion.update(3.0, [1.0])
     np.testing.assert_array_equal(v3, [0.0])
     np.testing.assert_array_equal(a3, [0.0])
+
+
+def irregular_stamps(rng):
+    """Jittered 1 kHz stamps, dropped rows, repeated and backward stamps, gaps over MAX_GAP."""
+    t = np.sort(np.arange(0.0, 3.0, 0.001) + rng.uniform(-4e-4, 4e-4, 3000))
+    t = t[rng.uniform(size=len(t)) > 0.1]
+    t[100:110] = t[100]
+    t[500:] += 0.7
+    t[1000] = t[999] - 0.01
+    t[2000:] += 1.0
+    t[2001:] += 1.0
+    return t
+
+
+@pytest.mark.parametrize('measured', [False, True])
+@pytest.mark.parametrize('zero_phase', [False, True])
+@pytest.mark.parametrize('bandwidth', [20.0, 40.0, 300.0])
+def test_array_filters_match_the_nodes_row_by_row(measured, zero_phase, bandwidth):
+    """joint_motion's block recurrence gives JointMotion's numbers (the node's, streaming)."""
+    rng = np.random.default_rng(1)
+    for t in (np.arange(0.0, 3.0, 0.001), irregular_stamps(rng)):
+        q = np.sin(t[:, None] * [1.0, 2.0, 3.0]) * [0.3, 0.5, 1.0]
+        q += rng.normal(size=q.shape) * 1e-5
+        v = np.cos(t[:, None] * [1.0, 2.0, 3.0]) if measured else None
+        fast = joint_motion(t, q, v, bandwidth, zero_phase)
+        rows = joint_motion_rows(t, q, v, bandwidth, zero_phase)
+        for x, y in zip(fast, rows):
+            assert np.abs(x - y).max() < 1e-9 * np.abs(y).max()
+    one = joint_motion(np.zeros(1), np.ones((1, 2)), None, bandwidth, zero_phase)
+    np.testing.assert_array_equal(one[0], [[0.0, 0.0]])
 
 
 @pytest.mark.parametrize('bandwidth', [0.0, -1.0, float('nan')])

@@ -133,11 +133,119 @@ def joint_motion(stamps, positions, velocities=None, bandwidth=None, zero_phase=
     """
     Return (velocities, accelerations), each (N, n), of a recorded time series.
 
-    Causal: the estimator node's filters, row by row in stamp order, so offline and online
+    Causal: the estimator node's filters (JointMotion) in stamp order, so offline and online
     agree. zero_phase: each forward stage is followed by the same filter's low-pass run
     backward in time, which cancels its delay: a recording can look ahead, a live arm not.
     bandwidth None: DEFAULT_BANDWIDTH zero-phase, CAUSAL_BANDWIDTH causal.
+
+    Array code (_stage): the same per-dt recurrences as JointMotion, solved a block of rows
+    at a time; they agree with it to rounding (test/test_dynamics.py).
     """
+    if bandwidth is None:
+        bandwidth = DEFAULT_BANDWIDTH if zero_phase else CAUSAL_BANDWIDTH
+    w = 2.0 * np.pi * check_bandwidth(bandwidth)
+    stamps = np.asarray(stamps, dtype=float)
+    positions = np.asarray(positions, dtype=float)
+    if not len(stamps) or positions.ndim != 2 or not np.isfinite(stamps).all():
+        return joint_motion_rows(stamps, positions, velocities, bandwidth, zero_phase)
+    kept, row, dt, restart = _advancing(stamps)
+    if velocities is None:
+        # The velocity stage starts on the slope of the first two positions after each
+        # restart; the acceleration stage starts on that first real velocity (0 before).
+        prime = np.zeros_like(restart)
+        prime[1:] = restart[:-1] & ~restart[1:]
+        v = _stage(w, positions[kept], dt, restart, prime)[1]
+        a = _stage(w, v, dt, restart | prime, np.zeros_like(restart))[1]
+    else:
+        v = np.asarray(velocities, dtype=float)[kept]
+        a = _stage(w, v, dt, restart, np.zeros_like(restart))[1]
+    if not zero_phase:
+        return v[row], a[row]
+    return _backward(backward_lowpass, stamps, v[row], a[row], bandwidth, velocities is None)
+
+
+def _advancing(stamps):
+    """
+    Rows that advance the filters, as JointMotion.update takes them (stamps finite, N > 0).
+
+    Returns (kept: their indices, row: for every row the kept row whose output it repeats,
+    dt: from the previous kept row, restart: first row or after a gap over MAX_GAP). A row
+    whose stamp does not pass the last kept one repeats its output.
+    """
+    accepted = np.ones(len(stamps), dtype=bool)
+    accepted[1:] = stamps[1:] > np.maximum.accumulate(stamps)[:-1]
+    kept = np.flatnonzero(accepted)
+    hold = np.maximum.accumulate(np.where(accepted, np.arange(len(stamps)), 0))
+    dt = np.diff(stamps[kept], prepend=stamps[kept[0]])
+    restart = dt > MAX_GAP
+    restart[0] = True
+    return kept, np.searchsorted(kept, hold), dt, restart
+
+
+def _stage(w, u, dt, restart, prime):
+    """
+    Run DerivativeFilter.step over the rows of u (K, n): its states (x1, x2), each (K, n).
+
+    dt (K,) from the previous row; restart rows reset the filter to (u, 0), prime rows start
+    it on the slope from the previous row. Every other row is the exact step, an affine map
+    s_k = A_k s_k-1 + b_k of the state whose A_k (2 x 2) depends on dt only; the recurrence
+    is run for blocks of rows side by side, then the blocks chained by their products of A.
+    """
+    k, n = u.shape
+    reset = restart | prime
+    safe = np.where(reset & ~prime, 1.0, dt)
+    u_prev = np.vstack([u[:1], u[:-1]])
+    r = (u - u_prev) / safe[:, None]
+    e = np.exp(-w * safe)
+    wdt = w * safe
+    a11, a12 = e * (1.0 + wdt), e * safe
+    a21, a22 = -e * w * wdt, e * (1.0 - wdt)
+    ramp = u - 2.0 * r / w
+    c1 = u_prev - 2.0 * r / w   # the state a ramp from u_prev is followed at
+    b1 = ramp - (a11[:, None] * c1 + a12[:, None] * r)
+    b2 = r - (a21[:, None] * c1 + a22[:, None] * r)
+    b1 = np.where(restart[:, None], u, np.where(prime[:, None], ramp, b1))
+    b2 = np.where(restart[:, None], 0.0, np.where(prime[:, None], r, b2))
+    for a in (a11, a12, a21, a22):
+        a[reset] = 0.0
+    size = max(16, int(np.ceil(np.sqrt(k))))
+    blocks = -(-k // size)
+    pad = blocks * size - k
+
+    def shaped(x, fill):
+        x = np.concatenate([x, np.full((pad,) + x.shape[1:], fill)])
+        return x.reshape((blocks, size) + x.shape[1:])
+
+    fills = ((a11, 1.0), (a12, 0.0), (a21, 0.0), (a22, 1.0))
+    a11, a12, a21, a22 = (shaped(a, f) for a, f in fills)
+    b1, b2 = shaped(b1, 0.0), shaped(b2, 0.0)
+    # Within each block from a zero state (s) and the product of its A so far (p).
+    s1, s2 = np.empty_like(b1), np.empty_like(b2)
+    p11, p12, p21, p22 = (np.empty_like(a11) for _ in range(4))
+    s1[:, 0], s2[:, 0] = b1[:, 0], b2[:, 0]
+    p11[:, 0], p12[:, 0], p21[:, 0], p22[:, 0] = a11[:, 0], a12[:, 0], a21[:, 0], a22[:, 0]
+    for t in range(1, size):
+        q11, q12, q21, q22 = (x[:, t, None] for x in (a11, a12, a21, a22))
+        s1[:, t] = q11 * s1[:, t - 1] + q12 * s2[:, t - 1] + b1[:, t]
+        s2[:, t] = q21 * s1[:, t - 1] + q22 * s2[:, t - 1] + b2[:, t]
+        q11, q12, q21, q22 = q11[:, 0], q12[:, 0], q21[:, 0], q22[:, 0]
+        p11[:, t], p12[:, t] = (q11 * p11[:, t - 1] + q12 * p21[:, t - 1],
+                                q11 * p12[:, t - 1] + q12 * p22[:, t - 1])
+        p21[:, t], p22[:, t] = (q21 * p11[:, t - 1] + q22 * p21[:, t - 1],
+                                q21 * p12[:, t - 1] + q22 * p22[:, t - 1])
+    # The state entering each block, block by block.
+    in1, in2 = np.zeros((blocks, n)), np.zeros((blocks, n))
+    for c in range(1, blocks):
+        last1, last2 = in1[c - 1], in2[c - 1]
+        in1[c] = s1[c - 1, -1] + p11[c - 1, -1] * last1 + p12[c - 1, -1] * last2
+        in2[c] = s2[c - 1, -1] + p21[c - 1, -1] * last1 + p22[c - 1, -1] * last2
+    x1 = s1 + p11[..., None] * in1[:, None] + p12[..., None] * in2[:, None]
+    x2 = s2 + p21[..., None] * in1[:, None] + p22[..., None] * in2[:, None]
+    return x1.reshape(-1, n)[:k], x2.reshape(-1, n)[:k]
+
+
+def joint_motion_rows(stamps, positions, velocities=None, bandwidth=None, zero_phase=False):
+    """joint_motion by the node's own JointMotion, row by row: the reference it matches."""
     if bandwidth is None:
         bandwidth = DEFAULT_BANDWIDTH if zero_phase else CAUSAL_BANDWIDTH
     stamps = np.asarray(stamps, dtype=float)
@@ -149,16 +257,33 @@ def joint_motion(stamps, positions, velocities=None, bandwidth=None, zero_phase=
         v, a = motion.update(stamps[k], positions[k],
                              None if velocities is None else velocities[k])
         v_out[k], a_out[k] = v, a
-    if zero_phase:
-        if velocities is None:
-            v_out = backward_lowpass(stamps, v_out, bandwidth)
-            a_out = backward_lowpass(stamps, a_out, bandwidth)
-        a_out = backward_lowpass(stamps, a_out, bandwidth)
-    return v_out, a_out
+    if not zero_phase:
+        return v_out, a_out
+    return _backward(backward_lowpass_rows, stamps, v_out, a_out, bandwidth, velocities is None)
+
+
+def _backward(lowpass, stamps, v, a, bandwidth, from_positions):
+    """Cancel the forward stages' delay: each stage's low-pass run backward (zero phase)."""
+    if from_positions:
+        v = lowpass(stamps, v, bandwidth)
+        a = lowpass(stamps, a, bandwidth)
+    return v, lowpass(stamps, a, bandwidth)
 
 
 def backward_lowpass(stamps, values, bandwidth):
     """Run the filter's x1 (w^2 / (s + w)^2) from the last row to the first: delay -2 / w."""
+    stamps = np.asarray(stamps, dtype=float)
+    if not len(stamps) or not np.isfinite(stamps).all():
+        return backward_lowpass_rows(stamps, values, bandwidth)
+    kept, row, dt, restart = _advancing(-stamps[::-1])
+    values = np.asarray(values, dtype=float)
+    x1 = _stage(2.0 * np.pi * check_bandwidth(bandwidth), values[::-1][kept], dt, restart,
+                np.zeros_like(restart))[0]
+    return x1[row][::-1]
+
+
+def backward_lowpass_rows(stamps, values, bandwidth):
+    """backward_lowpass by DerivativeFilter, row by row: the reference it matches."""
     stage = DerivativeFilter(bandwidth)
     out = np.empty_like(values)
     later = None
