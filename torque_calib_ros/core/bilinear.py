@@ -7,6 +7,10 @@ the gravity vector). For fixed phi each sensor's (C_i, b_i) is eq. 8, a linear l
 squares; phi is found by Gauss-Newton on what is left (variable projection), the sensors
 eliminated through the Schur complement of the normal equations. The same Schur
 complement, split per sensor, is the information the data hold about phi.
+
+Every sum over the samples an iteration needs is a quadratic form in phi of sums formed
+once (NormalSums), so the iterations and line searches work on small matrices; only the
+residuals returned are computed from the samples again.
 """
 from dataclasses import dataclass
 
@@ -17,6 +21,8 @@ from torque_calib_ros.core.compliance import RANK_TOLERANCE
 MAX_ITERATIONS = 50
 # Converged when a step moves phi by less than this many of its prior widths (or scales).
 STEP_TOLERANCE = 1e-9
+# Relative rounding of a cost formed from the normal sums (of the size of sum w z^2).
+COST_ROUNDING = 1e-13
 
 
 @dataclass
@@ -57,35 +63,123 @@ def weighted_sensor_fit(loads, readings, weights):
     return beta, normal_pinv
 
 
-def _solve_sensors(base, regressor, readings, weights, phi):
-    loads = base + regressor @ phi
-    betas, pinvs = [], []
-    for i in range(loads.shape[1]):
-        beta, pinv = weighted_sensor_fit(loads[:, i], readings[:, i], weights[:, i])
-        betas.append(beta)
-        pinvs.append(pinv)
-    betas = np.array(betas)
-    prediction = np.einsum('mik,ik->mi', loads, betas[:, :6]) + betas[:, 6]
-    return loads, betas, pinvs, readings - prediction
+# Samples a block when the sums are formed: bounds the temporaries, not the result.
+SUM_BLOCK = 4096
 
 
-def _blocks(loads, regressor, weights, betas, pinvs):
-    """Return the data information about phi per sensor and each sensor's d prediction/d phi."""
-    n = loads.shape[1]
-    size = regressor.shape[-1]
+class NormalSums:
+    """
+    The data's weighted normal equations, per sensor, for every phi at once.
+
+    Row k of sensor i's load in sample m is T_k [phi; 1], T_k = (Y_k, base_k) (regressor and
+    base rows). With a_m the entries of T_0..T_5 that are not zero in every sample, then 1
+    and the reading z, gram = sum_m w a a^T holds every sum the fit needs: for a phi, the
+    rows [L; 1; z] are linear in a, so their weighted products are E^T gram E (select()).
+    plain[k] = sum T_k T_k^T unweighted gives the columns' scales (weighted_sensor_fit's).
+    """
+
+    def __init__(self, base, regressor, readings, weights):
+        m, n = readings.shape
+        self.size = regressor.shape[-1]
+        self.count = m
+        rows = np.concatenate([regressor, base[..., None]], axis=-1)   # (M, n, 6, P + 1)
+        # Entries zero in every sample add nothing to any sum: left out.
+        self.active = [np.flatnonzero(np.any(rows[:, i] != 0.0, axis=0).ravel())
+                       for i in range(n)]
+        self.gram = [np.zeros((len(a) + 2,) * 2) for a in self.active]
+        self.plain = [np.zeros((len(a),) * 2) for a in self.active]
+        for start in range(0, m, SUM_BLOCK):
+            block = slice(start, start + SUM_BLOCK)
+            flat = rows[block].reshape(rows[block].shape[:2] + (-1,))
+            for i, active in enumerate(self.active):
+                part = flat[:, i, active]
+                a = np.hstack([part, np.ones((len(part), 1)), readings[block, i, None]])
+                self.gram[i] += (a * weights[block, i, None]).T @ a
+                self.plain[i] += part.T @ part
+        # Position of each active entry as (row k, column c) of T.
+        self.where = [np.divmod(a, self.size + 1) for a in self.active]
+
+    def select(self, i, phi):
+        """Return E (d, 8) with a^T E = [L_0..L_5, 1, z] of sensor i at phi."""
+        k, c = self.where[i]
+        u = np.append(phi, 1.0)
+        e = np.zeros((len(k) + 2, 8))
+        e[np.arange(len(k)), k] = u[c]
+        e[len(k), 6] = e[len(k) + 1, 7] = 1.0
+        return e
+
+    def phi_rows(self, i, compliance):
+        """Return F (d, P) with a^T F = g^T = (d prediction / d phi) of sensor i, C given."""
+        k, c = self.where[i]
+        f = np.zeros((len(k) + 2, self.size))
+        on = c < self.size
+        f[np.flatnonzero(on), c[on]] = compliance[k[on]]
+        return f
+
+    def sensor_fit(self, i, phi):
+        """Return weighted_sensor_fit from the sums: (beta, pinv, cost, E) of sensor i at phi."""
+        e = self.select(i, phi)
+        m8 = e.T @ self.gram[i] @ e
+        normal, rhs, zz = m8[:7, :7], m8[:7, 7], m8[7, 7]
+        k, c = self.where[i]
+        u = np.append(phi, 1.0)
+        square = np.zeros(7)
+        for row in range(6):
+            on = np.flatnonzero(k == row)
+            v = u[c[on]]
+            square[row] = v @ self.plain[i][np.ix_(on, on)] @ v
+        square[6] = self.count
+        scale = np.sqrt(np.maximum(square, 0.0) / max(self.count, 1))
+        scale[scale < 1e-12 * scale.max()] = 1.0
+        eig, vectors = np.linalg.eigh(normal / np.outer(scale, scale))
+        order = np.argsort(eig)[::-1]
+        eig, vectors = eig[order], vectors[:, order]
+        s = np.sqrt(np.clip(eig, 0.0, None))
+        keep = s > RANK_TOLERANCE * s[0]
+        kept = vectors[:, keep]
+        beta = (kept @ ((kept.T @ (rhs / scale)) / eig[keep])) / scale
+        pinv = (kept / eig[keep]) @ kept.T / np.outer(scale, scale)
+        cost = zz - 2.0 * beta @ rhs + beta @ normal @ beta
+        return beta, pinv, cost, e
+
+    def magnitude(self):
+        """Sum of w z^2: the size the costs' rounding is relative to."""
+        return float(sum(g[-1, -1] for g in self.gram))
+
+
+def _solve_sensors(sums, phi):
+    fits = [sums.sensor_fit(i, phi) for i in range(len(sums.gram))]
+    return fits, float(sum(f[2] for f in fits))
+
+
+def _blocks(sums, fits):
+    """Return the data information about phi per sensor and the reduced gradient."""
+    n, size = len(fits), sums.size
     bias_free = np.zeros((n, size, size))
     free = np.zeros_like(bias_free)
-    gs = []
-    for i in range(n):
-        g = np.einsum('mkp,k->mp', regressor[:, i], betas[i, :6])   # d prediction / d phi
-        w = weights[:, i]
-        phi_i = np.hstack([loads[:, i], np.ones((len(w), 1))])
-        d = g.T @ (g * w[:, None])
-        b = phi_i.T @ (g * w[:, None])           # (7, P)
-        bias_free[i] = d - np.outer(b[6], b[6]) / w.sum()
-        free[i] = d - b.T @ pinvs[i] @ b
-        gs.append(g)
-    return SensorBlocks(bias_free, free), gs
+    gradient = np.zeros(size)
+    for i, (beta, pinv, _, e) in enumerate(fits):
+        gram = sums.gram[i]
+        f = sums.phi_rows(i, beta[:6])
+        gf = gram @ f
+        d = f.T @ gf
+        b = e[:, :7].T @ gf                      # (7, P)
+        bias_free[i] = d - np.outer(b[6], b[6]) / gram[-2, -2]
+        free[i] = d - b.T @ pinv @ b
+        # The sensors' own normal equations hold at their optimum, so the reduced gradient
+        # is just sum G_i^T W r_i (variable projection).
+        gradient += gf.T @ (e[:, 7] - e[:, :7] @ beta)
+    return SensorBlocks(bias_free, free), gradient
+
+
+def _residual(base, regressor, readings, phi, betas):
+    out = np.empty(readings.shape)
+    for start in range(0, len(readings), SUM_BLOCK):
+        block = slice(start, start + SUM_BLOCK)
+        loads = base[block] + regressor[block] @ phi
+        out[block] = readings[block] - (np.einsum('mik,ik->mi', loads, betas[:, :6])
+                                        + betas[:, 6])
+    return out
 
 
 def solve_bilinear(base, regressor, readings, sigma, phi0, prior_mean=None, prior_info=None,
@@ -105,20 +199,20 @@ def solve_bilinear(base, regressor, readings, sigma, phi0, prior_mean=None, prio
     prior_mean = phi0 if prior_mean is None else prior_mean
     scale = np.ones(size) if scale is None else np.asarray(scale, dtype=float)
     phi = np.array(phi0, dtype=float)
+    sums = NormalSums(base, regressor, readings, weights)
+    # The costs come from the sums, less what the fit explains: rounding of the size of
+    # sum w z^2 times eps is all they can resolve, and a step within it is no worse.
+    slack = COST_ROUNDING * sums.magnitude()
 
-    def cost(phi, residual):
+    def cost(phi, data_cost):
         d = phi - prior_mean
-        return float(np.sum(weights * residual**2) + d @ prior_info @ d)
+        return float(data_cost + d @ prior_info @ d)
 
-    state = _solve_sensors(base, regressor, readings, weights, phi)
-    current = cost(phi, state[3])
+    fits, data_cost = _solve_sensors(sums, phi)
+    current = cost(phi, data_cost)
     converged = False
     for _ in range(MAX_ITERATIONS):
-        loads, betas, pinvs, residual = state
-        blocks, gs = _blocks(loads, regressor, weights, betas, pinvs)
-        # The sensors' own normal equations hold at their optimum, so the reduced gradient
-        # is just sum G_i^T W r_i (variable projection).
-        gradient = sum(g.T @ (weights[:, i] * residual[:, i]) for i, g in enumerate(gs))
+        blocks, gradient = _blocks(sums, fits)
         gradient = gradient - prior_info @ (phi - prior_mean)
         schur = blocks.free.sum(axis=0) + prior_info
         step = np.linalg.lstsq(schur * np.outer(scale, scale), gradient * scale,
@@ -126,20 +220,21 @@ def solve_bilinear(base, regressor, readings, sigma, phi0, prior_mean=None, prio
         length = 1.0
         while length > 1e-4:
             trial = phi + length * step
-            trial_state = _solve_sensors(base, regressor, readings, weights, trial)
-            trial_cost = cost(trial, trial_state[3])
-            if trial_cost <= current * (1.0 + 1e-12):
+            trial_fits, trial_data = _solve_sensors(sums, trial)
+            trial_cost = cost(trial, trial_data)
+            if trial_cost <= current * (1.0 + 1e-12) + slack:
                 break
             length /= 2.0
         else:
             converged = True   # no decrease along the step: at the minimum to working precision
             break
-        phi, state, current = trial, trial_state, trial_cost
+        phi, fits, current = trial, trial_fits, trial_cost
         if np.max(np.abs(length * step / scale)) < STEP_TOLERANCE:
             converged = True
             break
-    loads, betas, pinvs, residual = state
-    blocks, _ = _blocks(loads, regressor, weights, betas, pinvs)
+    blocks, _ = _blocks(sums, fits)
+    betas = np.array([f[0] for f in fits])
+    residual = _residual(base, regressor, readings, phi, betas)
     schur = blocks.free.sum(axis=0) + prior_info
     covariance = np.linalg.pinv(schur * np.outer(scale, scale), rcond=1e-12) * np.outer(
         scale, scale)
