@@ -75,29 +75,37 @@ class NormalSums:
     base rows). With a_m the entries of T_0..T_5 that are not zero in every sample, then 1
     and the reading z, gram = sum_m w a a^T holds every sum the fit needs: for a phi, the
     rows [L; 1; z] are linear in a, so their weighted products are E^T gram E (select()).
-    plain[k] = sum T_k T_k^T unweighted gives the columns' scales (weighted_sensor_fit's).
+    plain[i][k] = sum T_k T_k^T unweighted gives the columns' scales (weighted_sensor_fit's).
     """
 
     def __init__(self, base, regressor, readings, weights):
         m, n = readings.shape
         self.size = regressor.shape[-1]
         self.count = m
-        rows = np.concatenate([regressor, base[..., None]], axis=-1)   # (M, n, 6, P + 1)
-        # Entries zero in every sample add nothing to any sum: left out.
-        self.active = [np.flatnonzero(np.any(rows[:, i] != 0.0, axis=0).ravel())
-                       for i in range(n)]
+        # Entries zero in every sample add nothing to any sum: left out (the base's kept).
+        self.active = []
+        for i in range(n):
+            used = np.zeros((6, self.size + 1), dtype=bool)
+            used[:, -1] = True
+            for start in range(0, m, SUM_BLOCK):
+                used[:, :-1] |= np.any(regressor[start:start + SUM_BLOCK, i] != 0.0, axis=0)
+            self.active.append(np.flatnonzero(used.ravel()))
+        # Position of each active entry as (row k, column c) of T, and each row's entries.
+        self.where = [np.divmod(a, self.size + 1) for a in self.active]
+        self.row_entries = [[np.flatnonzero(k == row) for row in range(6)]
+                            for k, _ in self.where]
         self.gram = [np.zeros((len(a) + 2,) * 2) for a in self.active]
-        self.plain = [np.zeros((len(a),) * 2) for a in self.active]
+        self.plain = [[np.zeros((len(on),) * 2) for on in rows] for rows in self.row_entries]
         for start in range(0, m, SUM_BLOCK):
             block = slice(start, start + SUM_BLOCK)
-            flat = rows[block].reshape(rows[block].shape[:2] + (-1,))
+            rows = np.concatenate([regressor[block], base[block, ..., None]], axis=-1)
+            flat = rows.reshape(rows.shape[:2] + (-1,))
             for i, active in enumerate(self.active):
                 part = flat[:, i, active]
                 a = np.hstack([part, np.ones((len(part), 1)), readings[block, i, None]])
                 self.gram[i] += (a * weights[block, i, None]).T @ a
-                self.plain[i] += part.T @ part
-        # Position of each active entry as (row k, column c) of T.
-        self.where = [np.divmod(a, self.size + 1) for a in self.active]
+                for row, on in enumerate(self.row_entries[i]):
+                    self.plain[i][row] += part[:, on].T @ part[:, on]
 
     def select(self, i, phi):
         """Return E (d, 8) with a^T E = [L_0..L_5, 1, z] of sensor i at phi."""
@@ -124,10 +132,9 @@ class NormalSums:
         k, c = self.where[i]
         u = np.append(phi, 1.0)
         square = np.zeros(7)
-        for row in range(6):
-            on = np.flatnonzero(k == row)
+        for row, on in enumerate(self.row_entries[i]):
             v = u[c[on]]
-            square[row] = v @ self.plain[i][np.ix_(on, on)] @ v
+            square[row] = v @ self.plain[i][row] @ v
         square[6] = self.count
         scale = np.sqrt(np.maximum(square, 0.0) / max(self.count, 1))
         scale[scale < 1e-12 * scale.max()] = 1.0

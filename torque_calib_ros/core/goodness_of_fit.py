@@ -149,8 +149,7 @@ def _share(reduction, parameters, excess):
 
 def _gravity_cause(load_model, regressor, theta, samples, sigma, chi_square, excess):
     g0 = np.asarray(load_model.robot.gravity, dtype=float)
-    per_axis = [regressor.external_loads(e) + regressor.along(regressor.links, e) @ theta
-                for e in np.eye(3)]
+    per_axis = [regressor.loads(theta, e) for e in np.eye(3)]
     fit = solve_bilinear(np.zeros_like(per_axis[0]), np.stack(per_axis, axis=-1),
                          samples.readings, sigma, g0, scale=np.full(3, np.linalg.norm(g0)))
     # Gravity's size trades against every compliance; its direction is what the data say.
@@ -188,7 +187,7 @@ def _load_record_cause(load_model, regressor, residual, betas, sigma, excess):
     m, n = residual.shape
     if n <= 4:
         return Cause(CAUSES[2], 0.0, 'too few sensors to test the load records')
-    weight = regressor.along(regressor.weight, load_model.robot.gravity)   # (M, n, 6, 4)
+    weight = regressor.weight_along(load_model.robot.gravity)   # (M, n, 6, 4)
     jac = np.einsum('mikp,ik->mip', weight, betas[:, :6]) / sigma[..., None]
     scaled = residual / sigma
     reductions = np.zeros(m)

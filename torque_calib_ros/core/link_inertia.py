@@ -111,63 +111,140 @@ def _child_link(model, jid):
     return model.names[jid]
 
 
+def _along_regressor(sensor_rot, sensor_pos, body_rot, body_pos, carries, gravity):
+    """(N, n, 6, 4): loads per unit (m, h) of one body under gravity g (a vector)."""
+    rt = np.swapaxes(sensor_rot, -1, -2)
+    g = np.broadcast_to(np.asarray(gravity, dtype=float), body_pos.shape)
+    out = np.zeros(sensor_pos.shape[:-1] + (6, 4))
+    lever = body_pos[:, None, :] - sensor_pos
+    out[..., :3, 0] = rotate_rows(rt, np.broadcast_to(g[:, None], lever.shape))
+    out[..., 3:, 0] = rotate_rows(rt, cross_rows(lever, np.broadcast_to(g[:, None],
+                                                                        lever.shape)))
+    body_columns = np.swapaxes(body_rot, -1, -2)   # row k: R_j e_k
+    moment_h = cross_rows(body_columns, np.broadcast_to(g[:, None], body_columns.shape))
+    out[..., 3:, 1:] = rt @ np.swapaxes(moment_h, -1, -2)[:, None]
+    return out * carries[:, None, None]
+
+
 def _unit_regressor(sensor_rot, sensor_pos, body_rot, body_pos, carries):
     """(3, N, n, 6, 4): loads per unit (m, h) of one body for gravity e_x, e_y, e_z."""
-    rt = np.swapaxes(sensor_rot, -1, -2)
-    out = np.zeros((3,) + sensor_pos.shape[:-1] + (6, 4))
-    lever = body_pos[:, None, :] - sensor_pos
-    body_columns = np.swapaxes(body_rot, -1, -2)   # row k: R_j e_k
-    for a in range(3):
-        g = np.zeros(3)
-        g[a] = 1.0
-        moment_m = cross_rows(lever, np.broadcast_to(g, lever.shape))
-        out[a, ..., :3, 0] = rt[..., a]
-        out[a, ..., 3:, 0] = rotate_rows(rt, moment_m)
-        moment_h = cross_rows(body_columns, np.broadcast_to(g, body_columns.shape))
-        out[a, ..., 3:, 1:] = rt @ np.swapaxes(moment_h, -1, -2)[:, None]
-    return out * carries[:, None, None]
+    return np.stack([_along_regressor(sensor_rot, sensor_pos, body_rot, body_pos, carries, e)
+                     for e in np.eye(3)])
+
+
+def _links_along(sensor_rot, sensor_pos, body_rot, body_pos, carries, gravity):
+    """
+    (N, n, 6, 4 B): _along_regressor of every body at once, for one gravity vector.
+
+    body_rot (N, B, 3, 3), body_pos (N, B, 3), carries (B, n). The moment of body b about
+    sensor i is R_i^T ((p_b - p_i) x g) for its mass and R_i^T ((R_b e_k) x g) for h_k: the
+    body terms are formed once and rotated into every sensor's axes together.
+    """
+    m, n = sensor_pos.shape[:2]
+    bodies = body_pos.shape[1]
+    g = np.asarray(gravity, dtype=float)
+    terms = np.empty((m, 3, bodies, 4))
+    terms[:, :, :, 0] = np.swapaxes(cross_rows(body_pos, g), 1, 2)
+    for k in range(3):
+        terms[:, :, :, 1 + k] = np.swapaxes(cross_rows(body_rot[..., k], g), 1, 2)
+    terms = terms.reshape(m, 3, 4 * bodies)
+    out = np.zeros((m, n, 6, 4 * bodies))
+    # R_i^T v: row i of R_i^T is column i of R_i.
+    for k in range(3):
+        out[:, :, 3:] += sensor_rot[:, :, k, :, None] * terms[:, None, k, None, :]
+    lever = rotate_rows(np.swapaxes(sensor_rot, -1, -2), cross_rows(sensor_pos, g))
+    out[:, :, 3:, 0::4] -= lever[..., None]
+    out[:, :, :3, 0::4] = rotate_rows(np.swapaxes(sensor_rot, -1, -2), g)[..., None]
+    out *= np.repeat(carries.T, 4, axis=1)[None, :, None, :]
+    return out
 
 
 @dataclass
 class GravityRegressor:
-    """Loads of every sample as linear functions of the gravity vector and of theta."""
+    """
+    Loads of every sample as linear functions of the gravity vector and of theta.
+
+    Holds the frames (sensors, bodies, ee) of every sample; the regressors along a gravity
+    vector are formed from them when asked, a block of samples at a time if wanted.
+    """
 
     bodies: List[int]
-    links: np.ndarray      # (3, M, n, 6, 4 B): per gravity axis, d load / d theta
-    weight: np.ndarray     # (3, M, n, 6, 4): per gravity axis, d load / d (M, M c) at the ee
-    external: np.ndarray   # (M, 4): the recorded hanging weight (M, M c)
+    carries: np.ndarray      # (B, n): 1 where sensor i carries body b
+    sensor_rot: np.ndarray   # (M, n, 3, 3) and (M, n, 3)
+    sensor_pos: np.ndarray
+    body_rot: np.ndarray     # (M, B, 3, 3) and (M, B, 3)
+    body_pos: np.ndarray
+    ee_rot: np.ndarray       # (M, 3, 3) and (M, 3)
+    ee_pos: np.ndarray
+    external: np.ndarray     # (M, 4): the recorded hanging weight (M, M c)
 
     @classmethod
     def build(cls, load_model, samples, bodies):
         model = load_model.model
         carries = np.array([[sj in model.supports[j] for sj in load_model.sensor_joint]
-                            for j in bodies], dtype=float)
-        m, n = len(samples), len(load_model.sensor_joint)
-        links = np.zeros((3, m, n, 6, 4 * len(bodies)))
-        weight = np.zeros((3, m, n, 6, 4))
+                            for j in bodies], dtype=float).reshape(len(bodies), -1)
         batch = BatchLoadModel(load_model)
-        for start in range(0, m, BLOCK):
-            block = slice(start, start + BLOCK)
-            kin = batch.evaluate(samples.positions[block])
-            world = batch.world_placements(samples.positions[block])
-            rot, pos = kin.sensor_rotation, kin.sensor_position
-            for b, j in enumerate(bodies):
-                links[:, block, :, :, 4 * b:4 * b + 4] = _unit_regressor(
-                    rot, pos, world[j][0], world[j][1], carries[b])
-            weight[:, block] = _unit_regressor(rot, pos, kin.ee_rotation, kin.ee_position,
-                                               np.ones(n))
+        local = batch.sensor_local
+        parts = []
+        for start in range(0, len(samples), BLOCK):
+            world = batch.world_placements(samples.positions[start:start + BLOCK])
+            rot = np.stack([world[j][0] for j in batch.sensor_joint], axis=1)
+            pos = np.stack([world[j][1] for j in batch.sensor_joint], axis=1)
+            j_rot, j_pos = world[batch.ee_joint]
+            body = [world[j] for j in bodies] or [(np.zeros((len(j_rot), 0, 3)),) * 2]
+            parts.append((rot @ local[:, :3, :3], pos + rotate_rows(rot, local[:, :3, 3]),
+                          np.stack([b[0] for b in body], axis=1).reshape(
+                              len(j_rot), len(bodies), 3, 3),
+                          np.stack([b[1] for b in body], axis=1).reshape(
+                              len(j_rot), len(bodies), 3),
+                          j_rot @ batch.ee_local[:3, :3],
+                          j_pos + rotate_rows(j_rot, batch.ee_local[:3, 3])))
+        frames = [np.concatenate(p) for p in zip(*parts)] if parts else [
+            np.zeros((0,) + shape) for shape in ((len(local), 3, 3), (len(local), 3),
+                                                 (len(bodies), 3, 3), (len(bodies), 3),
+                                                 (3, 3), (3,))]
         external = np.hstack([samples.load_kg[:, None],
                               samples.load_kg[:, None] * samples.load_com])
-        return cls(list(bodies), links, weight, external)
+        return cls(list(bodies), carries, *frames, external)
 
-    def along(self, tensor, gravity):
-        return np.tensordot(np.asarray(gravity, dtype=float), tensor, axes=1)
+    def __len__(self):
+        return len(self.external)
+
+    def links_along(self, gravity, block=slice(None)):
+        """(m, n, 6, 4 B): d load / d theta of the samples in `block` under `gravity`."""
+        return _links_along(self.sensor_rot[block], self.sensor_pos[block],
+                            self.body_rot[block], self.body_pos[block], self.carries, gravity)
+
+    def weight_along(self, gravity, block=slice(None)):
+        """(m, n, 6, 4): d load / d (M, M c) of the hanging weight at the ee frame."""
+        return _along_regressor(self.sensor_rot[block], self.sensor_pos[block],
+                                self.ee_rot[block], self.ee_pos[block],
+                                np.ones(self.sensor_pos.shape[1]), gravity)
+
+    @property
+    def links(self):
+        """(3, M, n, 6, 4 B): per gravity axis, d load / d theta (large: for checks)."""
+        return np.stack([self.links_along(e) for e in np.eye(3)])
+
+    @property
+    def weight(self):
+        """(3, M, n, 6, 4): per gravity axis, d load / d (M, M c) at the ee."""
+        return np.stack([self.weight_along(e) for e in np.eye(3)])
 
     def external_loads(self, gravity):
-        return np.einsum('mikp,mp->mik', self.along(self.weight, gravity), self.external)
+        out = np.empty(self.sensor_pos.shape[:2] + (6,))
+        for start in range(0, len(self), BLOCK):
+            block = slice(start, start + BLOCK)
+            out[block] = np.einsum('mikp,mp->mik', self.weight_along(gravity, block),
+                                   self.external[block])
+        return out
 
     def loads(self, theta, gravity):
-        return self.external_loads(gravity) + self.along(self.links, gravity) @ theta
+        out = self.external_loads(gravity)
+        for start in range(0, len(self), BLOCK):
+            block = slice(start, start + BLOCK)
+            out[block] += self.links_along(gravity, block) @ theta
+        return out
 
 
 def urdf_theta(model, bodies):
@@ -350,7 +427,7 @@ def fit_links(load_model, regressor, samples, noise, mass_prior, com_prior, grav
     prior_info = inverse.T @ inverse
     scale = np.sqrt(np.diag(factor @ factor.T))
     base = regressor.external_loads(gravity)
-    links = regressor.along(regressor.links, gravity)
+    links = regressor.links_along(gravity)
     sigma = sensor_noise(load_model, regressor, theta0, samples, noise)
 
     def solve(sigma, start, info):
