@@ -15,7 +15,6 @@ from statistics import NormalDist
 
 import numpy as np
 
-from torque_calib_ros.core.compliance import regressor
 from torque_calib_ros.core.errors import InputError
 
 # Never drop more than this fraction of the samples without the operator's say.
@@ -41,20 +40,42 @@ class Excluded:
     reason: str
 
 
-def _robust_fit(phi, z):
-    """Return (residuals, robust sigma) of the Tukey-IRLS fit of z on phi."""
-    weights = np.ones(len(z))
-    residual = z - phi @ np.linalg.lstsq(phi, z, rcond=None)[0]
-    sigma = 0.0
+def _weighted_solve(columns, z, weights):
+    """
+    Residuals of the weighted least squares of z (M,) on columns (p, M) (rows of phi^T).
+
+    By the normal equations of the column-scaled system, solved by lstsq (the minimum-norm
+    solution where columns are dependent): the residuals are those of lstsq on the samples.
+    """
+    weighted = columns * weights
+    beta = np.linalg.lstsq(weighted @ columns.T, weighted @ z, rcond=None)[0]
+    return z - beta @ columns
+
+
+def _robust_fits(phi, z):
+    """
+    Return (residuals (n, M), robust sigmas (n,)) of the Tukey-IRLS fit of each sensor.
+
+    phi (n, M, p), z (n, M): every sensor's iterations side by side. A sensor whose robust
+    spread comes out zero stops there with the residuals it had, and sigma 0.
+    """
+    scale = np.sqrt(np.mean(phi**2, axis=1))
+    scale[scale == 0.0] = 1.0
+    columns = np.ascontiguousarray(np.swapaxes(phi / scale[:, None, :], 1, 2))   # (n, p, M)
+    residual = np.array([_weighted_solve(c, y, 1.0) for c, y in zip(columns, z)])
+    sigma = np.zeros(len(z))
+    active = np.ones(len(z), dtype=bool)
     for _ in range(IRLS_ITERATIONS):
-        sigma = MAD_SCALE * np.median(np.abs(residual - np.median(residual)))
-        if sigma <= 0.0:
+        spread = MAD_SCALE * np.median(np.abs(residual - np.median(residual, axis=1)[:, None]),
+                                       axis=1)
+        sigma[active] = spread[active]
+        active &= sigma > 0.0
+        if not active.any():
             break
-        u = residual / (TUKEY_C * sigma)
-        weights = np.where(np.abs(u) < 1.0, (1.0 - u * u)**2, 0.0)
-        root = np.sqrt(weights)
-        beta = np.linalg.lstsq(phi * root[:, None], z * root, rcond=None)[0]
-        residual = z - phi @ beta
+        for k in np.flatnonzero(active):
+            u = residual[k] / (TUKEY_C * sigma[k])
+            weights = np.where(np.abs(u) < 1.0, (1.0 - u * u)**2, 0.0)
+            residual[k] = _weighted_solve(columns[k], z[k], weights)
     return residual, sigma
 
 
@@ -78,19 +99,19 @@ def find_outliers(loads, readings, rows=None, names=None):
     rows = np.arange(2, m + 2) if rows is None else np.asarray(rows)
     names = names or [f'sensor {k + 1}' for k in range(n)]
     standardized = np.zeros((m, n))
-    for k in range(n):
-        phi = regressor(loads[:, k])
-        residual, sigma = _robust_fit(phi, readings[:, k])
-        if sigma > 0.0:
-            # Residuals of a fit are smaller than the noise by the parameters it used up.
-            standardized[:, k] = residual / (sigma * np.sqrt(m / (m - phi.shape[1])))
+    phi = np.concatenate([np.swapaxes(loads, 0, 1), np.ones((n, m, 1))], axis=2)
+    residual, sigma = _robust_fits(phi, np.ascontiguousarray(readings.T, dtype=float))
+    for k in np.flatnonzero(sigma > 0.0):
+        # Residuals of a fit are smaller than the noise by the parameters it used up.
+        standardized[:, k] = residual[k] / (sigma[k] * np.sqrt(m / (m - phi.shape[2])))
     # Sensors whose robust fit has no spread (a constant reading) carry no evidence.
     informative = np.any(standardized != 0.0, axis=0)
     total = np.sum(standardized**2, axis=1)
     limit = _chi2_quantile(max(int(informative.sum()), 1), SAMPLE_FALSE_ALARM)
     excluded = []
-    for j in range(m):
-        off = np.flatnonzero(np.abs(standardized[j]) > SINGLE_CUTOFF)
+    beyond = np.abs(standardized) > SINGLE_CUTOFF
+    for j in np.flatnonzero(beyond.any(axis=1) | (total > limit)):
+        off = np.flatnonzero(beyond[j])
         if len(off) == 1 and total[j] - standardized[j, off[0]]**2 <= limit:
             reason = (f'{names[off[0]]} is {abs(standardized[j, off[0]]):.0f} sigma off the '
                       'model, the others agree: a bump or a glitch')
@@ -99,7 +120,7 @@ def find_outliers(loads, readings, rows=None, names=None):
                       f'{total[j]:.0f} > {limit:.0f}: a wrong load on the record or a push')
         else:
             continue
-        excluded.append(Excluded(j, int(rows[j]), reason))
+        excluded.append(Excluded(int(j), int(rows[j]), reason))
     if len(excluded) > MAX_FRACTION * m:
         listed = ', '.join(str(e.row) for e in excluded[:10])
         raise InputError(f'{len(excluded)} of {m} samples look like outliers (rows {listed}'
