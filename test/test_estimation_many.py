@@ -7,6 +7,7 @@ import pinocchio as pin
 import pytest
 
 from torque_calib_ros.core.estimation import WrenchEstimator
+from torque_calib_ros.core.estimation_many import estimate_still
 from torque_calib_ros.core.kinematics_many import BatchLoadModel
 from torque_calib_ros.core.link_inertia import (_unit_regressor, GravityRegressor,
                                                 identified_bodies)
@@ -86,6 +87,30 @@ def test_batch_estimates_are_the_per_sample_ones(arm, model, payload, options):
             assert many.condition[k] == pytest.approx(one.condition, rel=1e-9)
             assert many.damped[k] == one.damped
         assert many.damped.any() == ('max_condition' in options)
+
+
+@pytest.mark.parametrize('model', ['actual_frame', 'compliance'])
+@pytest.mark.parametrize('options', [{}, {'force_only': True}])
+def test_estimates_on_shared_kinematics_are_estimate_many(arm, model, options):
+    """The held-out folds' path: kinematics evaluated once, some sensors not usable."""
+    robot, truth_arm = arm
+    cal = truth_arm.oracle_calibration()
+    cal.sensors[2] = dataclasses.replace(cal.sensors[2], identifiable=False, reason='test')
+    estimator = WrenchEstimator(robot, cal, model=model, **options)
+    rng = np.random.default_rng(3)
+    q = motion(rng, 2100)[0]   # more than a block
+    z = rng.uniform(-200.0, 200.0, (len(q), len(cal.sensors)))
+    loads = LoadModel(robot, cal.layout_of(), cal.link_gravity, cal.link_inertials)
+    kin = BatchLoadModel(loads).evaluate_all(q)
+    rows = rng.permutation(len(q))[:1500]
+    shared = estimate_still(estimator, kin.take(rows, slice(None)), q[rows], z[rows])
+    alone = estimator.estimate_many(q[rows], z[rows])
+    # The same algebra; kinematics evaluated in other blocks differ by rounding only.
+    np.testing.assert_allclose(shared.wrench, alone.wrench, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(shared.covariance, alone.covariance, rtol=1e-9,
+                               atol=1e-9 * np.abs(alone.covariance).max())
+    np.testing.assert_allclose(shared.condition, alone.condition, rtol=1e-9)
+    np.testing.assert_array_equal(shared.damped, alone.damped)
 
 
 def test_batch_loads_and_gravity_regressor_are_the_per_sample_ones(arm):

@@ -43,6 +43,7 @@ class BilinearFit:
     covariance: np.ndarray    # (P, P) of phi: prior and data
     blocks: SensorBlocks
     converged: bool
+    sums: object = None       # the NormalSums used: for another solve with the same sigma
 
 
 def weighted_sensor_fit(loads, readings, weights):
@@ -103,7 +104,8 @@ class NormalSums:
             for i, active in enumerate(self.active):
                 part = flat[:, i, active]
                 a = np.hstack([part, np.ones((len(part), 1)), readings[block, i, None]])
-                self.gram[i] += (a * weights[block, i, None]).T @ a
+                a *= np.sqrt(weights[block, i, None])
+                self.gram[i] += a.T @ a   # one operand twice: numpy takes the symmetric product
                 for row, on in enumerate(self.row_entries[i]):
                     self.plain[i][row] += part[:, on].T @ part[:, on]
 
@@ -190,7 +192,7 @@ def _residual(base, regressor, readings, phi, betas):
 
 
 def solve_bilinear(base, regressor, readings, sigma, phi0, prior_mean=None, prior_info=None,
-                   scale=None):
+                   scale=None, sums=None):
     """
     Fit C_i, b_i of every sensor and the shared phi: min sum ((z - C.L(phi) - b)/sigma)^2 + prior.
 
@@ -198,7 +200,7 @@ def solve_bilinear(base, regressor, readings, sigma, phi0, prior_mean=None, prio
     The prior (optional) is Gaussian: mean (P,), information (P, P). `scale` (P,) gives
     phi's natural sizes (the prior widths when there is one) for the convergence test and
     to keep the step well conditioned; directions the data and prior leave undetermined
-    are not moved.
+    are not moved. sums: a previous fit's, with the same data and sigma.
     """
     size = regressor.shape[-1]
     weights = 1.0 / np.square(sigma)
@@ -206,7 +208,7 @@ def solve_bilinear(base, regressor, readings, sigma, phi0, prior_mean=None, prio
     prior_mean = phi0 if prior_mean is None else prior_mean
     scale = np.ones(size) if scale is None else np.asarray(scale, dtype=float)
     phi = np.array(phi0, dtype=float)
-    sums = NormalSums(base, regressor, readings, weights)
+    sums = NormalSums(base, regressor, readings, weights) if sums is None else sums
     # The costs come from the sums, less what the fit explains: rounding of the size of
     # sum w z^2 times eps is all they can resolve, and a step within it is no worse.
     slack = COST_ROUNDING * sums.magnitude()
@@ -247,4 +249,4 @@ def solve_bilinear(base, regressor, readings, sigma, phi0, prior_mean=None, prio
         scale, scale)
     return BilinearFit(phi=phi, compliance=betas[:, :6], bias=betas[:, 6], residual=residual,
                        chi_square=float(np.sum(weights * residual**2)), covariance=covariance,
-                       blocks=blocks, converged=converged)
+                       blocks=blocks, converged=converged, sums=sums)

@@ -154,9 +154,32 @@ def estimate_many(estimator, positions, readings, payload=None, velocities=None,
             y = y - (a @ load[..., None])[..., 0]
         return solve_block(e, kin, a, y)
 
-    parts = [estimate_block(start) for start in range(0, len(positions), BLOCK)]
+    return _joined([estimate_block(start) for start in range(0, len(positions), BLOCK)])
+
+
+def _joined(parts):
     if not parts:
         return WrenchEstimates(np.zeros((0, 6)), np.zeros((0, 6, 6)), np.zeros(0),
                                np.zeros(0, dtype=bool))
     return WrenchEstimates(*(np.concatenate([getattr(p, f) for p in parts])
                              for f in ('wrench', 'covariance', 'condition', 'damped')))
+
+
+def estimate_still(estimator, kin, positions, readings):
+    """
+    estimate_many of still samples (no payload) whose kinematics are already known.
+
+    kin: KinematicsMany of these samples for every sensor of the estimator's calibration
+    under the same load model (BatchLoadModel.evaluate_all), so several estimators on the
+    same samples share one evaluation. The same numbers as estimate_many.
+    """
+    e = estimator
+    positions, readings, _, _ = check_many(e, positions, readings, None, None)
+
+    def estimate_block(start):
+        block = slice(start, start + BLOCK)
+        part = kin.take(block, e.usable)
+        a, y = systems(e, part, readings[block])
+        return solve_block(e, part, a, y)
+
+    return _joined([estimate_block(start) for start in range(0, len(positions), BLOCK)])

@@ -9,6 +9,7 @@ from torque_calib_ros.core.calibration_file import Calibration, SensorCalibratio
 from torque_calib_ros.core.compliance import crosstalk_percent, fit_compliance
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation import MODELS, WrenchEstimator
+from torque_calib_ros.core.estimation_many import estimate_still
 from torque_calib_ros.core.goodness_of_fit import blame_mismatch, goodness_of_fit
 from torque_calib_ros.core.identifiability import (rank_deficiency_reason, uncertainty_reason,
                                                    unexcited_force_axis)
@@ -118,6 +119,8 @@ def held_out_force_rms(robot, load_model, loads, samples, link_gravity, inertia=
     """
     errors = {m: [] for m in MODELS}
     index = np.arange(len(samples))
+    # Every fold's estimators share the load model: the samples' kinematics are one.
+    kin = BatchLoadModel(load_model).evaluate_all(samples.positions)
     for k in range(folds):
         train, test = index % folds != k, index % folds == k
         cal = _calibration(robot, load_model, loads[train], samples.subset(train), link_gravity,
@@ -129,7 +132,8 @@ def held_out_force_rms(robot, load_model, loads, samples, link_gravity, inertia=
                                             force_only=force_only)
             except InputError:
                 continue   # this fold leaves too few identifiable sensors even for a force
-            est = estimator.estimate_many(samples.positions[test], samples.readings[test])
+            est = estimate_still(estimator, kin.take(test, slice(None)),
+                                 samples.positions[test], samples.readings[test])
             truth = samples.load_kg[test, None] * robot.gravity   # the weight, in base axes
             errors[model].append(est.wrench[:, :3] - truth)
     return {m: float(np.sqrt(np.mean(np.square(np.concatenate(e))))) for m, e in errors.items()
@@ -154,19 +158,28 @@ def _load_model(robot, layout, link_gravity, samples, link_inertia, mass_prior, 
     return load_model, inertia
 
 
-def _outliers(load_model, samples, layout):
-    """-> (samples to exclude, None) or ([], the refusal) when too many look bad."""
-    loads = theoretical_loads(load_model, samples)
+def _outliers(load_model, samples, layout, loads=None):
+    """
+    -> (samples to exclude, None, loads) or ([], the refusal, loads) when too many look bad.
+
+    loads: the samples' theoretical loads under load_model when already known.
+    """
+    loads = theoretical_loads(load_model, samples) if loads is None else loads
     try:
-        return find_outliers(loads, samples.readings, samples.file_rows(), layout.names), None
+        return (find_outliers(loads, samples.readings, samples.file_rows(), layout.names),
+                None, loads)
     except InputError as e:
-        return [], e
+        return [], e, loads
+
+
+def _kept(samples, excluded):
+    keep = np.ones(len(samples), dtype=bool)
+    keep[[e.index for e in excluded]] = False
+    return keep
 
 
 def _without(samples, excluded):
-    keep = np.ones(len(samples), dtype=bool)
-    keep[[e.index for e in excluded]] = False
-    return samples.subset(keep)
+    return samples.subset(_kept(samples, excluded))
 
 
 def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
@@ -192,19 +205,25 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
         return _load_model(robot, layout, link_gravity, kept, link_inertia, mass_prior,
                            com_prior)
 
-    excluded, too_many = [], None
+    excluded, too_many, loads = [], None, None
     if exclude_outliers:
         # A first search with the URDF's inertials keeps bad samples from pulling on the
         # identified links; the search that counts runs on the identified model.
-        first, _ = _outliers(LoadModel(robot, layout, link_gravity), samples, layout)
+        first, _, urdf_loads = _outliers(LoadModel(robot, layout, link_gravity), samples,
+                                         layout)
         load_model, inertia = identify(_without(samples, first))
-        excluded, too_many = _outliers(load_model, samples, layout)
+        # Links not identified: the load model is the URDF's, and so are its loads.
+        excluded, too_many, loads = _outliers(
+            load_model, samples, layout, None if inertia.identified_links else urdf_loads)
         if {e.index for e in excluded} != {e.index for e in first}:
             load_model, inertia = identify(_without(samples, excluded))
-        samples = _without(samples, excluded)
+            loads = None
+        keep = _kept(samples, excluded)
+        samples = samples.subset(keep)
+        loads = None if loads is None else loads[keep]
     else:
         load_model, inertia = identify(samples)
-    loads = theoretical_loads(load_model, samples)
+    loads = theoretical_loads(load_model, samples) if loads is None else loads
     cal = _calibration(robot, load_model, loads, samples, link_gravity, MODELS[0], inertia)
     cal.excluded_samples = [{'row': e.row, 'reason': e.reason} for e in excluded]
     fitness = goodness_of_fit(load_model, loads, samples, cal, inertia)

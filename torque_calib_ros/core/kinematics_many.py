@@ -10,7 +10,7 @@ comes from its motion subspace S, constant in its frame for the 1-dof joints a R
 a rotation about S's angular part (revolute, continuous) or a slide along its linear part.
 Spatial vectors are [linear; angular] as in Pinocchio.
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 import pinocchio as pin
@@ -145,6 +145,14 @@ class KinematicsMany:
     ee_angular_acceleration: np.ndarray  # (N, 3)
     ee_acceleration: np.ndarray          # (N, 3)
 
+    def take(self, rows, sensors):
+        """Return the kinematics of some samples (rows) and sensors (an index of the n)."""
+        return KinematicsMany(
+            self.sensor_rotation[rows][:, sensors], self.sensor_position[rows][:, sensors],
+            self.ee_rotation[rows], self.ee_position[rows], self.link_world[rows][:, sensors],
+            self.ee_angular_velocity[rows], self.ee_angular_acceleration[rows],
+            self.ee_acceleration[rows])
+
     def loads(self, wrench):
         """L_i = X_i F + the links' own load (N, n, 6), for F (N, 6) at the ee in base axes."""
         rt = _transpose(self.sensor_rotation)
@@ -179,6 +187,16 @@ class BatchLoadModel:
     def world_placements(self, positions):
         """Return (rot, pos) of every joint frame in the base, by joint id: Pinocchio's oMi."""
         return self.chain.placements(np.asarray(positions, dtype=float))[1]
+
+    def evaluate_all(self, positions):
+        """Evaluate N still samples by blocks, joined into one KinematicsMany."""
+        parts = [self.evaluate(positions[start:start + BLOCK])
+                 for start in range(0, len(positions), BLOCK)]
+        if not parts:
+            parts = [self.evaluate(np.zeros((1, len(self.loads.robot.joint_names))))]
+            return parts[0].take(slice(0, 0), slice(None))
+        return KinematicsMany(*(np.concatenate([getattr(p, f.name) for p in parts])
+                                for f in fields(KinematicsMany)))
 
     def theoretical_loads(self, positions, mass, com_ee):
         """LoadModel.theoretical_loads for N samples: (N, n, 6) under mass (N,) at com_ee."""

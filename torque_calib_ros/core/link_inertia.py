@@ -149,12 +149,10 @@ def _links_along(sensor_rot, sensor_pos, body_rot, body_pos, carries, gravity):
         terms[:, :, :, 1 + k] = np.swapaxes(cross_rows(body_rot[..., k], g), 1, 2)
     terms = terms.reshape(m, 3, 4 * bodies)
     out = np.zeros((m, n, 6, 4 * bodies))
-    # R_i^T v: row i of R_i^T is column i of R_i.
-    for k in range(3):
-        out[:, :, 3:] += sensor_rot[:, :, k, :, None] * terms[:, None, k, None, :]
-    lever = rotate_rows(np.swapaxes(sensor_rot, -1, -2), cross_rows(sensor_pos, g))
-    out[:, :, 3:, 0::4] -= lever[..., None]
-    out[:, :, :3, 0::4] = rotate_rows(np.swapaxes(sensor_rot, -1, -2), g)[..., None]
+    rt = np.swapaxes(sensor_rot, -1, -2)
+    out[:, :, 3:] = rt @ terms[:, None]
+    out[:, :, 3:, 0::4] -= rotate_rows(rt, cross_rows(sensor_pos, g))[..., None]
+    out[:, :, :3, 0::4] = rotate_rows(rt, g)[..., None]
     out *= np.repeat(carries.T, 4, axis=1)[None, :, None, :]
     return out
 
@@ -212,8 +210,15 @@ class GravityRegressor:
 
     def links_along(self, gravity, block=slice(None)):
         """(m, n, 6, 4 B): d load / d theta of the samples in `block` under `gravity`."""
-        return _links_along(self.sensor_rot[block], self.sensor_pos[block],
-                            self.body_rot[block], self.body_pos[block], self.carries, gravity)
+        index = np.arange(len(self))[block]
+        out = np.empty((len(index),) + self.sensor_pos.shape[1:2] + (6, 4 * len(self.bodies)))
+        for start in range(0, len(index), BLOCK):
+            # A block at a time, so that its temporaries stay small.
+            rows = index[start:start + BLOCK]
+            out[start:start + BLOCK] = _links_along(
+                self.sensor_rot[rows], self.sensor_pos[rows], self.body_rot[rows],
+                self.body_pos[rows], self.carries, gravity)
+        return out
 
     def weight_along(self, gravity, block=slice(None)):
         """(m, n, 6, 4): d load / d (M, M c) of the hanging weight at the ee frame."""
@@ -430,8 +435,9 @@ def fit_links(load_model, regressor, samples, noise, mass_prior, com_prior, grav
     links = regressor.links_along(gravity)
     sigma = sensor_noise(load_model, regressor, theta0, samples, noise)
 
-    def solve(sigma, start, info):
-        return solve_bilinear(base, links, samples.readings, sigma, start, theta0, info, scale)
+    def solve(sigma, start, info, sums=None):
+        return solve_bilinear(base, links, samples.readings, sigma, start, theta0, info, scale,
+                              sums)
 
     fit = solve(sigma, theta0, prior_info)
     for _ in range(0 if noise is not None else NOISE_ROUNDS):
@@ -442,5 +448,5 @@ def fit_links(load_model, regressor, samples, noise, mass_prior, com_prior, grav
     weak = vectors[:, eig < WEAK_INFORMATION]
     if weak.shape[1]:
         held = inverse.T @ weak
-        fit = solve(sigma, fit.phi, prior_info + HOLD_INFORMATION * held @ held.T)
+        fit = solve(sigma, fit.phi, prior_info + HOLD_INFORMATION * held @ held.T, fit.sums)
     return fit, factor
