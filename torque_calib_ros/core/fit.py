@@ -37,6 +37,13 @@ def theoretical_loads(load_model, samples):
                                                         samples.load_com)
 
 
+def kinematics_and_loads(load_model, samples):
+    """Return (KinematicsMany of the samples, theoretical_loads): the loads from the kinematics."""
+    kin = BatchLoadModel(load_model).evaluate_all(samples.positions)
+    return kin, kin.loads(kin.point_mass_wrench(samples.load_kg, samples.load_com,
+                                                load_model.robot.gravity))
+
+
 def actual_frame_of(loads, readings, fit, compliance, free_cov, axial_known):
     """
     Actual frame, its bias, covariance and residual RMS for one sensor.
@@ -111,16 +118,18 @@ def _calibration(robot, load_model, loads, samples, link_gravity, model, inertia
 
 
 def held_out_force_rms(robot, load_model, loads, samples, link_gravity, inertia=None,
-                       folds=FOLDS):
+                       folds=FOLDS, kin=None):
     """
     Force RMS [N] of each model on held-out calibration samples, against the known weight.
 
     Uses force-only estimation when too few sensors are identifiable for a full wrench.
+    kin: the samples' KinematicsMany under load_model, when already evaluated.
     """
     errors = {m: [] for m in MODELS}
     index = np.arange(len(samples))
     # Every fold's estimators share the load model: the samples' kinematics are one.
-    kin = BatchLoadModel(load_model).evaluate_all(samples.positions)
+    if kin is None:
+        kin = BatchLoadModel(load_model).evaluate_all(samples.positions)
     for k in range(folds):
         train, test = index % folds != k, index % folds == k
         cal = _calibration(robot, load_model, loads[train], samples.subset(train), link_gravity,
@@ -158,18 +167,19 @@ def _load_model(robot, layout, link_gravity, samples, link_inertia, mass_prior, 
     return load_model, inertia
 
 
-def _outliers(load_model, samples, layout, loads=None):
+def _outliers(load_model, samples, layout, known=None):
     """
-    -> (samples to exclude, None, loads) or ([], the refusal, loads) when too many look bad.
+    -> (samples to exclude, None, (kin, loads)) or ([], the refusal, (kin, loads)).
 
-    loads: the samples' theoretical loads under load_model when already known.
+    The refusal when too many look bad. known: the samples' (KinematicsMany, theoretical
+    loads) under load_model when already evaluated.
     """
-    loads = theoretical_loads(load_model, samples) if loads is None else loads
+    known = kinematics_and_loads(load_model, samples) if known is None else known
     try:
-        return (find_outliers(loads, samples.readings, samples.file_rows(), layout.names),
-                None, loads)
+        return (find_outliers(known[1], samples.readings, samples.file_rows(), layout.names),
+                None, known)
     except InputError as e:
-        return [], e, loads
+        return [], e, known
 
 
 def _kept(samples, excluded):
@@ -205,25 +215,25 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
         return _load_model(robot, layout, link_gravity, kept, link_inertia, mass_prior,
                            com_prior)
 
-    excluded, too_many, loads = [], None, None
+    excluded, too_many, known = [], None, None
     if exclude_outliers:
         # A first search with the URDF's inertials keeps bad samples from pulling on the
         # identified links; the search that counts runs on the identified model.
-        first, _, urdf_loads = _outliers(LoadModel(robot, layout, link_gravity), samples,
-                                         layout)
+        first, _, urdf = _outliers(LoadModel(robot, layout, link_gravity), samples, layout)
         load_model, inertia = identify(_without(samples, first))
         # Links not identified: the load model is the URDF's, and so are its loads.
-        excluded, too_many, loads = _outliers(
-            load_model, samples, layout, None if inertia.identified_links else urdf_loads)
+        excluded, too_many, known = _outliers(
+            load_model, samples, layout, None if inertia.identified_links else urdf)
         if {e.index for e in excluded} != {e.index for e in first}:
             load_model, inertia = identify(_without(samples, excluded))
-            loads = None
+            known = None
         keep = _kept(samples, excluded)
         samples = samples.subset(keep)
-        loads = None if loads is None else loads[keep]
+        if known is not None:
+            known = (known[0].take(keep, slice(None)), known[1][keep])
     else:
         load_model, inertia = identify(samples)
-    loads = theoretical_loads(load_model, samples) if loads is None else loads
+    kin, loads = kinematics_and_loads(load_model, samples) if known is None else known
     cal = _calibration(robot, load_model, loads, samples, link_gravity, MODELS[0], inertia)
     cal.excluded_samples = [{'row': e.row, 'reason': e.reason} for e in excluded]
     fitness = goodness_of_fit(load_model, loads, samples, cal, inertia)
@@ -239,6 +249,6 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
     blame_mismatch(cal, fitness)
     cal.goodness_of_fit = fitness.document()
     cal.held_out_force_rms = held_out_force_rms(robot, load_model, loads, samples, link_gravity,
-                                                inertia)
+                                                inertia, kin=kin)
     cal.model = choose_model(cal.held_out_force_rms) if model == 'auto' else model
     return cal

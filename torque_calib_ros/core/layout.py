@@ -121,7 +121,8 @@ def load_yaml(path):
     """Read a YAML file; any failure becomes one InputError line naming the file."""
     try:
         with open(path, 'r', encoding='utf-8') as f:
-            return yaml.safe_load(f)
+            # libyaml's loader when PyYAML has it: the same documents, 5 to 10x faster.
+            return yaml.load(f, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))
     except OSError as e:
         raise InputError(f'cannot read {path}: {e.strerror}') from None
     except UnicodeDecodeError:
