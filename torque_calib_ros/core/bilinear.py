@@ -23,6 +23,9 @@ MAX_ITERATIONS = 50
 STEP_TOLERANCE = 1e-9
 # Relative rounding of a cost formed from the normal sums (of the size of sum w z^2).
 COST_ROUNDING = 1e-13
+# Steps below this many prior widths (or scales) go on from sums recentred on the samples'
+# residuals at that point.
+RECENTRE_BELOW = 1e-5
 
 
 @dataclass
@@ -97,17 +100,51 @@ class NormalSums:
                             for k, _ in self.where]
         self.gram = [np.zeros((len(a) + 2,) * 2) for a in self.active]
         self.plain = [[np.zeros((len(on),) * 2) for on in rows] for rows in self.row_entries]
-        for start in range(0, m, SUM_BLOCK):
+        for block, i, a in self._entries(base, regressor, readings):
+            for row, on in enumerate(self.row_entries[i]):
+                self.plain[i][row] += a[:, on].T @ a[:, on]
+            a *= np.sqrt(weights[block, i, None])
+            self.gram[i] += a.T @ a   # one operand twice: numpy takes the symmetric product
+        self.reference = None
+
+    def _entries(self, base, regressor, readings):
+        """Yield (block, sensor i, a (m, d)): each block's rows a = [active entries, 1, z]."""
+        for start in range(0, self.count, SUM_BLOCK):
             block = slice(start, start + SUM_BLOCK)
             rows = np.concatenate([regressor[block], base[block, ..., None]], axis=-1)
             flat = rows.reshape(rows.shape[:2] + (-1,))
             for i, active in enumerate(self.active):
-                part = flat[:, i, active]
-                a = np.hstack([part, np.ones((len(part), 1)), readings[block, i, None]])
-                a *= np.sqrt(weights[block, i, None])
-                self.gram[i] += a.T @ a   # one operand twice: numpy takes the symmetric product
-                for row, on in enumerate(self.row_entries[i]):
-                    self.plain[i][row] += part[:, on].T @ part[:, on]
+                yield block, i, np.hstack([flat[:, i, active], np.ones((len(flat), 1)),
+                                           readings[block, i, None]])
+
+    def recentre(self, base, regressor, readings, weights, phi, fits):
+        """
+        Take the residuals r at (phi, the fits' betas) from the samples as the reference.
+
+        Near the optimum the sums' costs and gradient are small differences of large terms
+        (sum w z^2 against what the fit explains). With r, sum w a r and sum w r^2 from the
+        samples, the ones at a nearby (phi, beta) are r's less a^T dw, dw the change of the
+        prediction's coefficients: small terms, their rounding small.
+        """
+        betas = np.array([f[0] for f in fits])
+        residual = _residual(base, regressor, readings, phi, betas)
+        moments = [np.zeros(len(g)) for g in self.gram]
+        for block, i, a in self._entries(base, regressor, readings):
+            moments[i] += (weights[block, i] * residual[block, i]) @ a
+        self.reference = ([f[3][:, :7] @ f[0] for f in fits], moments,
+                          np.sum(weights * residual**2, axis=0))
+
+    def centred(self, i, e, beta, pinv):
+        """Return (beta, cost, sum w a r) at (phi, beta) from the reference; beta refined."""
+        coefficients, moments, squares = self.reference
+        for refine in (True, False):
+            dw = e[:, :7] @ beta - coefficients[i]
+            gram_dw = self.gram[i] @ dw
+            moment = moments[i] - gram_dw
+            if refine:
+                # One step of iterative refinement: eq. 8's normal equations hold at beta.
+                beta = beta + pinv @ (e[:, :7].T @ moment)
+        return beta, float(squares[i] - 2.0 * dw @ moments[i] + dw @ gram_dw), moment
 
     def select(self, i, phi):
         """Return E (d, 8) with a^T E = [L_0..L_5, 1, z] of sensor i at phi."""
@@ -127,7 +164,7 @@ class NormalSums:
         return f
 
     def sensor_fit(self, i, phi):
-        """Return weighted_sensor_fit from the sums: (beta, pinv, cost, E) of sensor i at phi."""
+        """Return weighted_sensor_fit from the sums: (beta, pinv, cost, E, sum w a r)."""
         e = self.select(i, phi)
         m8 = e.T @ self.gram[i] @ e
         normal, rhs, zz = m8[:7, :7], m8[:7, 7], m8[7, 7]
@@ -148,11 +185,16 @@ class NormalSums:
         kept = vectors[:, keep]
         beta = (kept @ ((kept.T @ (rhs / scale)) / eig[keep])) / scale
         pinv = (kept / eig[keep]) @ kept.T / np.outer(scale, scale)
+        if self.reference is not None:
+            beta, cost, moment = self.centred(i, e, beta, pinv)
+            return beta, pinv, cost, e, moment
         cost = zz - 2.0 * beta @ rhs + beta @ normal @ beta
-        return beta, pinv, cost, e
+        return beta, pinv, cost, e, self.gram[i] @ (e[:, 7] - e[:, :7] @ beta)
 
     def magnitude(self):
-        """Sum of w z^2: the size the costs' rounding is relative to."""
+        """Sum of w z^2 (w r^2 once recentred): the size the costs' rounding is relative to."""
+        if self.reference is not None:
+            return float(np.sum(self.reference[2]))
         return float(sum(g[-1, -1] for g in self.gram))
 
 
@@ -167,7 +209,7 @@ def _blocks(sums, fits):
     bias_free = np.zeros((n, size, size))
     free = np.zeros_like(bias_free)
     gradient = np.zeros(size)
-    for i, (beta, pinv, _, e) in enumerate(fits):
+    for i, (beta, pinv, _, e, moment) in enumerate(fits):
         gram = sums.gram[i]
         f = sums.phi_rows(i, beta[:6])
         gf = gram @ f
@@ -177,7 +219,7 @@ def _blocks(sums, fits):
         free[i] = d - b.T @ pinv @ b
         # The sensors' own normal equations hold at their optimum, so the reduced gradient
         # is just sum G_i^T W r_i (variable projection).
-        gradient += gf.T @ (e[:, 7] - e[:, :7] @ beta)
+        gradient += f.T @ moment
     return SensorBlocks(bias_free, free), gradient
 
 
@@ -209,6 +251,7 @@ def solve_bilinear(base, regressor, readings, sigma, phi0, prior_mean=None, prio
     scale = np.ones(size) if scale is None else np.asarray(scale, dtype=float)
     phi = np.array(phi0, dtype=float)
     sums = NormalSums(base, regressor, readings, weights) if sums is None else sums
+    sums.reference = None
     # The costs come from the sums, less what the fit explains: rounding of the size of
     # sum w z^2 times eps is all they can resolve, and a step within it is no worse.
     slack = COST_ROUNDING * sums.magnitude()
@@ -217,6 +260,14 @@ def solve_bilinear(base, regressor, readings, sigma, phi0, prior_mean=None, prio
         d = phi - prior_mean
         return float(data_cost + d @ prior_info @ d)
 
+    def recentre(phi, fits):
+        sums.recentre(base, regressor, readings, weights, phi, fits)
+        fits, data_cost = _solve_sensors(sums, phi)
+        return fits, cost(phi, data_cost), COST_ROUNDING * sums.magnitude()
+
+    # The sums' costs and gradient carry rounding of the size of sum w z^2: they lead the
+    # iterations until the steps are that small, then the sums are recentred on the
+    # samples' residuals there (NormalSums.recentre) for the last steps and the test.
     fits, data_cost = _solve_sensors(sums, phi)
     current = cost(phi, data_cost)
     converged = False
@@ -235,10 +286,16 @@ def solve_bilinear(base, regressor, readings, sigma, phi0, prior_mean=None, prio
                 break
             length /= 2.0
         else:
+            if sums.reference is None:
+                fits, current, slack = recentre(phi, fits)
+                continue
             converged = True   # no decrease along the step: at the minimum to working precision
             break
         phi, fits, current = trial, trial_fits, trial_cost
-        if np.max(np.abs(length * step / scale)) < STEP_TOLERANCE:
+        moved = np.max(np.abs(length * step / scale))
+        if sums.reference is None and moved < RECENTRE_BELOW:
+            fits, current, slack = recentre(phi, fits)
+        elif moved < STEP_TOLERANCE:
             converged = True
             break
     blocks, _ = _blocks(sums, fits)
