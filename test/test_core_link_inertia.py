@@ -12,13 +12,15 @@ import pytest
 
 from torque_calib_ros.core.actual_frame import (actual_frame_from_compliance, axial_sensitivity,
                                                 axis_in_nominal)
+from torque_calib_ros.core.bilinear import weighted_sensor_fit
 from torque_calib_ros.core.calibration_file import read_calibration, write_calibration
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation import WrenchEstimator
 from torque_calib_ros.core.fit import fit_calibration, theoretical_loads
 from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.link_inertia import (GravityRegressor, identified_bodies,
-                                                urdf_theta)
+from torque_calib_ros.core.link_inertia import (DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR,
+                                                fit_links, floored_noise, GravityRegressor,
+                                                identified_bodies, urdf_theta)
 from torque_calib_ros.core.robot import LoadModel, Robot
 from torque_calib_ros.sim import truth
 from torque_calib_ros.sim.urdf_errors import perturb_inertials
@@ -79,6 +81,28 @@ def test_regressor_reproduces_the_urdf_loads(seed1):
     loads = regressor.loads(urdf_theta(model.model, bodies), seed1['wrong'].gravity)
     oracle = theoretical_loads(model, seed1['samples'])
     np.testing.assert_allclose(loads, oracle, atol=1e-9 * np.abs(oracle).max())
+
+
+def test_joint_fit_on_normal_sums_is_the_samples_optimum(seed1):
+    """The fit on normal sums gives eq. 8 on the samples' loads at its answer, and residuals."""
+    model = LoadModel(seed1['wrong'], seed1['layout'])
+    samples = seed1['samples']
+    regressor = GravityRegressor.build(model, samples, identified_bodies(model))
+    fit, _ = fit_links(model, regressor, samples, samples.noise, DEFAULT_MASS_PRIOR,
+                       DEFAULT_COM_PRIOR)
+    assert fit.converged
+    gravity = seed1['wrong'].gravity
+    links = regressor.links_along(gravity)
+    loads = regressor.external_loads(gravity) + links @ fit.phi
+    weights = 1.0 / floored_noise(samples.noise, samples.readings)**2
+    for i in range(loads.shape[1]):
+        beta, _ = weighted_sensor_fit(loads[:, i], samples.readings[:, i], weights[:, i])
+        np.testing.assert_allclose(beta[:6], fit.compliance[i], rtol=1e-9,
+                                   atol=1e-9 * np.abs(beta[:6]).max())
+        assert fit.bias[i] == pytest.approx(beta[6], rel=1e-9, abs=1e-9)
+        residual = samples.readings[:, i] - loads[:, i] @ beta[:6] - beta[6]
+        np.testing.assert_allclose(fit.residual[:, i], residual, rtol=0,
+                                   atol=1e-9 * np.abs(samples.readings[:, i]).max())
 
 
 def test_link_masses_and_coms_are_recovered(seed1):
