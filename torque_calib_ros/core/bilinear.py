@@ -128,9 +128,17 @@ class NormalSums:
         """
         betas = np.array([f[0] for f in fits])
         residual = _residual(base, regressor, readings, phi, betas)
-        moments = [np.zeros(len(g)) for g in self.gram]
-        for block, i, a in self._entries(base, regressor, readings):
-            moments[i] += (weights[block, i] * residual[block, i]) @ a
+        weighted = weights * residual
+        moments = []
+        for i, active in enumerate(self.active):
+            # sum w r a: over all entries of T by one product a block, then the active ones.
+            full = np.zeros((6, self.size + 1))
+            for start in range(0, self.count, SUM_BLOCK):
+                block = slice(start, start + SUM_BLOCK)
+                full[:, :-1] += np.tensordot(weighted[block, i], regressor[block, i], axes=1)
+                full[:, -1] += weighted[block, i] @ base[block, i]
+            ends = [weighted[:, i].sum(), weighted[:, i] @ readings[:, i]]
+            moments.append(np.concatenate([full.ravel()[active], ends]))
         self.reference = ([f[3][:, :7] @ f[0] for f in fits], moments,
                           np.sum(weights * residual**2, axis=0))
 
