@@ -9,6 +9,7 @@ from torque_calib_ros.core.calibration_file import Calibration, SensorCalibratio
 from torque_calib_ros.core.compliance import crosstalk_percent, fit_compliance
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation import MODELS, WrenchEstimator
+from torque_calib_ros.core.estimation_many import estimate_still
 from torque_calib_ros.core.goodness_of_fit import blame_mismatch, goodness_of_fit
 from torque_calib_ros.core.identifiability import (rank_deficiency_reason, uncertainty_reason,
                                                    unexcited_force_axis)
@@ -34,6 +35,13 @@ def theoretical_loads(load_model, samples):
     """(M, n, 6): L_i,m for every sample m and sensor i (eqs. 3-6 plus the links' weight)."""
     return BatchLoadModel(load_model).theoretical_loads(samples.positions, samples.load_kg,
                                                         samples.load_com)
+
+
+def kinematics_and_loads(load_model, samples):
+    """Return (KinematicsMany of the samples, theoretical_loads): the loads from the kinematics."""
+    kin = BatchLoadModel(load_model).evaluate_all(samples.positions)
+    return kin, kin.loads(kin.point_mass_wrench(samples.load_kg, samples.load_com,
+                                                load_model.robot.gravity))
 
 
 def actual_frame_of(loads, readings, fit, compliance, free_cov, axial_known):
@@ -110,14 +118,18 @@ def _calibration(robot, load_model, loads, samples, link_gravity, model, inertia
 
 
 def held_out_force_rms(robot, load_model, loads, samples, link_gravity, inertia=None,
-                       folds=FOLDS):
+                       folds=FOLDS, kin=None):
     """
     Force RMS [N] of each model on held-out calibration samples, against the known weight.
 
     Uses force-only estimation when too few sensors are identifiable for a full wrench.
+    kin: the samples' KinematicsMany under load_model, when already evaluated.
     """
     errors = {m: [] for m in MODELS}
     index = np.arange(len(samples))
+    # Every fold's estimators share the load model: the samples' kinematics are one.
+    if kin is None:
+        kin = BatchLoadModel(load_model).evaluate_all(samples.positions)
     for k in range(folds):
         train, test = index % folds != k, index % folds == k
         cal = _calibration(robot, load_model, loads[train], samples.subset(train), link_gravity,
@@ -129,7 +141,8 @@ def held_out_force_rms(robot, load_model, loads, samples, link_gravity, inertia=
                                             force_only=force_only)
             except InputError:
                 continue   # this fold leaves too few identifiable sensors even for a force
-            est = estimator.estimate_many(samples.positions[test], samples.readings[test])
+            est = estimate_still(estimator, kin.take(test, slice(None)),
+                                 samples.positions[test], samples.readings[test])
             truth = samples.load_kg[test, None] * robot.gravity   # the weight, in base axes
             errors[model].append(est.wrench[:, :3] - truth)
     return {m: float(np.sqrt(np.mean(np.square(np.concatenate(e))))) for m, e in errors.items()
@@ -154,19 +167,29 @@ def _load_model(robot, layout, link_gravity, samples, link_inertia, mass_prior, 
     return load_model, inertia
 
 
-def _outliers(load_model, samples, layout):
-    """-> (samples to exclude, None) or ([], the refusal) when too many look bad."""
-    loads = theoretical_loads(load_model, samples)
+def _outliers(load_model, samples, layout, known=None):
+    """
+    -> (samples to exclude, None, (kin, loads)) or ([], the refusal, (kin, loads)).
+
+    The refusal when too many look bad. known: the samples' (KinematicsMany, theoretical
+    loads) under load_model when already evaluated.
+    """
+    known = kinematics_and_loads(load_model, samples) if known is None else known
     try:
-        return find_outliers(loads, samples.readings, samples.file_rows(), layout.names), None
+        return (find_outliers(known[1], samples.readings, samples.file_rows(), layout.names),
+                None, known)
     except InputError as e:
-        return [], e
+        return [], e, known
+
+
+def _kept(samples, excluded):
+    keep = np.ones(len(samples), dtype=bool)
+    keep[[e.index for e in excluded]] = False
+    return keep
 
 
 def _without(samples, excluded):
-    keep = np.ones(len(samples), dtype=bool)
-    keep[[e.index for e in excluded]] = False
-    return samples.subset(keep)
+    return samples.subset(_kept(samples, excluded))
 
 
 def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
@@ -192,19 +215,25 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
         return _load_model(robot, layout, link_gravity, kept, link_inertia, mass_prior,
                            com_prior)
 
-    excluded, too_many = [], None
+    excluded, too_many, known = [], None, None
     if exclude_outliers:
         # A first search with the URDF's inertials keeps bad samples from pulling on the
         # identified links; the search that counts runs on the identified model.
-        first, _ = _outliers(LoadModel(robot, layout, link_gravity), samples, layout)
+        first, _, urdf = _outliers(LoadModel(robot, layout, link_gravity), samples, layout)
         load_model, inertia = identify(_without(samples, first))
-        excluded, too_many = _outliers(load_model, samples, layout)
+        # Links not identified: the load model is the URDF's, and so are its loads.
+        excluded, too_many, known = _outliers(
+            load_model, samples, layout, None if inertia.identified_links else urdf)
         if {e.index for e in excluded} != {e.index for e in first}:
             load_model, inertia = identify(_without(samples, excluded))
-        samples = _without(samples, excluded)
+            known = None
+        keep = _kept(samples, excluded)
+        samples = samples.subset(keep)
+        if known is not None:
+            known = (known[0].take(keep, slice(None)), known[1][keep])
     else:
         load_model, inertia = identify(samples)
-    loads = theoretical_loads(load_model, samples)
+    kin, loads = kinematics_and_loads(load_model, samples) if known is None else known
     cal = _calibration(robot, load_model, loads, samples, link_gravity, MODELS[0], inertia)
     cal.excluded_samples = [{'row': e.row, 'reason': e.reason} for e in excluded]
     fitness = goodness_of_fit(load_model, loads, samples, cal, inertia)
@@ -220,6 +249,6 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
     blame_mismatch(cal, fitness)
     cal.goodness_of_fit = fitness.document()
     cal.held_out_force_rms = held_out_force_rms(robot, load_model, loads, samples, link_gravity,
-                                                inertia)
+                                                inertia, kin=kin)
     cal.model = choose_model(cal.held_out_force_rms) if model == 'auto' else model
     return cal
