@@ -42,8 +42,7 @@ def test_velocities_and_accelerations_are_the_derivatives_of_the_positions(robot
     steps = validation_steps(robot, np.random.default_rng(1), 1, 5.0, 0.4, 2.0, 1, [1.0])
     t0 = starts(steps)
     dt = 1e-4
-    for t in (0.2 * t0[1], 0.7 * t0[1], t0[6] + 0.5, t0[6] + 2.9, t0[10] + 1.3,
-              t0[9] + 0.1, t0[9] + 0.4):   # the last two in the sway's ramped start
+    for t in (0.2 * t0[1], 0.7 * t0[1], t0[6] + 0.5, t0[6] + 2.9, t0[10] + 1.3):
         q = [play(steps, t + d).positions for d in (-dt, 0.0, dt)]
         state = play(steps, t)
         assert state.velocities == pytest.approx((q[2] - q[0]) / (2 * dt), rel=1e-5,
@@ -73,13 +72,6 @@ def test_moving_pushes_sway_every_joint_at_the_peak_speed_from_rest_to_rest(robo
     assert np.abs([s.velocities for s in sway]).max(axis=0) == pytest.approx([0.5] * 6,
                                                                              rel=1e-3)
     assert sway[0].velocities == pytest.approx(np.zeros(6))
-    # It starts as a controller would: no step in any joint's acceleration (which the
-    # causal derivative filter lags and the fault monitor took for a fault).
-    assert sway[0].accelerations == pytest.approx(np.zeros(6), abs=1e-9)
-    settle_end = next(k for k, s in enumerate(sway) if s.phase != 'settle')
-    step = np.diff([s.accelerations for s in sway[:settle_end + 2]], axis=0)
-    # 3.3 ms apart: a third of the peak at most (the unramped start stepped all of it).
-    assert np.abs(step).max() < 0.4 * np.abs(sway[settle_end].accelerations).max()
     end = player.state(start + period - 1e-6)
     assert end.positions == pytest.approx(before.positions, abs=1e-5)
     assert end.velocities == pytest.approx(np.zeros(6), abs=1e-5)

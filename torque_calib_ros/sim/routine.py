@@ -54,11 +54,8 @@ class Sway:
     """
     q = q0 + A (1 - cos w t) about the pose reached, t from `start` to `start + duration`.
 
-    After whole periods it is back at q0 at rest. The peak joint speed is |A| w. With
-    `ramp`, the step (from t = 0) multiplies the swing by a minimum-jerk rise over its
-    duration: it starts at rest with zero acceleration, as an arm's controller would start
-    it, instead of with a step of A w^2 in every joint's acceleration, which no causal
-    derivative filter follows and the fault monitor took for a fault.
+    From t = 0 it starts at rest, though with a step in acceleration (A w^2), and after
+    whole periods it is back at q0 at rest. The peak joint speed is |A| w.
     """
 
     amplitude: np.ndarray   # per joint [rad]
@@ -67,7 +64,6 @@ class Sway:
     peak_wrench: np.ndarray = field(default_factory=lambda: np.zeros(6))
     start: float = 0.0      # s into the sinusoid
     phase: str = MOVING
-    ramp: bool = False
 
 
 @dataclass(frozen=True)
@@ -154,13 +150,8 @@ class RoutinePlayer:
         t = step.start + elapsed
         c, s = math.cos(w * t), math.sin(w * t)
         amplitude = np.asarray(step.amplitude)
-        f, df, ddf = 1.0 - c, w * s, w * w * c
-        if step.ramp:
-            r, dr, ddr = min_jerk(elapsed / step.duration)
-            dr, ddr = dr / step.duration, ddr / step.duration**2
-            f, df, ddf = f * r, df * r + f * dr, ddf * r + 2.0 * df * dr + f * ddr
-        return self._state(self.from_positions + amplitude * f, wrench, amplitude * df,
-                           amplitude * ddf, step.phase)
+        return self._state(self.from_positions + amplitude * (1.0 - c), wrench,
+                           amplitude * w * s, amplitude * w * w * c, step.phase)
 
     def _next_half(self):
         """Half the duration of the step after the current one (0 if there is none)."""
@@ -272,7 +263,7 @@ def sway(robot, q, speed, frequency, rng, peak_wrench):
                             + model.upperPositionLimit[joint.idx_q])
             sign[k] = 1.0 if q[k] < middle else -1.0
     amplitude = sign * speed / (2.0 * math.pi * frequency)
-    return (Sway(amplitude, frequency, SETTLE_TIME, phase=SETTLE, ramp=True),
+    return (Sway(amplitude, frequency, SETTLE_TIME, phase=SETTLE),
             Sway(amplitude, frequency, SWAY_PERIODS / frequency - SETTLE_TIME, peak_wrench,
                  SETTLE_TIME, f'{MOVING} {speed:g}'))
 
