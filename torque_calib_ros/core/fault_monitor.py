@@ -62,7 +62,7 @@ NO_RANGE_SIGMA = 1e6
 # with this time constant [s]: a lagging acceleration errs after the rate has peaked too.
 LAG_ENVELOPE_TIME = 0.05
 # The lag error against delay x rate, in the moves of the simulated validation: 1.1 at the
-# 90th percentile (core/fault_monitor.py's docs: docs/dynamics.md).
+# 90th percentile (docs/reliability.md, "A moving arm hides small faults").
 LAG_FACTOR = 1.5
 # Variance ratio (tests' / solve's) below which every row's sigma is within 1 %.
 SAME_TEST_SOLVE = 1.02
@@ -169,7 +169,6 @@ class FaultMonitor:
         self._version = 0       # counts the changes of active
         self.last_bad = np.full(m, -np.inf)
         self.reasons = {}
-        self._previous = None
         self._unchanged = STUCK_FRACTION * self.noise
         self._solution = None
         self._test_solution = None   # the tests' solve of the last sample, when its own
