@@ -77,23 +77,31 @@ class WeightedSolve:
 
     def __call__(self, a, y, sigma):
         """-> (x, covariance, geometric condition, damped)."""
-        at = a.T
-        weighted = at * (1.0 / (sigma * sigma))
+        condition = self.condition(a)
+        damped = condition > self.max_condition
+        return self.weighted(a, y, sigma, damped) + (condition, damped)
+
+    def condition(self, a):
+        """Geometric condition of the rows a (see the class)."""
         # A zero row (a sensor that sees nothing here) stays zero instead of dividing by 0.
-        geometric = (at * (1.0 / ((a * a).dot(self.scale_squared) + _TINY))).dot(a)
+        geometric = (a.T * (1.0 / ((a * a).dot(self.scale_squared) + _TINY))).dot(a)
         geometric *= self._gram_scale
         eig = eigenvalues(geometric)
         low, high = float(eig[0]), float(eig[-1])
-        condition = math.sqrt(high / low) if low > 0 else math.inf
+        return math.sqrt(high / low) if low > 0 else math.inf
+
+    def weighted(self, a, y, sigma, damped):
+        """-> (x, covariance) of the weighted solve, Tikhonov-damped if `damped`."""
+        weighted = a.T * (1.0 / (sigma * sigma))
         gram = weighted.dot(a)
         rhs = weighted.dot(y)
-        if condition > self.max_condition:
+        if damped:
             normal, vec = np.linalg.eigh(gram)
             gain = 1.0 / (normal + normal.sum() / len(normal) / self.max_condition)
             cov = (vec * (normal * gain * gain)).dot(vec.T)
-            return vec.dot(gain * vec.T.dot(rhs)), cov, condition, True
+            return vec.dot(gain * vec.T.dot(rhs)), cov
         cov = inverse(gram)
-        return cov.dot(rhs), cov, condition, False
+        return cov.dot(rhs), cov
 
 
 class WrenchEstimator:
@@ -256,6 +264,22 @@ class WrenchEstimator:
         The numbers of estimate() on each row, all sensors active, in array code.
         """
         return estimate_many(self, positions, readings, payload, velocities, accelerations)
+
+    def reweighed(self, estimate, system):
+        """
+        Solve the rows of `estimate` again, weighed by the sigmas of `system` (same a, y).
+
+        In base axes only (solution, solution_covariance), its condition and damping kept:
+        the geometry of the rows is the same, only their weights differ.
+        """
+        active = estimate.active
+        if active is self.all_rows or active.all():
+            a, y, sigma = system.a, system.y, system.sigma
+        else:
+            a, y, sigma = system.a[active], system.y[active], system.sigma[active]
+        x, x_cov = self._solve.weighted(a, y, sigma, estimate.damped)
+        return WrenchEstimate(None, None, estimate.condition, estimate.damped, system, active,
+                              x, x_cov)
 
     def solve(self, system, active=None):
         """Weighted solve of `system` on the active rows (all when None)."""

@@ -388,7 +388,7 @@ class FaultMonitor:
             message = 'near a singularity: residual test paused'
         elif synchronous and self._noise_count >= NOISE_WARMUP:
             self.checked += 1
-            test = est if tested is system else self._solve(tested) or est
+            test = est if tested is system else self.estimator.reweighed(est, tested)
             self._test_solution = test.solution
             total, leave_out, agree = self._residual_stats(test)
             n = s.window
