@@ -14,7 +14,7 @@ from torque_calib_ros.core.fit import fit_calibration
 from torque_calib_ros.core.joint_motion import JointMotion
 from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.sim import routine, truth
+from torque_calib_ros.sim import motion, routine, truth
 from torque_calib_ros.sim.faults import GaugeFault
 
 # Minutes of simulated samples: run alone with -m fault_monitor.
@@ -234,6 +234,66 @@ def play_moving(setup, steps, seconds, fault=None, dynamics_error=None, motion_d
         result = monitor.update(t, z, system)
         suspects.append((t, set(result.suspects), result.publish))
     return suspects, est
+
+
+# Four industrial moves whose first samples, uncapped, excluded a healthy sensor for 1 s.
+MOVES, SEED = 4, 0
+
+
+def play_trapezoids(setup, moves, seed, fault=None, hold=0.5):
+    """
+    Pose to pose as an industrial controller moves: -> [(suspects, published)] per sample.
+
+    Trapezoidal speed profiles at UR's defaults (1.4 rad/s^2, 1 rad/s), a hold before
+    each, pushed, v and a as the node has them (the causal filter on measured velocities).
+    """
+    robot, arm, cal, _ = setup
+    rng = np.random.default_rng(seed)
+    poses = truth.random_positions(robot, moves + 1, rng, span=1.5)
+    segments = [motion.trapezoid(a, b, 1.4, 1.0) for a, b in zip(poses, poses[1:])]
+    starts = hold + np.cumsum([0.0] + [duration + hold for duration, _ in segments])
+    # Each move starts just before a sample: its gauges feel the new acceleration, its
+    # velocity has hardly changed (the worst case of a step between two samples).
+    starts = np.ceil(starts * RATE) / RATE - 0.05 / RATE
+    stamps = np.arange(int(starts[-1] * RATE)) / RATE
+    wrenches = motion.pushes(stamps, rng)
+    est = WrenchEstimator(robot, cal, dynamics='full')
+    joint_motion = JointMotion()
+    monitor = FaultMonitor(est, cal, MonitorSettings(motion_delay=joint_motion.delay))
+    records = []
+    for t, wrench in zip(stamps, wrenches):
+        k = max(int(np.searchsorted(starts, t, side='right')) - 1, 0)
+        q, qd, qdd = segments[min(k, moves - 1)][1](t - starts[min(k, moves - 1)])
+        z = arm.readings(q, wrench_ee=wrench, rng=rng, velocities=qd, accelerations=qdd)
+        if fault is not None:
+            z = fault.apply(t, z)
+        v, a = joint_motion.update(t, q, qd)
+        result = monitor.update(t, z, est.linear_system(q, z, velocities=v, accelerations=a))
+        records.append((t, set(result.suspects), result.publish))
+    return records
+
+
+def test_acceleration_steps_are_not_taken_for_a_fault(setup, monkeypatch):
+    # A trapezoidal profile steps every joint's acceleration; the causal filter follows a
+    # step within a few ms (the lag allowance then holds it), not at its first sample.
+    records = play_trapezoids(setup, MOVES, SEED)
+    assert all(published and not names for _, names, published in records)
+    # Without the cap on one sample's statistics, those first samples raise alarms.
+    monkeypatch.setattr(FaultMonitor, '_capped', lambda self, dof, *stats: stats)
+    records = play_trapezoids(setup, MOVES, SEED)
+    assert sum(1 for _, names, _ in records if names) > 0.01 * len(records)
+
+
+def test_a_fault_is_named_through_acceleration_steps(setup):
+    # The cap keeps a single sample from convicting; a bias that stays is still named.
+    _, arm, cal, _ = setup
+    start, sensor = 2.0, 7   # in the second move
+    name = cal.sensors[sensor].spec.name
+    records = play_trapezoids(setup, MOVES, SEED,
+                              GaugeFault('bias', sensor, start, 60.0 * arm.noise[sensor]))
+    named = next(t for t, names, _ in records if name in names) - start
+    assert 0.0 <= named < 1.0
+    assert all(names <= {name} for _, names, _ in records)
 
 
 def test_a_moving_arm_is_not_taken_for_a_fault(setup, moving):

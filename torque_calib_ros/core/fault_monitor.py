@@ -8,7 +8,8 @@ Two kinds of evidence, combined per sample:
   gauges change (stuck), a jump far beyond the noise that no other gauge shares;
 - the residual test of the weighted solve: with m rows and n unknowns, r^T W r follows
   chi-square with m - n degrees of freedom while every sensor is healthy. Summed over a
-  short window (so one noisy sample does not trip it) it detects; the leave-one-out sums
+  short window, each sample counting for at most what alone would fail (so one sample the
+  model cannot explain does not trip it), it detects; the leave-one-out sums
   (a generalized likelihood ratio per sensor, r_i^2 / P_ii removed) say which sensor's
   removal restores consistency. Over a window in which the arm moves the fault signatures
   of different sensors separate; when several removals restore consistency, every
@@ -338,6 +339,24 @@ class FaultMonitor:
             agree = np.where(act, 0.0, r / (1.0 + leverage))
         return total, leave_out, agree
 
+    def _capped(self, dof, total, leave_out, agree):
+        """
+        Cap one sample's statistics at their single-sample thresholds.
+
+        Healthy noise reaches them once in 1 / FALSE_ALARM samples. The first sample after
+        a step of the joint accelerations exceeds them many times over (its velocity has
+        hardly changed, so the filtered acceleration and the lag allowance do not know yet):
+        capped, it cannot carry the windowed sum alone, while a fault that stays fills the
+        window within 2 to 4 samples (docs/reliability.md, "Acceleration steps").
+        """
+        if dof >= 1:
+            total = min(total, self._threshold(dof, 1))
+            if dof >= 2:
+                np.minimum(leave_out, self._threshold(dof - 1, 1), out=leave_out)
+        if agree is not self._no_error:
+            agree = np.minimum(agree, self._threshold(1, 1))
+        return total, leave_out, agree
+
     def _quiet_overflow(self):
         """Absurd readings (1e300) overflow on squaring: expected then, and caught as such."""
         if self.samples <= self._absurd_until:
@@ -390,7 +409,7 @@ class FaultMonitor:
             self.checked += 1
             test = est if tested is system else self.estimator.reweighed(est, tested)
             self._test_solution = test.solution
-            total, leave_out, agree = self._residual_stats(test)
+            total, leave_out, agree = self._capped(dof, *self._residual_stats(test))
             n = s.window
             k = self._count % n
             self._total[k], self._leave_out[k], self._agree[k] = total, leave_out, agree
