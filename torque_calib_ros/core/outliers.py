@@ -22,6 +22,10 @@ MAX_FRACTION = 0.1
 # Tukey biweight tuning (95 % efficiency under Gaussian noise) and its IRLS iterations.
 TUKEY_C = 4.685
 IRLS_ITERATIONS = 30
+# A sensor's iterations stop once a step moves none of its residuals by this fraction of
+# its sigma: they converge by about 6x a step, so what the rest would add (a fifth of the
+# last step) is below the jitter of the solves' own rounding, which never settles.
+IRLS_TOLERANCE = 1e-9
 # MAD -> sigma for Gaussian noise.
 MAD_SCALE = 1.4826
 # One sensor this many robust sigmas off: a glitch, not noise (1 in 1e15 per value).
@@ -57,25 +61,31 @@ def _robust_fits(phi, z):
     Return (residuals (n, M), robust sigmas (n,)) of the Tukey-IRLS fit of each sensor.
 
     phi (n, M, p), z (n, M): every sensor's iterations side by side. A sensor whose robust
-    spread comes out zero stops there with the residuals it had, and sigma 0.
+    spread comes out zero stops there with the residuals it had, and sigma 0; one whose
+    residuals have settled (IRLS_TOLERANCE) stops with them.
     """
     scale = np.sqrt(np.mean(phi**2, axis=1))
     scale[scale == 0.0] = 1.0
     columns = np.ascontiguousarray(np.swapaxes(phi / scale[:, None, :], 1, 2))   # (n, p, M)
     residual = np.array([_weighted_solve(c, y, 1.0) for c, y in zip(columns, z)])
     sigma = np.zeros(len(z))
-    active = np.ones(len(z), dtype=bool)
+    active = np.arange(len(z))
     for _ in range(IRLS_ITERATIONS):
-        spread = MAD_SCALE * np.median(np.abs(residual - np.median(residual, axis=1)[:, None]),
-                                       axis=1)
-        sigma[active] = spread[active]
-        active &= sigma > 0.0
-        if not active.any():
+        if not active.size:
             break
-        for k in np.flatnonzero(active):
+        part = residual[active]
+        sigma[active] = MAD_SCALE * np.median(np.abs(part - np.median(part, axis=1)[:, None]),
+                                              axis=1)
+        active = active[sigma[active] > 0.0]
+        moving = []
+        for k in active:
             u = residual[k] / (TUKEY_C * sigma[k])
             weights = np.where(np.abs(u) < 1.0, (1.0 - u * u)**2, 0.0)
-            residual[k] = _weighted_solve(columns[k], z[k], weights)
+            step = _weighted_solve(columns[k], z[k], weights)
+            if np.max(np.abs(step - residual[k])) > IRLS_TOLERANCE * sigma[k]:
+                moving.append(k)
+            residual[k] = step
+        active = np.array(moving, dtype=int)
     return residual, sigma
 
 
