@@ -93,25 +93,31 @@ class JointChain:
             world.append((p_rot @ rot, p_pos + rotate_rows(p_rot, pos)))
         return local, world
 
-    def rnea(self, q, v, a):
+    def rnea(self, q, v=None, a=None):
         """
         World placements, velocities, accelerations (with -g at the base) and forces.
 
         Return lists indexed by joint id: (rot, pos) world placements, v, a_gf and f as
         (linear, angular) pairs in each joint's frame, like Pinocchio's oMi, v, a_gf, f.
+        v and a None: still, the weight alone (velocities zero, not returned: None).
         """
         n = len(q)
         zero = np.zeros((n, 3))
         local, world = self.placements(q)
         vel, acc, force = [(zero, zero)], [(np.broadcast_to(-self.gravity, (n, 3)), zero)], [None]
         for j in range(1, self.count):
-            k = j - 1
             rot, pos = local[j]
+            a_lin, a_ang = _act_inverse(rot, pos, *acc[self.parent[j]])
+            if v is None:
+                # The terms in v and a below are exact zeros: the weight is I a_gf alone.
+                acc.append((a_lin, a_ang))
+                force.append(self.inertia_times(j, a_lin, a_ang))
+                continue
+            k = j - 1
             sv_lin, sv_ang = v[:, k:j] * self.linear[j], v[:, k:j] * self.angular[j]
             lin, ang = _act_inverse(rot, pos, *vel[self.parent[j]])
             lin, ang = lin + sv_lin, ang + sv_ang
             vel.append((lin, ang))
-            a_lin, a_ang = _act_inverse(rot, pos, *acc[self.parent[j]])
             # + S qdd + v x (S qd)
             a_lin = (a_lin + a[:, k:j] * self.linear[j] + cross_rows(ang, sv_lin)
                      + cross_rows(lin, sv_ang))
@@ -129,7 +135,7 @@ class JointChain:
                 f = rotate_rows(rot, force[j][0])
                 force[p] = (force[p][0] + f,
                             force[p][1] + rotate_rows(rot, force[j][1]) + cross_rows(pos, f))
-        return world, vel, acc, force
+        return world, None if v is None else vel, acc, force
 
 
 @dataclass
@@ -216,10 +222,12 @@ class BatchLoadModel:
         """
         positions = np.asarray(positions, dtype=float)
         n = len(positions)
-        still = np.zeros_like(positions)
         moving = velocities is not None or accelerations is not None
-        v = still if velocities is None else np.asarray(velocities, dtype=float)
-        a = still if accelerations is None else np.asarray(accelerations, dtype=float)
+        v = a = None
+        if moving:
+            still = np.zeros_like(positions)
+            v = still if velocities is None else np.asarray(velocities, dtype=float)
+            a = still if accelerations is None else np.asarray(accelerations, dtype=float)
         world, vel, acc, force = self.chain.rnea(positions, v, a)
         rot = np.stack([world[j][0] for j in self.sensor_joint], axis=1)
         pos = np.stack([world[j][1] for j in self.sensor_joint], axis=1)
