@@ -111,11 +111,16 @@ class NormalSums:
         """Yield (block, sensor i, a (m, d)): each block's rows a = [active entries, 1, z]."""
         for start in range(0, self.count, SUM_BLOCK):
             block = slice(start, start + SUM_BLOCK)
-            rows = np.concatenate([regressor[block], base[block, ..., None]], axis=-1)
-            flat = rows.reshape(rows.shape[:2] + (-1,))
-            for i, active in enumerate(self.active):
-                yield block, i, np.hstack([flat[:, i, active], np.ones((len(flat), 1)),
-                                           readings[block, i, None]])
+            m = len(readings[block])
+            for i, (k, c) in enumerate(self.where):
+                # Gathered from the regressor and base in place: no copy of the whole block.
+                on = c < self.size
+                a = np.empty((m, len(k) + 2))
+                a[:, :-2][:, on] = regressor[block, i][:, k[on], c[on]]
+                a[:, :-2][:, ~on] = base[block, i][:, k[~on]]
+                a[:, -2] = 1.0
+                a[:, -1] = readings[block, i]
+                yield block, i, a
 
     def recentre(self, base, regressor, readings, weights, phi, fits):
         """
