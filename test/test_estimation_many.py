@@ -111,6 +111,12 @@ def test_estimates_on_shared_kinematics_are_estimate_many(arm, model, options):
                                atol=1e-9 * np.abs(alone.covariance).max())
     np.testing.assert_allclose(shared.condition, alone.condition, rtol=1e-9)
     np.testing.assert_array_equal(shared.damped, alone.damped)
+    # The folds need the wrenches only: solved without the inverse.
+    bare = estimate_still(estimator, kin.take(rows, slice(None)), q[rows], z[rows],
+                          covariance=False)
+    assert bare.covariance is None
+    np.testing.assert_allclose(bare.wrench, shared.wrench, rtol=1e-9, atol=1e-9)
+    np.testing.assert_array_equal(bare.damped, shared.damped)
 
 
 def test_batch_loads_and_gravity_regressor_are_the_per_sample_ones(arm):

@@ -6,6 +6,7 @@ solved as a stack of small weighted normal equations: the same algebra as
 core.estimation's system, geometric_condition and solve_weighted, one sample axis more.
 """
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -19,7 +20,7 @@ class WrenchEstimates:
     """WrenchEstimate's numbers for N samples."""
 
     wrench: np.ndarray       # (N, 6) ON the tool in the requested axes and reference
-    covariance: np.ndarray   # (N, 6, 6)
+    covariance: Optional[np.ndarray]   # (N, 6, 6); None when not asked for
     condition: np.ndarray    # (N,) geometric, before damping
     damped: np.ndarray       # (N,) bool
 
@@ -84,8 +85,12 @@ def geometric_conditions(a, scale_squared):
     return np.where(eig[:, 0] > 0, ratio, np.inf)
 
 
-def solve_weighted_many(a, y, sigma, condition, max_condition):
-    """core.estimation.solve_weighted of each sample: (x, cov, damped) with a sample axis."""
+def solve_weighted_many(a, y, sigma, condition, max_condition, covariance=True):
+    """
+    core.estimation.solve_weighted of each sample: (x, cov, damped) with a sample axis.
+
+    covariance=False: x by a solve, not the inverse (rounding apart the same), cov None.
+    """
     aw = a / sigma[:, None]
     awt = np.swapaxes(aw, -1, -2)
     normal = awt @ aw
@@ -95,27 +100,38 @@ def solve_weighted_many(a, y, sigma, condition, max_condition):
     damping = np.trace(normal[some], axis1=-2, axis2=-1) / size / max_condition
     normal_damped = normal.copy()
     normal_damped[some] += np.eye(size) * damping[:, None, None]
+    rhs = awt @ (y / sigma)[..., None]
+    if not covariance:
+        return np.linalg.solve(normal_damped, rhs)[..., 0], None, damped
     inverse = np.linalg.inv(normal_damped)
     cov = inverse.copy()
     cov[some] = inverse[some] @ normal[some] @ inverse[some]
-    x = (inverse @ (awt @ (y / sigma)[..., None]))[..., 0]
+    x = (inverse @ rhs)[..., 0]
     return x, cov, damped
 
 
-def solve_block(estimator, kin, a, y):
-    """estimator.solve of a block, all rows active: WrenchEstimates in the asked axes."""
+def solve_block(estimator, kin, a, y, covariance=True):
+    """
+    estimator.solve of a block, all rows active: WrenchEstimates in the asked axes.
+
+    covariance=False: the wrenches only (WrenchEstimates.covariance None).
+    """
     e = estimator
     n = len(y)
     if e.force_only:
         a = a[..., :3]
         cond = geometric_conditions(a, e._solve.scale_squared)
-        f, cov3, damped = solve_weighted_many(a, y, e.sigma, cond, e.max_condition)
+        f, cov3, damped = solve_weighted_many(a, y, e.sigma, cond, e.max_condition,
+                                              covariance)
         wrench = np.concatenate([f, np.zeros((n, 3))], axis=1)
-        cov = np.zeros((n, 6, 6))
-        cov[:, :3, :3] = cov3
+        cov = None
+        if covariance:
+            cov = np.zeros((n, 6, 6))
+            cov[:, :3, :3] = cov3
     else:
         cond = geometric_conditions(a, e._solve.scale_squared)
-        wrench, cov, damped = solve_weighted_many(a, y, e.sigma, cond, e.max_condition)
+        wrench, cov, damped = solve_weighted_many(a, y, e.sigma, cond, e.max_condition,
+                                                  covariance)
     if e.frame == 'ee':
         change = np.zeros((n, 6, 6))
         change[:, :3, :3] = change[:, 3:, 3:] = np.swapaxes(kin.ee_rotation, -1, -2)
@@ -129,7 +145,8 @@ def solve_block(estimator, kin, a, y):
     else:
         return WrenchEstimates(wrench, cov, cond, damped)
     return WrenchEstimates((change @ wrench[..., None])[..., 0],
-                           change @ cov @ np.swapaxes(change, -1, -2), cond, damped)
+                           None if cov is None else change @ cov @ np.swapaxes(change, -1, -2),
+                           cond, damped)
 
 
 def estimate_many(estimator, positions, readings, payload=None, velocities=None,
@@ -161,17 +178,19 @@ def _joined(parts):
     if not parts:
         return WrenchEstimates(np.zeros((0, 6)), np.zeros((0, 6, 6)), np.zeros(0),
                                np.zeros(0, dtype=bool))
-    return WrenchEstimates(*(np.concatenate([getattr(p, f) for p in parts])
+    return WrenchEstimates(*(None if getattr(parts[0], f) is None
+                             else np.concatenate([getattr(p, f) for p in parts])
                              for f in ('wrench', 'covariance', 'condition', 'damped')))
 
 
-def estimate_still(estimator, kin, positions, readings):
+def estimate_still(estimator, kin, positions, readings, covariance=True):
     """
     estimate_many of still samples (no payload) whose kinematics are already known.
 
     kin: KinematicsMany of these samples for every sensor of the estimator's calibration
     under the same load model (BatchLoadModel.evaluate_all), so several estimators on the
-    same samples share one evaluation. The same numbers as estimate_many.
+    same samples share one evaluation. The same numbers as estimate_many; covariance=False
+    leaves the covariances out (None), the wrenches rounding apart the same.
     """
     e = estimator
     positions, readings, _, _ = check_many(e, positions, readings, None, None)
@@ -180,6 +199,6 @@ def estimate_still(estimator, kin, positions, readings):
         block = slice(start, start + BLOCK)
         part = kin.take(block, e.usable)
         a, y = systems(e, part, readings[block])
-        return solve_block(e, part, a, y)
+        return solve_block(e, part, a, y, covariance)
 
     return _joined([estimate_block(start) for start in range(0, len(positions), BLOCK)])

@@ -142,7 +142,8 @@ def held_out_force_rms(robot, load_model, loads, samples, link_gravity, inertia=
             except InputError:
                 continue   # this fold leaves too few identifiable sensors even for a force
             est = estimate_still(estimator, kin.take(test, slice(None)),
-                                 samples.positions[test], samples.readings[test])
+                                 samples.positions[test], samples.readings[test],
+                                 covariance=False)
             truth = samples.load_kg[test, None] * robot.gravity   # the weight, in base axes
             errors[model].append(est.wrench[:, :3] - truth)
     return {m: float(np.sqrt(np.mean(np.square(np.concatenate(e))))) for m, e in errors.items()
