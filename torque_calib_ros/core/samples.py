@@ -175,7 +175,7 @@ def read_samples(path, joint_names, sensor_names, loads=True, extra=()):
     `extra`: more columns, read into Samples.extra when the file has them all.
     """
     text = _read_text(path)
-    if not text.strip():
+    if not text or text.isspace():   # strip() would copy the whole file
         raise InputError(f'{path}: empty file (expected a header line)')
     try:
         head = [h.strip() for h in next(csv.reader([text[:text.find('\n')]]))]
