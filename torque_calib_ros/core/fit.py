@@ -135,15 +135,15 @@ def held_out_force_rms(robot, load_model, loads, samples, link_gravity, inertia=
         cal = _calibration(robot, load_model, loads[train], samples.subset(train), link_gravity,
                            MODELS[0], inertia)
         force_only = sum(s.identifiable for s in cal.sensors) < FULL_WRENCH_SENSORS
+        held = kin.take(test, slice(None))
         for model in MODELS:
             try:
                 estimator = WrenchEstimator(robot, cal, model=model, frame='base',
                                             force_only=force_only)
             except InputError:
                 continue   # this fold leaves too few identifiable sensors even for a force
-            est = estimate_still(estimator, kin.take(test, slice(None)),
-                                 samples.positions[test], samples.readings[test],
-                                 covariance=False)
+            est = estimate_still(estimator, held, samples.positions[test],
+                                 samples.readings[test], covariance=False)
             truth = samples.load_kg[test, None] * robot.gravity   # the weight, in base axes
             errors[model].append(est.wrench[:, :3] - truth)
     return {m: float(np.sqrt(np.mean(np.square(np.concatenate(e))))) for m, e in errors.items()

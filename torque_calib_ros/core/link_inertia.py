@@ -132,9 +132,9 @@ def _unit_regressor(sensor_rot, sensor_pos, body_rot, body_pos, carries):
                      for e in np.eye(3)])
 
 
-def _links_along(sensor_rot, sensor_pos, body_rot, body_pos, carries, gravity):
+def _links_along(sensor_rot, sensor_pos, body_rot, body_pos, carries, gravity, out):
     """
-    (N, n, 6, 4 B): _along_regressor of every body at once, for one gravity vector.
+    Write into out (N, n, 6, 4 B) _along_regressor of every body at once, for one gravity.
 
     body_rot (N, B, 3, 3), body_pos (N, B, 3), carries (B, n). The moment of body b about
     sensor i is R_i^T ((p_b - p_i) x g) for its mass and R_i^T ((R_b e_k) x g) for h_k: the
@@ -148,13 +148,12 @@ def _links_along(sensor_rot, sensor_pos, body_rot, body_pos, carries, gravity):
     for k in range(3):
         terms[:, :, :, 1 + k] = np.swapaxes(cross_rows(body_rot[..., k], g), 1, 2)
     terms = terms.reshape(m, 3, 4 * bodies)
-    out = np.zeros((m, n, 6, 4 * bodies))
+    out[:, :, :3] = 0.0
     rt = np.swapaxes(sensor_rot, -1, -2)
     out[:, :, 3:] = rt @ terms[:, None]
     out[:, :, 3:, 0::4] -= rotate_rows(rt, cross_rows(sensor_pos, g))[..., None]
     out[:, :, :3, 0::4] = rotate_rows(rt, g)[..., None]
     out *= np.repeat(carries.T, 4, axis=1)[None, :, None, :]
-    return out
 
 
 @dataclass
@@ -213,11 +212,11 @@ class GravityRegressor:
         index = np.arange(len(self))[block]
         out = np.empty((len(index),) + self.sensor_pos.shape[1:2] + (6, 4 * len(self.bodies)))
         for start in range(0, len(index), BLOCK):
-            # A block at a time, so that its temporaries stay small.
+            # A block at a time, so that its temporaries stay small; written in place, as
+            # the whole is large (0.9 GB at 100 000 samples of the 6-joint arm).
             rows = index[start:start + BLOCK]
-            out[start:start + BLOCK] = _links_along(
-                self.sensor_rot[rows], self.sensor_pos[rows], self.body_rot[rows],
-                self.body_pos[rows], self.carries, gravity)
+            _links_along(self.sensor_rot[rows], self.sensor_pos[rows], self.body_rot[rows],
+                         self.body_pos[rows], self.carries, gravity, out[start:start + BLOCK])
         return out
 
     def weight_along(self, gravity, block=slice(None)):
