@@ -103,13 +103,12 @@ def goodness_of_fit(load_model, loads, samples, cal, inertia):
     """Test the fit against the noise and, on a mismatch, rank the likely causes."""
     readings = samples.readings
     m, n = readings.shape
-    ones = np.ones(readings.shape)
-    residual, _ = _free_residuals(loads, readings, ones)
     linked = len(inertia.identified_links or [])
     dof = m * n - sum(s.rank for s in cal.sensors) - 4 * linked
     if samples.noise is not None:
         test, sigma = 'chi_square', floored_noise(samples.noise, readings)
     else:
+        residual, _ = _free_residuals(loads, readings, np.ones(readings.shape))
         per_sensor = repeated_pose_noise(samples.positions, residual)
         if per_sensor is None:
             return GoodnessOfFit('none', float('nan'), float('nan'), dof, False)
