@@ -87,13 +87,11 @@ class NormalSums:
         self.size = regressor.shape[-1]
         self.count = m
         # Entries zero in every sample add nothing to any sum: left out (the base's kept).
-        self.active = []
-        for i in range(n):
-            used = np.zeros((6, self.size + 1), dtype=bool)
-            used[:, -1] = True
-            for start in range(0, m, SUM_BLOCK):
-                used[:, :-1] |= np.any(regressor[start:start + SUM_BLOCK, i] != 0.0, axis=0)
-            self.active.append(np.flatnonzero(used.ravel()))
+        used = np.zeros((n, 6, self.size + 1), dtype=bool)
+        used[..., -1] = True
+        for start in range(0, m, SUM_BLOCK):
+            used[..., :-1] |= (regressor[start:start + SUM_BLOCK] != 0.0).any(axis=0)
+        self.active = [np.flatnonzero(u.ravel()) for u in used]
         # Position of each active entry as (row k, column c) of T, and each row's entries.
         self.where = [np.divmod(a, self.size + 1) for a in self.active]
         self.row_entries = [[np.flatnonzero(k == row) for row in range(6)]
