@@ -158,11 +158,16 @@ def choose_model(held_out):
     return 'actual_frame'
 
 
-def _load_model(robot, layout, link_gravity, samples, link_inertia, mass_prior, com_prior):
-    """Return the load model, the links' mass and CoM identified from `samples` if they can."""
+def _load_model(robot, layout, link_gravity, samples, link_inertia, mass_prior, com_prior,
+                kin=None):
+    """
+    Return the load model, the links' mass and CoM identified from `samples` if they can.
+
+    kin: the samples' KinematicsMany under any load model of robot and layout, if known.
+    """
     load_model = LoadModel(robot, layout, link_gravity)
     inertia = identify_link_inertia(load_model, samples, samples.noise, link_inertia,
-                                    mass_prior, com_prior)
+                                    mass_prior, com_prior, kin)
     if inertia.identified_links:
         load_model = LoadModel(robot, layout, link_gravity, inertia.identified_links)
     return load_model, inertia
@@ -189,10 +194,6 @@ def _kept(samples, excluded):
     return keep
 
 
-def _without(samples, excluded):
-    return samples.subset(_kept(samples, excluded))
-
-
 def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
                     link_inertia='identify', mass_prior=DEFAULT_MASS_PRIOR,
                     com_prior=DEFAULT_COM_PRIOR, exclude_outliers=True):
@@ -212,28 +213,31 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
         raise InputError(f'the sensor layout locks {dict(layout.locked_joints)}, the robot '
                          f'model {robot.locked_joints}: build it with the same locked_joints')
 
-    def identify(kept):
-        return _load_model(robot, layout, link_gravity, kept, link_inertia, mass_prior,
-                           com_prior)
+    def identify(excluded=(), kin=None):
+        """Identify on the samples but those excluded; kin: all samples' kinematics."""
+        kept = _kept(samples, excluded)
+        return _load_model(robot, layout, link_gravity, samples.subset(kept), link_inertia,
+                           mass_prior, com_prior,
+                           None if kin is None else kin.take(kept, slice(None)))
 
     excluded, too_many, known = [], None, None
     if exclude_outliers:
         # A first search with the URDF's inertials keeps bad samples from pulling on the
         # identified links; the search that counts runs on the identified model.
         first, _, urdf = _outliers(LoadModel(robot, layout, link_gravity), samples, layout)
-        load_model, inertia = identify(_without(samples, first))
+        load_model, inertia = identify(first, urdf[0])
         # Links not identified: the load model is the URDF's, and so are its loads.
         excluded, too_many, known = _outliers(
             load_model, samples, layout, None if inertia.identified_links else urdf)
         if {e.index for e in excluded} != {e.index for e in first}:
-            load_model, inertia = identify(_without(samples, excluded))
+            load_model, inertia = identify(excluded, urdf[0])
             known = None
         keep = _kept(samples, excluded)
         samples = samples.subset(keep)
         if known is not None:
             known = (known[0].take(keep, slice(None)), known[1][keep])
     else:
-        load_model, inertia = identify(samples)
+        load_model, inertia = identify()
     kin, loads = kinematics_and_loads(load_model, samples) if known is None else known
     cal = _calibration(robot, load_model, loads, samples, link_gravity, MODELS[0], inertia)
     cal.excluded_samples = [{'row': e.row, 'reason': e.reason} for e in excluded]

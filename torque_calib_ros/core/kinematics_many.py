@@ -11,6 +11,7 @@ a rotation about S's angular part (revolute, continuous) or a slide along its li
 Spatial vectors are [linear; angular] as in Pinocchio.
 """
 from dataclasses import dataclass, fields
+from typing import Optional
 
 import numpy as np
 import pinocchio as pin
@@ -150,14 +151,20 @@ class KinematicsMany:
     ee_angular_velocity: np.ndarray      # (N, 3)
     ee_angular_acceleration: np.ndarray  # (N, 3)
     ee_acceleration: np.ndarray          # (N, 3)
+    # Still samples: every joint's frame in the base by joint id (Pinocchio's oMi), so that
+    # the links' regressor (link_inertia.GravityRegressor) need not place them again.
+    joint_rotation: Optional[np.ndarray] = None   # (N, joints + 1, 3, 3)
+    joint_position: Optional[np.ndarray] = None   # (N, joints + 1, 3)
 
     def take(self, rows, sensors):
         """Return the kinematics of some samples (rows) and sensors (an index of the n)."""
+        joints = [None if f is None else f[rows]
+                  for f in (self.joint_rotation, self.joint_position)]
         return KinematicsMany(
             self.sensor_rotation[rows][:, sensors], self.sensor_position[rows][:, sensors],
             self.ee_rotation[rows], self.ee_position[rows], self.link_world[rows][:, sensors],
             self.ee_angular_velocity[rows], self.ee_angular_acceleration[rows],
-            self.ee_acceleration[rows])
+            self.ee_acceleration[rows], *joints)
 
     def loads(self, wrench):
         """L_i = X_i F + the links' own load (N, n, 6), for F (N, 6) at the ee in base axes."""
@@ -201,7 +208,8 @@ class BatchLoadModel:
         if not parts:
             parts = [self.evaluate(np.zeros((1, len(self.loads.robot.joint_names))))]
             return parts[0].take(slice(0, 0), slice(None))
-        return KinematicsMany(*(np.concatenate([getattr(p, f.name) for p in parts])
+        return KinematicsMany(*(None if getattr(parts[0], f.name) is None
+                                else np.concatenate([getattr(p, f.name) for p in parts])
                                 for f in fields(KinematicsMany)))
 
     def theoretical_loads(self, positions, mass, com_ee):
@@ -248,7 +256,8 @@ class BatchLoadModel:
         if not moving:
             zero = np.zeros((n, 3))
             return KinematicsMany(sensor_rot, sensor_pos, ee_rot, ee_pos, link, zero, zero,
-                                  zero)
+                                  zero, np.stack([r for r, _ in world], axis=1),
+                                  np.stack([p for _, p in world], axis=1))
         (v_lin, w), (a_lin, alpha) = vel[self.ee_joint], acc[self.ee_joint]
         # a_gf carries -g as a base acceleration: take it out of the linear part.
         linear = a_lin + self.chain.gravity @ j_rot

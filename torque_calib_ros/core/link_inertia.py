@@ -176,10 +176,22 @@ class GravityRegressor:
     external: np.ndarray     # (M, 4): the recorded hanging weight (M, M c)
 
     @classmethod
-    def build(cls, load_model, samples, bodies):
+    def build(cls, load_model, samples, bodies, kin=None):
+        """
+        Place the samples' frames, or take them from kin when given.
+
+        kin: the samples' KinematicsMany (still, BatchLoadModel.evaluate_all) under a load
+        model of the same robot and layout: frames do not depend on the inertials.
+        """
         model = load_model.model
         carries = np.array([[sj in model.supports[j] for sj in load_model.sensor_joint]
                             for j in bodies], dtype=float).reshape(len(bodies), -1)
+        external = np.hstack([samples.load_kg[:, None],
+                              samples.load_kg[:, None] * samples.load_com])
+        if kin is not None:
+            return cls(list(bodies), carries, kin.sensor_rotation, kin.sensor_position,
+                       kin.joint_rotation[:, bodies], kin.joint_position[:, bodies],
+                       kin.ee_rotation, kin.ee_position, external)
         batch = BatchLoadModel(load_model)
         local = batch.sensor_local
         parts = []
@@ -200,8 +212,6 @@ class GravityRegressor:
             np.zeros((0,) + shape) for shape in ((len(local), 3, 3), (len(local), 3),
                                                  (len(bodies), 3, 3), (len(bodies), 3),
                                                  (3, 3), (3,))]
-        external = np.hstack([samples.load_kg[:, None],
-                              samples.load_kg[:, None] * samples.load_com])
         return cls(list(bodies), carries, *frames, external)
 
     def __len__(self):
@@ -376,12 +386,13 @@ def _link_results(model, bodies, theta, covariance):
 
 
 def identify_link_inertia(load_model, samples, noise=None, mode='identify',
-                          mass_prior=DEFAULT_MASS_PRIOR, com_prior=DEFAULT_COM_PRIOR):
+                          mass_prior=DEFAULT_MASS_PRIOR, com_prior=DEFAULT_COM_PRIOR, kin=None):
     """
     Identify the mass and CoM of every body a sensor carries, or say why the URDF's are kept.
 
     noise: (M, n) one sigma of each reading (the s:<sensor> columns), or None to estimate
-    each sensor's from its residuals.
+    each sensor's from its residuals. kin: the samples' kinematics, if evaluated already
+    (GravityRegressor.build).
     """
     if mode not in MODES:
         raise InputError(f'link inertia must be identify or urdf, got {mode!r}')
@@ -399,7 +410,7 @@ def identify_link_inertia(load_model, samples, noise=None, mode='identify',
         result.note = gap or 'from the URDF: no sensor carries a link with mass in the URDF'
         return result
     model = load_model.model
-    regressor = GravityRegressor.build(load_model, samples, bodies)
+    regressor = GravityRegressor.build(load_model, samples, bodies, kin)
     fit, factor = fit_links(load_model, regressor, samples, noise, mass_prior, com_prior)
     masses = fit.phi[0::4]
     if not fit.converged or np.any(masses <= 0.0):
