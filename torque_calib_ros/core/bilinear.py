@@ -87,13 +87,11 @@ class NormalSums:
         self.size = regressor.shape[-1]
         self.count = m
         # Entries zero in every sample add nothing to any sum: left out (the base's kept).
-        self.active = []
-        for i in range(n):
-            used = np.zeros((6, self.size + 1), dtype=bool)
-            used[:, -1] = True
-            for start in range(0, m, SUM_BLOCK):
-                used[:, :-1] |= np.any(regressor[start:start + SUM_BLOCK, i] != 0.0, axis=0)
-            self.active.append(np.flatnonzero(used.ravel()))
+        used = np.zeros((n, 6, self.size + 1), dtype=bool)
+        used[..., -1] = True
+        for start in range(0, m, SUM_BLOCK):
+            used[..., :-1] |= (regressor[start:start + SUM_BLOCK] != 0.0).any(axis=0)
+        self.active = [np.flatnonzero(u.ravel()) for u in used]
         # Position of each active entry as (row k, column c) of T, and each row's entries.
         self.where = [np.divmod(a, self.size + 1) for a in self.active]
         self.row_entries = [[np.flatnonzero(k == row) for row in range(6)]
@@ -111,11 +109,16 @@ class NormalSums:
         """Yield (block, sensor i, a (m, d)): each block's rows a = [active entries, 1, z]."""
         for start in range(0, self.count, SUM_BLOCK):
             block = slice(start, start + SUM_BLOCK)
-            rows = np.concatenate([regressor[block], base[block, ..., None]], axis=-1)
-            flat = rows.reshape(rows.shape[:2] + (-1,))
-            for i, active in enumerate(self.active):
-                yield block, i, np.hstack([flat[:, i, active], np.ones((len(flat), 1)),
-                                           readings[block, i, None]])
+            m = len(readings[block])
+            for i, (k, c) in enumerate(self.where):
+                # Gathered from the regressor and base in place: no copy of the whole block.
+                on = c < self.size
+                a = np.empty((m, len(k) + 2))
+                a[:, :-2][:, on] = regressor[block, i][:, k[on], c[on]]
+                a[:, :-2][:, ~on] = base[block, i][:, k[~on]]
+                a[:, -2] = 1.0
+                a[:, -1] = readings[block, i]
+                yield block, i, a
 
     def recentre(self, base, regressor, readings, weights, phi, fits):
         """

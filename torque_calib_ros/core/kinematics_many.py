@@ -11,6 +11,7 @@ a rotation about S's angular part (revolute, continuous) or a slide along its li
 Spatial vectors are [linear; angular] as in Pinocchio.
 """
 from dataclasses import dataclass, fields
+from typing import Optional
 
 import numpy as np
 import pinocchio as pin
@@ -93,25 +94,31 @@ class JointChain:
             world.append((p_rot @ rot, p_pos + rotate_rows(p_rot, pos)))
         return local, world
 
-    def rnea(self, q, v, a):
+    def rnea(self, q, v=None, a=None):
         """
         World placements, velocities, accelerations (with -g at the base) and forces.
 
         Return lists indexed by joint id: (rot, pos) world placements, v, a_gf and f as
         (linear, angular) pairs in each joint's frame, like Pinocchio's oMi, v, a_gf, f.
+        v and a None: still, the weight alone (velocities zero, not returned: None).
         """
         n = len(q)
         zero = np.zeros((n, 3))
         local, world = self.placements(q)
         vel, acc, force = [(zero, zero)], [(np.broadcast_to(-self.gravity, (n, 3)), zero)], [None]
         for j in range(1, self.count):
-            k = j - 1
             rot, pos = local[j]
+            a_lin, a_ang = _act_inverse(rot, pos, *acc[self.parent[j]])
+            if v is None:
+                # The terms in v and a below are exact zeros: the weight is I a_gf alone.
+                acc.append((a_lin, a_ang))
+                force.append(self.inertia_times(j, a_lin, a_ang))
+                continue
+            k = j - 1
             sv_lin, sv_ang = v[:, k:j] * self.linear[j], v[:, k:j] * self.angular[j]
             lin, ang = _act_inverse(rot, pos, *vel[self.parent[j]])
             lin, ang = lin + sv_lin, ang + sv_ang
             vel.append((lin, ang))
-            a_lin, a_ang = _act_inverse(rot, pos, *acc[self.parent[j]])
             # + S qdd + v x (S qd)
             a_lin = (a_lin + a[:, k:j] * self.linear[j] + cross_rows(ang, sv_lin)
                      + cross_rows(lin, sv_ang))
@@ -129,7 +136,7 @@ class JointChain:
                 f = rotate_rows(rot, force[j][0])
                 force[p] = (force[p][0] + f,
                             force[p][1] + rotate_rows(rot, force[j][1]) + cross_rows(pos, f))
-        return world, vel, acc, force
+        return world, None if v is None else vel, acc, force
 
 
 @dataclass
@@ -144,14 +151,20 @@ class KinematicsMany:
     ee_angular_velocity: np.ndarray      # (N, 3)
     ee_angular_acceleration: np.ndarray  # (N, 3)
     ee_acceleration: np.ndarray          # (N, 3)
+    # Still samples: every joint's frame in the base by joint id (Pinocchio's oMi), so that
+    # the links' regressor (link_inertia.GravityRegressor) need not place them again.
+    joint_rotation: Optional[np.ndarray] = None   # (N, joints + 1, 3, 3)
+    joint_position: Optional[np.ndarray] = None   # (N, joints + 1, 3)
 
     def take(self, rows, sensors):
         """Return the kinematics of some samples (rows) and sensors (an index of the n)."""
+        joints = [None if f is None else f[rows]
+                  for f in (self.joint_rotation, self.joint_position)]
         return KinematicsMany(
             self.sensor_rotation[rows][:, sensors], self.sensor_position[rows][:, sensors],
             self.ee_rotation[rows], self.ee_position[rows], self.link_world[rows][:, sensors],
             self.ee_angular_velocity[rows], self.ee_angular_acceleration[rows],
-            self.ee_acceleration[rows])
+            self.ee_acceleration[rows], *joints)
 
     def loads(self, wrench):
         """L_i = X_i F + the links' own load (N, n, 6), for F (N, 6) at the ee in base axes."""
@@ -195,7 +208,8 @@ class BatchLoadModel:
         if not parts:
             parts = [self.evaluate(np.zeros((1, len(self.loads.robot.joint_names))))]
             return parts[0].take(slice(0, 0), slice(None))
-        return KinematicsMany(*(np.concatenate([getattr(p, f.name) for p in parts])
+        return KinematicsMany(*(None if getattr(parts[0], f.name) is None
+                                else np.concatenate([getattr(p, f.name) for p in parts])
                                 for f in fields(KinematicsMany)))
 
     def theoretical_loads(self, positions, mass, com_ee):
@@ -216,10 +230,12 @@ class BatchLoadModel:
         """
         positions = np.asarray(positions, dtype=float)
         n = len(positions)
-        still = np.zeros_like(positions)
         moving = velocities is not None or accelerations is not None
-        v = still if velocities is None else np.asarray(velocities, dtype=float)
-        a = still if accelerations is None else np.asarray(accelerations, dtype=float)
+        v = a = None
+        if moving:
+            still = np.zeros_like(positions)
+            v = still if velocities is None else np.asarray(velocities, dtype=float)
+            a = still if accelerations is None else np.asarray(accelerations, dtype=float)
         world, vel, acc, force = self.chain.rnea(positions, v, a)
         rot = np.stack([world[j][0] for j in self.sensor_joint], axis=1)
         pos = np.stack([world[j][1] for j in self.sensor_joint], axis=1)
@@ -240,7 +256,8 @@ class BatchLoadModel:
         if not moving:
             zero = np.zeros((n, 3))
             return KinematicsMany(sensor_rot, sensor_pos, ee_rot, ee_pos, link, zero, zero,
-                                  zero)
+                                  zero, np.stack([r for r, _ in world], axis=1),
+                                  np.stack([p for _, p in world], axis=1))
         (v_lin, w), (a_lin, alpha) = vel[self.ee_joint], acc[self.ee_joint]
         # a_gf carries -g as a base acceleration: take it out of the linear part.
         linear = a_lin + self.chain.gravity @ j_rot

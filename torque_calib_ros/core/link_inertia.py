@@ -132,9 +132,9 @@ def _unit_regressor(sensor_rot, sensor_pos, body_rot, body_pos, carries):
                      for e in np.eye(3)])
 
 
-def _links_along(sensor_rot, sensor_pos, body_rot, body_pos, carries, gravity):
+def _links_along(sensor_rot, sensor_pos, body_rot, body_pos, carries, gravity, out):
     """
-    (N, n, 6, 4 B): _along_regressor of every body at once, for one gravity vector.
+    Write into out (N, n, 6, 4 B) _along_regressor of every body at once, for one gravity.
 
     body_rot (N, B, 3, 3), body_pos (N, B, 3), carries (B, n). The moment of body b about
     sensor i is R_i^T ((p_b - p_i) x g) for its mass and R_i^T ((R_b e_k) x g) for h_k: the
@@ -148,13 +148,12 @@ def _links_along(sensor_rot, sensor_pos, body_rot, body_pos, carries, gravity):
     for k in range(3):
         terms[:, :, :, 1 + k] = np.swapaxes(cross_rows(body_rot[..., k], g), 1, 2)
     terms = terms.reshape(m, 3, 4 * bodies)
-    out = np.zeros((m, n, 6, 4 * bodies))
+    out[:, :, :3] = 0.0
     rt = np.swapaxes(sensor_rot, -1, -2)
     out[:, :, 3:] = rt @ terms[:, None]
     out[:, :, 3:, 0::4] -= rotate_rows(rt, cross_rows(sensor_pos, g))[..., None]
     out[:, :, :3, 0::4] = rotate_rows(rt, g)[..., None]
     out *= np.repeat(carries.T, 4, axis=1)[None, :, None, :]
-    return out
 
 
 @dataclass
@@ -177,10 +176,22 @@ class GravityRegressor:
     external: np.ndarray     # (M, 4): the recorded hanging weight (M, M c)
 
     @classmethod
-    def build(cls, load_model, samples, bodies):
+    def build(cls, load_model, samples, bodies, kin=None):
+        """
+        Place the samples' frames, or take them from kin when given.
+
+        kin: the samples' KinematicsMany (still, BatchLoadModel.evaluate_all) under a load
+        model of the same robot and layout: frames do not depend on the inertials.
+        """
         model = load_model.model
         carries = np.array([[sj in model.supports[j] for sj in load_model.sensor_joint]
                             for j in bodies], dtype=float).reshape(len(bodies), -1)
+        external = np.hstack([samples.load_kg[:, None],
+                              samples.load_kg[:, None] * samples.load_com])
+        if kin is not None:
+            return cls(list(bodies), carries, kin.sensor_rotation, kin.sensor_position,
+                       kin.joint_rotation[:, bodies], kin.joint_position[:, bodies],
+                       kin.ee_rotation, kin.ee_position, external)
         batch = BatchLoadModel(load_model)
         local = batch.sensor_local
         parts = []
@@ -201,8 +212,6 @@ class GravityRegressor:
             np.zeros((0,) + shape) for shape in ((len(local), 3, 3), (len(local), 3),
                                                  (len(bodies), 3, 3), (len(bodies), 3),
                                                  (3, 3), (3,))]
-        external = np.hstack([samples.load_kg[:, None],
-                              samples.load_kg[:, None] * samples.load_com])
         return cls(list(bodies), carries, *frames, external)
 
     def __len__(self):
@@ -213,11 +222,11 @@ class GravityRegressor:
         index = np.arange(len(self))[block]
         out = np.empty((len(index),) + self.sensor_pos.shape[1:2] + (6, 4 * len(self.bodies)))
         for start in range(0, len(index), BLOCK):
-            # A block at a time, so that its temporaries stay small.
+            # A block at a time, so that its temporaries stay small; written in place, as
+            # the whole is large (0.9 GB at 100 000 samples of the 6-joint arm).
             rows = index[start:start + BLOCK]
-            out[start:start + BLOCK] = _links_along(
-                self.sensor_rot[rows], self.sensor_pos[rows], self.body_rot[rows],
-                self.body_pos[rows], self.carries, gravity)
+            _links_along(self.sensor_rot[rows], self.sensor_pos[rows], self.body_rot[rows],
+                         self.body_pos[rows], self.carries, gravity, out[start:start + BLOCK])
         return out
 
     def weight_along(self, gravity, block=slice(None)):
@@ -377,12 +386,13 @@ def _link_results(model, bodies, theta, covariance):
 
 
 def identify_link_inertia(load_model, samples, noise=None, mode='identify',
-                          mass_prior=DEFAULT_MASS_PRIOR, com_prior=DEFAULT_COM_PRIOR):
+                          mass_prior=DEFAULT_MASS_PRIOR, com_prior=DEFAULT_COM_PRIOR, kin=None):
     """
     Identify the mass and CoM of every body a sensor carries, or say why the URDF's are kept.
 
     noise: (M, n) one sigma of each reading (the s:<sensor> columns), or None to estimate
-    each sensor's from its residuals.
+    each sensor's from its residuals. kin: the samples' kinematics, if evaluated already
+    (GravityRegressor.build).
     """
     if mode not in MODES:
         raise InputError(f'link inertia must be identify or urdf, got {mode!r}')
@@ -400,7 +410,7 @@ def identify_link_inertia(load_model, samples, noise=None, mode='identify',
         result.note = gap or 'from the URDF: no sensor carries a link with mass in the URDF'
         return result
     model = load_model.model
-    regressor = GravityRegressor.build(load_model, samples, bodies)
+    regressor = GravityRegressor.build(load_model, samples, bodies, kin)
     fit, factor = fit_links(load_model, regressor, samples, noise, mass_prior, com_prior)
     masses = fit.phi[0::4]
     if not fit.converged or np.any(masses <= 0.0):
