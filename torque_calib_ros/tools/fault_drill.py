@@ -5,12 +5,15 @@ Fault drill over DDS: the estimator node fed a moving simulated arm at 500 Hz, g
 
 The calibration is fitted here from simulated static samples of the same true sensors
 (the paper's Table 1 on the bundled arm, tilted mount). This process publishes joint
-states and stamped gauges (sensor_msgs/JointState) as the sim does, with one gauge fault
-at a time (stuck, a 60-sigma bias jump, saturated at the top of its calibration range, an
-absurd 1e300), and reads back ee_wrench and the fault monitor's /diagnostics status. For
-each fault: the delay from its start to the first status naming the sensor, and the force
-error while the sensor is excluded against the same ticks estimated by the core without
-the fault. The clean phase counts false alarms.
+states (positions and velocities, as a driver does) and stamped gauges (sensor_msgs/
+JointState) as the sim does: the gauges carry the links' full dynamics along the moves,
+and the estimator runs as a user's does (dynamics full, its fault monitor excluding). One
+gauge fault at a time (stuck, a 60-sigma bias jump, saturated at the top of its
+calibration range, an absurd 1e300); it reads back ee_wrench and the fault monitor's
+/diagnostics status. For each fault: the delay from its start to the first status naming
+the sensor, and the force error while the sensor is excluded against the same ticks
+estimated by the core without the fault (with the accelerations the node's filter makes of
+the same joint states). The clean phase counts false alarms.
 """
 import argparse
 import os
@@ -26,6 +29,7 @@ from sensor_msgs.msg import JointState
 from torque_calib_ros.core.calibration_file import write_calibration
 from torque_calib_ros.core.estimation import WrenchEstimator
 from torque_calib_ros.core.fit import fit_calibration
+from torque_calib_ros.core.joint_motion import JointMotion
 from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.nodes.package_files import bundled_file
@@ -73,16 +77,25 @@ class Drill:
             routine.validation_steps(self.robot, rng, 400, 5.0, 1.0, 1.0),
             np.zeros(len(self.robot.joint_names)), 0.0)
         self.noise = np.random.default_rng([seed, 1])
-        self.offline = WrenchEstimator(self.robot, self.calibration)
+        self.offline = WrenchEstimator(self.robot, self.calibration, dynamics='full')
+        # The node's filter on the same joint states gives it the same accelerations.
+        self.motion = JointMotion()
         self.fault = None
-        self.ticks = {}   # stamp ns -> (q, healthy z, true wrench)
+        self.ticks = {}   # stamp ns -> (q, healthy z, true wrench, (v, a) as the node's)
 
     def tick(self, t):
+        """-> (routine state, healthy z, faulty z, true wrench) at routine time t."""
         state = self.player.state(t)
         z, external = self.arm.measure(state.positions, wrench_ee=state.wrench,
-                                       rng=self.noise)
+                                       rng=self.noise, velocities=state.velocities,
+                                       accelerations=state.accelerations)
         faulty = z if self.fault is None else self.fault.apply(t, z)
-        return state.positions, z, faulty, external
+        return state, z, faulty, external
+
+    def estimate_clean(self, q, z, motion):
+        """Estimate a tick without its fault by the core, v and a as the node had them."""
+        return self.offline.estimate(q, z, velocities=motion[0],
+                                     accelerations=motion[1]).wrench
 
 
 class Feed:
@@ -107,10 +120,14 @@ class Feed:
 
     def _tick(self):
         t = self.now()
-        q, z, faulty, external = self.drill.tick(t)
+        state, z, faulty, external = self.drill.tick(t)
         stamp = time_message(self.t0 + t)
-        self.drill.ticks[stamp.sec * NANOSECONDS + stamp.nanosec] = (q, z, external)
-        js = JointState(name=self.drill.robot.joint_names, position=q.tolist())
+        key = stamp.sec * NANOSECONDS + stamp.nanosec
+        motion = self.drill.motion.update(key / NANOSECONDS, state.positions,
+                                          state.velocities)
+        self.drill.ticks[key] = (state.positions, z, external, motion)
+        js = JointState(name=self.drill.robot.joint_names, position=state.positions.tolist(),
+                        velocity=state.velocities.tolist())
         js.header.stamp = stamp
         self.js.publish(js)
         gauges = JointState(name=self.drill.layout.names, effort=faulty.tolist())
@@ -156,9 +173,9 @@ def run_fault(feed, drill, kind, sensor):
         for key, (force, _) in feed.out.items():
             t = key / NANOSECONDS - feed.t0
             if begin <= t < end and key in drill.ticks:
-                q, z, external = drill.ticks[key]
+                q, z, external, motion = drill.ticks[key]
                 errors.append(force - external[:3])
-                clean.append(drill.offline.estimate(q, z).wrench[:3] - external[:3])
+                clean.append(drill.estimate_clean(q, z, motion)[:3] - external[:3])
     last = feed.statuses[-1][1]['suspect_sensors'] if feed.statuses else 'none'
     return {'kind': kind, 'sensor': name, 'named_after_s': delay, 'wrong': wrong,
             'excluded': bool(excluded), 'error_excluded': force_rms(errors),
