@@ -11,7 +11,7 @@ from typing import Optional
 import numpy as np
 
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.kinematics_many import BatchLoadModel, BLOCK
+from torque_calib_ros.core.kinematics_many import BatchLoadModel, BLOCK, joined
 from torque_calib_ros.core.robot import cross_rows, rotate_rows
 
 
@@ -178,9 +178,7 @@ def _joined(parts):
     if not parts:
         return WrenchEstimates(np.zeros((0, 6)), np.zeros((0, 6, 6)), np.zeros(0),
                                np.zeros(0, dtype=bool))
-    return WrenchEstimates(*(None if getattr(parts[0], f) is None
-                             else np.concatenate([getattr(p, f) for p in parts])
-                             for f in ('wrench', 'covariance', 'condition', 'damped')))
+    return joined(WrenchEstimates, parts)
 
 
 def estimate_still(estimator, kin, positions, readings, covariance=True):

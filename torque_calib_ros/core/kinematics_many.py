@@ -24,6 +24,12 @@ from torque_calib_ros.core.robot import cross_rows, rotate_rows, skew_stack
 BLOCK = 2048
 
 
+def joined(cls, parts):
+    """Concatenate the array fields of dataclass instances `parts`; None stays None."""
+    return cls(*(None if getattr(parts[0], f.name) is None
+                 else np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)))
+
+
 def _transpose(r):
     return np.swapaxes(r, -1, -2)
 
@@ -208,9 +214,7 @@ class BatchLoadModel:
         if not parts:
             parts = [self.evaluate(np.zeros((1, len(self.loads.robot.joint_names))))]
             return parts[0].take(slice(0, 0), slice(None))
-        return KinematicsMany(*(None if getattr(parts[0], f.name) is None
-                                else np.concatenate([getattr(p, f.name) for p in parts])
-                                for f in fields(KinematicsMany)))
+        return joined(KinematicsMany, parts)
 
     def theoretical_loads(self, positions, mass, com_ee):
         """LoadModel.theoretical_loads for N samples: (N, n, 6) under mass (N,) at com_ee."""
