@@ -262,8 +262,8 @@ def play_trapezoids(setup, moves, seed, fault=None, hold=0.5):
     monitor = FaultMonitor(est, cal, MonitorSettings(motion_delay=joint_motion.delay))
     records = []
     for t, wrench in zip(stamps, wrenches):
-        k = max(int(np.searchsorted(starts, t, side='right')) - 1, 0)
-        q, qd, qdd = segments[min(k, moves - 1)][1](t - starts[min(k, moves - 1)])
+        k = min(max(int(np.searchsorted(starts, t, side='right')) - 1, 0), moves - 1)
+        q, qd, qdd = segments[k][1](t - starts[k])
         z = arm.readings(q, wrench_ee=wrench, rng=rng, velocities=qd, accelerations=qdd)
         if fault is not None:
             z = fault.apply(t, z)

@@ -273,23 +273,21 @@ class WrenchEstimator:
         the geometry of the rows is the same, only their weights differ.
         """
         active = estimate.active
-        if active is self.all_rows or active.all():
-            a, y, sigma = system.a, system.y, system.sigma
-        else:
-            a, y, sigma = system.a[active], system.y[active], system.sigma[active]
-        x, x_cov = self._solve.weighted(a, y, sigma, estimate.damped)
+        x, x_cov = self._solve.weighted(*self._rows(system, active), estimate.damped)
         return WrenchEstimate(None, None, estimate.condition, estimate.damped, system, active,
                               x, x_cov)
+
+    def _rows(self, system, active):
+        """Return (a, y, sigma) of the active rows: the system's own arrays when all are."""
+        if active is self.all_rows or active.all():
+            return system.a, system.y, system.sigma
+        return system.a[active], system.y[active], system.sigma[active]
 
     def solve(self, system, active=None):
         """Weighted solve of `system` on the active rows (all when None)."""
         kin = system.kin
-        if active is None or active.all():
-            active = self.all_rows if active is None else active
-            a, y, sigma = system.a, system.y, system.sigma
-        else:
-            a, y, sigma = system.a[active], system.y[active], system.sigma[active]
-        x, x_cov, cond, damped = self._solve(a, y, sigma)
+        active = self.all_rows if active is None else active
+        x, x_cov, cond, damped = self._solve(*self._rows(system, active))
         if self.force_only:
             wrench = np.concatenate([x, np.zeros(3)])
             cov = np.zeros((6, 6))

@@ -33,7 +33,7 @@ from torque_calib_ros.core.joint_motion import JointMotion
 from torque_calib_ros.core.layout import load_layout
 from torque_calib_ros.core.robot import Robot
 from torque_calib_ros.nodes.package_files import bundled_file
-from torque_calib_ros.nodes.stamps import clock_seconds, time_message
+from torque_calib_ros.nodes.stamps import clock_seconds, stamp_seconds, time_message
 from torque_calib_ros.sim import routine, truth
 from torque_calib_ros.sim.faults import GaugeFault
 from torque_calib_ros.tools.orchestrate import NodeProcess, Session
@@ -123,7 +123,8 @@ class Feed:
         state, z, faulty, external = self.drill.tick(t)
         stamp = time_message(self.t0 + t)
         key = stamp.sec * NANOSECONDS + stamp.nanosec
-        motion = self.drill.motion.update(key / NANOSECONDS, state.positions,
+        # The node's own conversion of the stamp: its filter sees the same dt.
+        motion = self.drill.motion.update(stamp_seconds(stamp), state.positions,
                                           state.velocities)
         self.drill.ticks[key] = (state.positions, z, external, motion)
         js = JointState(name=self.drill.robot.joint_names, position=state.positions.tolist(),
