@@ -5,7 +5,11 @@ With each reading's noise known (the journal's s:<sensor> columns), the weighted
 sum of squares follows chi-square with (readings - parameters) degrees of freedom while
 the model is right. Without them a stated heuristic stands in: samples taken at the same
 pose (a routine that revisits its poses under each load) differ only by noise and by what
-the load explains, so the spread of the residuals within a pose estimates the noise.
+the load explains, so the spread of the residuals within a pose estimates the noise. With
+neither, the noise is at most what the model with the gravity direction free leaves: the
+one alternative that always applies, and the usual mistake (a tilted mount given no
+gravity vector). Residuals well above that bound are a mismatch whatever the noise;
+within it they prove nothing, and the fit says it cannot tell.
 
 A model mismatch is then traced to its likely causes by how much of the excess misfit
 (chi-square minus its degrees of freedom) each alternative explains, net of the parameters
@@ -20,7 +24,7 @@ import numpy as np
 
 from torque_calib_ros.core.bilinear import solve_bilinear, weighted_sensor_fit
 from torque_calib_ros.core.link_inertia import (fit_links, floored_noise, GravityRegressor,
-                                                identified_bodies, urdf_theta)
+                                                identified_bodies, rms_sigma, urdf_theta)
 
 # Residuals this many times what the noise explains, and (chi-square test) at least this
 # many standard deviations of the statistic above its mean, are a model mismatch.
@@ -31,6 +35,10 @@ SAME_POSE = 1e-3
 WIDER_PRIOR = 5.0
 WORST_SAMPLES = 3
 CAUSES = ('gravity vector', 'URDF inertials', 'load records', 'sensor layout')
+TESTS = {'chi_square': 'chi-square test against the noise columns',
+         'repeated_poses': 'heuristic: noise from the spread of residuals at repeated poses',
+         'gravity_bound': 'heuristic: without noise columns or repeated poses, noise taken as '
+                          'at most what the fit with the gravity direction free leaves'}
 
 
 @dataclass
@@ -42,7 +50,7 @@ class Cause:
 
 @dataclass
 class GoodnessOfFit:
-    test: str          # 'chi_square', 'repeated_poses' or 'none'
+    test: str          # 'chi_square', 'repeated_poses', 'gravity_bound' or 'none'
     ratio: float       # RMS of the residuals over what the noise explains (1 = noise)
     chi_square: float
     dof: int
@@ -53,8 +61,7 @@ class GoodnessOfFit:
         if self.test == 'none':
             return ('not tested: without noise columns (s:<sensor>) or repeated poses the fit '
                     'cannot tell misfit from noise')
-        how = ('chi-square test against the noise columns' if self.test == 'chi_square' else
-               'heuristic: noise from the spread of residuals at repeated poses')
+        how = TESTS[self.test]
         head = (f'residuals {self.ratio:.3g}x what the noise explains ({how}; chi-square '
                 f'{self.chi_square:.4g} for {self.dof} degrees of freedom)')
         if not self.mismatch:
@@ -105,35 +112,132 @@ def goodness_of_fit(load_model, loads, samples, cal, inertia):
     m, n = readings.shape
     linked = len(inertia.identified_links or [])
     dof = m * n - sum(s.rank for s in cal.sensors) - 4 * linked
+    gravity = GravityLoads(load_model, samples)
     if samples.noise is not None:
         test, sigma = 'chi_square', floored_noise(samples.noise, readings)
     else:
         residual, _ = _free_residuals(loads, readings, np.ones(readings.shape))
-        per_sensor = repeated_pose_noise(samples.positions, residual)
+        test, per_sensor = 'repeated_poses', repeated_pose_noise(samples.positions, residual)
         if per_sensor is None:
-            return GoodnessOfFit('none', float('nan'), float('nan'), dof, False)
-        test, sigma = 'repeated_poses', np.broadcast_to(per_sensor, readings.shape)
+            test, per_sensor = 'gravity_bound', gravity_bound_noise(gravity, residual)
+        sigma = np.broadcast_to(per_sensor, readings.shape)
     weights = 1.0 / sigma**2
     residual, betas = _free_residuals(loads, readings, weights)
     chi_square = float(np.sum(weights * residual**2))
     ratio = float(np.sqrt(chi_square / max(dof, 1)))
     mismatch = ratio > MISMATCH_RATIO and (
         test != 'chi_square' or _wilson_hilferty(chi_square, dof) > MISMATCH_Z)
+    if test == 'gravity_bound' and not mismatch:
+        # Within the bound the noise may be all the residuals are, or a small part: no verdict.
+        return GoodnessOfFit('none', float('nan'), float('nan'), dof, False)
     result = GoodnessOfFit(test, ratio, chi_square, dof, mismatch)
     if mismatch:
-        result.causes = rank_causes(load_model, samples, sigma, residual, betas, chi_square,
-                                    dof, inertia, cal)
+        result.causes = rank_causes(load_model, gravity, samples, sigma, residual, betas,
+                                    chi_square, dof, inertia, cal)
     return result
 
 
-def rank_causes(load_model, samples, sigma, residual, betas, chi_square, dof, inertia, cal):
-    """Rank the four usual causes of a mismatch, most explaining first (ties: CAUSES order)."""
+class GravityLoads:
+    """
+    The samples' loads as linear functions of the gravity vector, formed when first asked.
+
+    One set per set of link inertials to try: the load model's and, when those were
+    identified, the URDF's too. Identified under a wrong gravity vector the inertials
+    absorb part of its error, and with them the refitted gravity explains less of it.
+    """
+
+    def __init__(self, load_model, samples):
+        """Keep what the loads need; the regressor is built only when a fit asks for it."""
+        self.load_model, self.samples = load_model, samples
+        self.bodies = identified_bodies(load_model)
+        self.thetas = [np.zeros(4 * len(self.bodies))]
+        if load_model.link_gravity and self.bodies:
+            self.thetas = [urdf_theta(load_model.model, self.bodies)]
+            urdf = urdf_theta(load_model.robot.model, self.bodies)
+            if not np.array_equal(urdf, self.thetas[0]):
+                self.thetas.append(urdf)
+        self._regressor, self._per_axis = None, {}
+
+    @property
+    def regressor(self):
+        """Return the links' GravityRegressor of the samples (built on first use)."""
+        if self._regressor is None:
+            self._regressor = GravityRegressor.build(self.load_model, self.samples,
+                                                     self.bodies)
+        return self._regressor
+
+    def per_axis(self, k):
+        """(M, n, 6, 3): d load / d g, the links' weight at inertials thetas[k] included."""
+        if k not in self._per_axis:
+            self._per_axis[k] = np.stack([self.regressor.loads(self.thetas[k], e)
+                                          for e in np.eye(3)], axis=-1)
+        return self._per_axis[k]
+
+
+def gravity_bound_noise(gravity, residual):
+    """
+    (n,) upper bound of each sensor's noise: its residual RMS with the gravity direction free.
+
+    gravity: the samples' GravityLoads. residual: the given model's unweighted residuals
+    (M, n), whose RMS weights the sensors in that fit (their gauge units differ by orders of
+    magnitude).
+    """
+    given = np.array([rms_sigma(r) for r in residual.T])
+    fit, _ = refit_gravity(gravity, np.broadcast_to(given, residual.shape))
+    return np.array([rms_sigma(r) for r in fit.residual.T])
+
+
+def refit_gravity(gravity, sigma):
+    """
+    Fit every sensor with the gravity direction free: (BilinearFit, g of the given size).
+
+    gravity: the samples' GravityLoads; the best fit over its sets of inertials is kept.
+    The readings are bilinear in (C_i, g), and Gauss-Newton from the g given can stop in a
+    local minimum (a mount tilted 20 deg about base y, fitted upright: 23 deg off). Relaxed
+    to W_i = C_i g^T free per sensor the fit is linear, and the g the W_i share is a start
+    near the global minimum (_relaxed_gravity); the better of the two starts is kept.
+    """
+    g0 = np.asarray(gravity.load_model.robot.gravity, dtype=float)
+    size = np.linalg.norm(g0)
+    readings = gravity.samples.readings
+    fits = []
+    for k in range(len(gravity.thetas)):
+        per_axis, sums = gravity.per_axis(k), None
+        base = np.zeros(per_axis.shape[:-1])
+        for start in (g0, _relaxed_gravity(per_axis, readings, sigma, g0)):
+            fits.append(solve_bilinear(base, per_axis, readings, sigma, start,
+                                       scale=np.full(3, size), sums=sums))
+            sums = fits[-1].sums
+    fit = min(fits, key=lambda f: f.chi_square)
+    # Gravity's size trades against every compliance, and its sign with theirs: the data
+    # fix a direction up to sign; of the two, the one nearer the g given.
+    g = fit.phi * size / np.linalg.norm(fit.phi)
+    return fit, (g if g @ g0 >= 0.0 else -g)
+
+
+def _relaxed_gravity(per_axis, readings, sigma, g0):
+    """Return the gravity vector (size and side of g0) shared by the linear fits' C_i g^T."""
+    m, n = readings.shape
+    votes = []
+    for i in range(n):
+        beta, _ = weighted_sensor_fit(per_axis[:, i].reshape(m, 18), readings[:, i],
+                                      1.0 / np.square(sigma[:, i]))
+        # In noise units, so that each sensor's say is what its data hold.
+        votes.append(beta[:18].reshape(6, 3) / np.sqrt(np.mean(np.square(sigma[:, i]))))
+    direction = np.linalg.svd(np.concatenate(votes), full_matrices=False)[2][0]
+    return direction * np.linalg.norm(g0) * (1.0 if direction @ g0 >= 0.0 else -1.0)
+
+
+def rank_causes(load_model, gravity, samples, sigma, residual, betas, chi_square, dof, inertia,
+                cal):
+    """
+    Rank the four usual causes of a mismatch, most explaining first (ties: CAUSES order).
+
+    gravity: the samples' GravityLoads under load_model.
+    """
     excess = max(chi_square - dof, 1e-300)
-    bodies = identified_bodies(load_model)
-    regressor = GravityRegressor.build(load_model, samples, bodies)
-    theta = (urdf_theta(load_model.model, bodies) if load_model.link_gravity and bodies
-             else np.zeros(4 * len(bodies)))
-    causes = [_gravity_cause(load_model, regressor, theta, samples, sigma, chi_square, excess),
+    regressor = gravity.regressor
+    causes = [_gravity_cause(load_model, gravity, sigma, chi_square, excess),
               _inertia_cause(load_model, regressor, samples, sigma, chi_square, excess,
                              inertia),
               _load_record_cause(load_model, regressor, residual, betas, sigma, excess),
@@ -146,13 +250,9 @@ def _share(reduction, parameters, excess):
     return float(np.clip((reduction - parameters) / excess, 0.0, 1.0))
 
 
-def _gravity_cause(load_model, regressor, theta, samples, sigma, chi_square, excess):
+def _gravity_cause(load_model, gravity, sigma, chi_square, excess):
     g0 = np.asarray(load_model.robot.gravity, dtype=float)
-    per_axis = [regressor.loads(theta, e) for e in np.eye(3)]
-    fit = solve_bilinear(np.zeros_like(per_axis[0]), np.stack(per_axis, axis=-1),
-                         samples.readings, sigma, g0, scale=np.full(3, np.linalg.norm(g0)))
-    # Gravity's size trades against every compliance; its direction is what the data say.
-    g = fit.phi * np.linalg.norm(g0) / np.linalg.norm(fit.phi)
+    fit, g = refit_gravity(gravity, sigma)
     share = _share(chi_square - fit.chi_square, 2, excess)
     angle = np.degrees(np.arccos(np.clip(g @ g0 / (g0 @ g0), -1.0, 1.0)))
     vector = ','.join(f'{v:.6g}' for v in g)
