@@ -2,8 +2,9 @@
 import numpy as np
 import pytest
 
-from torque_calib_ros.core.capture import (AutoCapture, mean_uncertainty, MIN_AVERAGED,
-                                           StillDetector)
+from torque_calib_ros.core.capture import AutoCapture, mean_uncertainty, MIN_AVERAGED
+from torque_calib_ros.core.segments import Segmenter, SegmentRule
+from torque_calib_ros.core.stillness import StillDetector
 
 RATE = 100.0   # Hz of the synthetic streams
 STILL_VELOCITY = 0.01
@@ -15,7 +16,7 @@ def feed(capture, t0, seconds, q, speed=0.0, readings=(1.0, 2.0), use_velocity=T
     for k in range(int(seconds * RATE)):
         t = t0 + k / RATE
         positions = np.array(q, dtype=float) + [speed * (t - t0), 0.0]
-        capture.joint_state(t, positions, [speed, 0.0] if use_velocity else None)
+        capture.joint_state(t, t, positions, [speed, 0.0] if use_velocity else None)
         capture.gauge(t, t, positions, np.asarray(readings, dtype=float))
         sample = capture.poll(t)
         if sample is not None:
@@ -39,10 +40,14 @@ def test_one_sample_per_still_period_averaged_over_the_window():
 
 def test_speed_from_position_differences_when_no_velocities():
     detector = StillDetector(STILL_VELOCITY)
-    detector.update(0.0, [0.0, 0.0])
-    detector.update(0.1, [0.01, 0.0])
+    segments = Segmenter(SegmentRule.default(2))
+
+    def update(t, q):
+        detector.update(t, q, None, segments.update(t, q))
+    update(0.0, [0.0, 0.0])
+    update(0.1, [0.01, 0.0])
     assert detector.speed == pytest.approx(0.1) and detector.still_since is None
-    detector.update(0.2, [0.01, 0.0])
+    update(0.2, [0.01, 0.0])
     assert detector.still_since == 0.2
     capture = AutoCapture(STILL_VELOCITY, still_time=0.3, average_window=0.2)
     assert len(feed(capture, 0.0, 1.0, [0, 0], use_velocity=False)) == 1

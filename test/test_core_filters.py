@@ -6,6 +6,7 @@ import pytest
 
 from torque_calib_ros.core.lowpass import LowPass
 from torque_calib_ros.core.rest_check import RestCheck
+from torque_calib_ros.core.segments import Segmenter, SegmentRule
 from torque_calib_ros.core.still_periods import StillPeriods
 
 
@@ -28,16 +29,24 @@ def test_lowpass_starts_over_after_a_gap_or_time_going_back():
     assert f.update(0.4, [9.0, 9.0]).tolist() == [1.0, 1.0]   # same time: no step
 
 
+class Periods(StillPeriods):
+    """StillPeriods with the Segmenter a stream of its joint states would give it."""
+
+    def __init__(self, joints, **kwargs):
+        super().__init__(**kwargs)
+        self.segments = Segmenter(SegmentRule.default(joints))
+
+
 def feed(periods, t0, seconds, q, z, rate=100.0, velocity=0.0):
     for k in range(int(seconds * rate)):
         t = t0 + k / rate
-        periods.joint_state(t, q, [velocity] * len(q))
+        periods.joint_state(t, q, [velocity] * len(q), periods.segments.update(t, q))
         periods.add(t, q, z)
     return t0 + seconds
 
 
 def test_still_periods_are_averaged_and_the_most_recent_kept():
-    periods = StillPeriods(still_velocity=0.01, min_duration=0.5, keep=3)
+    periods = Periods(2, still_velocity=0.01, min_duration=0.5, keep=3)
     t = 0.0
     for k in range(5):
         t = feed(periods, t, 0.2, [k, 0.0], [0.0], velocity=1.0)   # moving
@@ -51,7 +60,7 @@ def test_still_periods_are_averaged_and_the_most_recent_kept():
 
 
 def test_no_recent_window_while_moving_or_not_still_long_enough():
-    periods = StillPeriods(still_velocity=0.01, min_duration=0.5, keep=3)
+    periods = Periods(1, still_velocity=0.01, min_duration=0.5, keep=3)
     t = feed(periods, 0.0, 0.3, [0.0], [1.0])
     assert periods.recent() is None and periods.recent_periods() == []
     feed(periods, t, 0.1, [0.0], [1.0], velocity=0.5)

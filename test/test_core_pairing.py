@@ -1,8 +1,8 @@
-"""nodes.pairing without DDS: each gauge sample with the nearest joint state, or none."""
+"""core.pairing: each gauge sample with the nearest joint state, or none."""
 import pytest
 
-from torque_calib_ros.nodes.messages import MessageError
-from torque_calib_ros.nodes.pairing import JointSample, PairingBuffer, STALL_SPAN
+from torque_calib_ros.core.errors import MessageError
+from torque_calib_ros.core.pairing import JointSample, PairingBuffer, STALL_SPAN
 
 pytestmark = pytest.mark.ros
 

@@ -172,15 +172,21 @@ def test_an_arm_already_moving_starts_on_its_slope():
     assert np.abs(a_est - a).max() < 0.12 * np.abs(a).max()
 
 
-def test_joint_motion_holds_on_repeated_stamps_and_restarts_after_a_gap():
+def test_joint_motion_holds_on_repeated_stamps_and_restarts_after_a_gap_or_jump():
     motion = JointMotion(10.0)
     motion.update(0.0, [0.0])
     v1, _ = motion.update(0.01, [0.01])
-    v2, _ = motion.update(0.01, [5.0])
+    # The same stamp again, the same pose to within the step tolerance: a duplicate.
+    v2, _ = motion.update(0.01, [0.0105])
     np.testing.assert_array_equal(v1, v2)
     v3, a3 = motion.update(3.0, [1.0])
     np.testing.assert_array_equal(v3, [0.0])
     np.testing.assert_array_equal(a3, [0.0])
+    # The same stamp with another pose: no joint moves in no time, a jump restarts too.
+    motion.update(3.01, [1.01])
+    v4, a4 = motion.update(3.01, [5.0])
+    np.testing.assert_array_equal(v4, [0.0])
+    np.testing.assert_array_equal(a4, [0.0])
 
 
 def irregular_stamps(rng):

@@ -129,6 +129,23 @@ def test_identify_without_applying_leaves_the_payload_parameters(running):
     feed.set_parameters(apply_identified_payload=True)
 
 
+def test_identify_and_zero_after_held_poses_reached_by_jumps(running):
+    """A rig that reports the next pose at once, velocities zero: 8 poses, 8 still periods."""
+    node, feed = running
+    assert feed.set_parameters(apply_identified_payload=False)[0].successful
+    steps = still_steps(feed.arm.poses(8), 0.0, 1.0)   # a move of no time: a jump
+    feed.start(steps + [Hold(2.0)])
+    feed.wait_until(8 * 1.0, 60.0)
+    answer = feed.call('identify_payload')
+    zero = feed.call('zero')
+    feed.finish(60.0)
+    assert answer.success, answer.message
+    mass = float(re.match(r'mass (\S+) \+- ', answer.message).group(1))
+    assert mass == pytest.approx(PAYLOAD[0], rel=0.02)
+    assert zero.success and zero.message.startswith('zeroed on'), zero.message
+    feed.set_parameters(apply_identified_payload=True)
+
+
 def test_services_refuse_on_stale_inputs(running):
     node, feed = running
     feed.session.spin_for(0.3)   # nothing published: the inputs go stale

@@ -53,7 +53,7 @@ def parameter(name, value):
 class Session:
     """A recorded calibration session and the samples CSV of its still poses."""
 
-    def __init__(self, seed=4):
+    def __init__(self, seed=4, move=MOVE):
         self.robot = Robot.from_file(ARM_URDF, gravity=TILTED_GRAVITY)
         self.layout = self.robot.resolve_sensors(load_layout(SENSORS))
         self.arm = truth.TruthArm(self.robot, self.layout, truth.table1_sensors(0.01))
@@ -67,9 +67,9 @@ class Session:
                           candidates=300)
         for k, pose in enumerate(plan.poses):
             mass, com, target = pose.load_kg, pose.load_com, pose.positions
-            for tick in range(int(MOVE * RATE)):
-                p, v, _ = min_jerk(tick / (MOVE * RATE))
-                self._tick(t, q + p * (target - q), v * (target - q) / MOVE, mass, com, 0.0, rng)
+            for tick in range(int(move * RATE)):
+                p, v, _ = min_jerk(tick / (move * RATE))
+                self._tick(t, q + p * (target - q), v * (target - q) / move, mass, com, 0.0, rng)
                 t += 1 / RATE
             q = target
             # A still gauge's offset drifts slowly: constant over one hold here, so every
@@ -184,6 +184,16 @@ def test_a_bag_fits_to_the_parameters_of_its_samples_csv(session, tmp_path, caps
     bag_frames, std = frame_vectors(from_bag, names)
     csv_frames, _ = frame_vectors(from_csv, names)
     assert np.all(np.abs(bag_frames - csv_frames) < 0.05 * std)   # the same, to noise 1/20
+
+
+def test_held_poses_reached_by_jumps_are_every_one_a_still_period(tmp_path, capsys):
+    """A rig that reports the next pose at once (zero velocities all along): every pose."""
+    jumping = Session(move=0.0)
+    bag = jumping.write(tmp_path / 'jumps', StoragePlugin.MCAP)
+    code, out, err = fit_bag(tmp_path, bag, capsys)
+    assert code == 0, err
+    assert f'{jumping.held} still periods, {jumping.held - 2} used; dropped 2 during which ' \
+        'the load changed' in out
 
 
 def test_load_segments_give_the_same_samples(session, tmp_path, capsys):

@@ -9,6 +9,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from torque_calib_ros.core.segments import Segmenter, SegmentRule
+from torque_calib_ros.core.stillness import StillDetector
+
 # An average over fewer paired gauge samples than this is refused (a stream that barely
 # arrived is not a static sample).
 MIN_AVERAGED = 3
@@ -43,43 +46,6 @@ def mean_uncertainty(values):
     return np.sqrt(variance * n / max(n - 1, 1) / effective)
 
 
-class StillDetector:
-    """
-    Joints are still when every speed stays below `still_velocity`.
-
-    Speeds come from the joint state's velocities, or from position differences when the
-    message has none.
-    """
-
-    def __init__(self, still_velocity):
-        self.still_velocity = still_velocity
-        self.still_since = None
-        self.speed = float('inf')
-        self._previous = None
-
-    def update(self, t, positions, velocities=None):
-        positions = np.asarray(positions, dtype=float)
-        if velocities is not None:
-            # A few joints: Python's max beats numpy's call overhead on every joint state.
-            self.speed = float(max(map(abs, velocities), default=0.0))
-        elif self._previous is not None and t > self._previous[0]:
-            dt = t - self._previous[0]
-            self.speed = float(np.max(np.abs(positions - self._previous[1]), initial=0.0) / dt)
-        self._previous = (t, positions)
-        if self.speed > self.still_velocity:
-            self.still_since = None
-        elif self.still_since is None:
-            self.still_since = t
-
-    def restart(self, t):
-        """Start the still period over (e.g. the load changed while the arm stood still)."""
-        if self.still_since is not None:
-            self.still_since = t
-
-    def still_for(self, now):
-        return 0.0 if self.still_since is None else now - self.still_since
-
-
 class AveragingWindow:
     """Paired (positions, readings) of the last `length` seconds (by arrival time)."""
 
@@ -109,16 +75,29 @@ class AveragingWindow:
 
 
 class AutoCapture:
-    """One averaged sample per still period, once the joints have been still long enough."""
+    """
+    One averaged sample per still period, once the joints have been still long enough.
 
-    def __init__(self, still_velocity, still_time, average_window):
+    A still period ends at a split of the joint stream (core/segments.py): a rig that holds
+    a pose and then reports the next one gives one sample per pose, zero velocities or not.
+    """
+
+    def __init__(self, still_velocity, still_time, average_window, rule=None):
         self.still = StillDetector(still_velocity)
+        self.segments = None if rule is None else Segmenter(rule)
         self.window = AveragingWindow(average_window)
         self.still_time = still_time
         self._captured_since = None   # still_since of the period already sampled
 
-    def joint_state(self, t, positions, velocities=None):
-        self.still.update(t, positions, velocities)
+    def follow(self, rule):
+        """Split the joint stream by this robot's SegmentRule from now on (the robot is known)."""
+        self.segments = Segmenter(rule)
+
+    def joint_state(self, t, stamp, positions, velocities=None):
+        """One joint state, arrived at t (the clock of poll) with its header stamp."""
+        if self.segments is None:
+            self.segments = Segmenter(SegmentRule.default(len(positions)))
+        self.still.update(t, positions, velocities, self.segments.update(stamp, positions))
 
     def gauge(self, t, stamp, positions, readings):
         self.window.add(t, stamp, positions, readings, self.still.speed)

@@ -181,12 +181,25 @@ class FaultMonitor:
         self._absurd_until = -1
         self._noise_var = self.noise**2
         self._floor_var = self.noise**2
+        self._published_var = estimator.sigma**2
+        self._segment = None        # the joint stream's segment of the last sample
         self._noise_count = 0
         self._last_change = np.full(m, np.nan)
         self._dynamic = None        # (t, the last system's dynamic part)
         self._lag_rate = np.zeros(m)
         self._no_error = np.zeros(m)
         self._reset_window()
+
+    def live_noise_ratio(self):
+        """
+        Each gauge's live noise over its calibration noise; None before NOISE_SAMPLES.
+
+        Reported only: the published solve keeps the calibration's weights whatever the
+        input does, and a gauge whose noise has really risen fails the residual test.
+        """
+        if self._noise_count < NOISE_SAMPLES:
+            return None
+        return np.sqrt(self._noise_var / self._floor_var)
 
     def _reset_window(self):
         m, n = len(self.names), self.settings.window
@@ -195,11 +208,15 @@ class FaultMonitor:
         self._agree = np.zeros((n, m))
         self._count = 0
 
-    def _track(self, z):
+    def _track(self, z, jumped, held):
         """
         Update the live noise and the change of each gauge with z; -> changed (bool, m).
 
-        The noise is the running mean of squared second differences (see NOISE_SAMPLES);
+        The noise is a running mean (see NOISE_SAMPLES) within a segment of the joint
+        stream, never across a jump (`jumped`: the pose jumped since the last sample),
+        where the gauges step with the load: of squared first differences while the pose
+        is held (`held`: the same joint positions as the last sample, so only noise
+        changes the gauges; 2 sigma^2), else of squared second differences (6 sigma^2).
         changed is a change beyond STUCK_FRACTION of the noise since the last sample.
         """
         last = self._last
@@ -208,11 +225,15 @@ class FaultMonitor:
             return None
         with self._quiet_overflow():
             diff = z - last
-            if self._last_diff is not None:
+            if not jumped and (held or self._last_diff is not None):
                 var = self._noise_var
-                d2 = diff - self._last_diff
-                d2 *= d2
-                d2 *= 1.0 / 6.0
+                if held:
+                    d2 = diff * diff
+                    d2 *= 0.5
+                else:
+                    d2 = diff - self._last_diff
+                    d2 *= d2
+                    d2 *= 1.0 / 6.0
                 if self.samples <= self._absurd_until:
                     d2 = np.where(np.isfinite(d2), d2, var)
                 if self._noise_count >= NOISE_WARMUP:
@@ -221,50 +242,49 @@ class FaultMonitor:
                 d2 *= max(1.0 / (self._noise_count + 1), 1.0 / NOISE_SAMPLES)
                 var += d2
                 self._noise_count += 1
-            self._last_diff = diff
+            self._last_diff = None if jumped else diff
             return np.abs(diff) > self._unchanged
 
     def _live_system(self, t, system):
         """
-        -> (the system weighted by the live noise, the same weighted for the tests).
+        -> the system weighted for the tests (residual, jump): the published one may serve.
 
-        The published solve weighs each row by its live gauge noise (in the row's units).
-        The tests (residual, jump) add, while the arm moves, the error of its inertial load
-        in quadrature: dynamics_error of that load, and LAG_FACTOR x motion_delay x its rate
-        of change (an envelope of it). Still, both are the same system. The tests need
+        The published solve weighs each row by the calibration's noise, which no input can
+        corrupt (core/estimation.py). The tests weigh it by the live gauge noise (never
+        below the calibration's: its samples were averages) and add, while the arm moves,
+        the error of its inertial load in quadrature: dynamics_error of that load, and
+        LAG_FACTOR x motion_delay x its rate of change (an envelope of it). The tests need
         their own solve: the published one spreads a large row's model error over the
-        others' residuals; and the published estimate keeps the noise weights, since
-        weighing it by the model error made it worse in the simulated moves (the rows
-        share that error, it is not independent between them).
+        others' residuals.
         """
         live = np.maximum(self._noise_var, self._floor_var)
         live *= self._row_per_gauge_squared
         dynamic = system.dynamic
-        system = LinearSystem(system.kin, system.a, system.y, np.sqrt(live), dynamic)
         if dynamic is None:
             self._dynamic = None
-            return system, system
-        model = dynamic * self.settings.dynamics_error
-        model *= model
-        model += live
-        previous = self._dynamic
-        self._dynamic = (t, dynamic)
-        if previous is not None and t > previous[0] and self.settings.motion_delay > 0.0:
-            dt = t - previous[0]
-            rate = np.abs(dynamic - previous[1])
-            rate *= 1.0 / dt
-            envelope = self._lag_rate
-            envelope *= math.exp(-dt / LAG_ENVELOPE_TIME)
-            np.maximum(envelope, rate, out=envelope)
-            lag = envelope * (LAG_FACTOR * self.settings.motion_delay)
-            lag *= lag
-            model += lag
+            model = live
         else:
-            self._lag_rate.fill(0.0)
-        if not (model > live * SAME_TEST_SOLVE).any():
-            # A slow arm: the allowance moves no sigma by 1 %, the published solve will do.
-            return system, system
-        return system, LinearSystem(system.kin, system.a, system.y, np.sqrt(model), dynamic)
+            model = dynamic * self.settings.dynamics_error
+            model *= model
+            model += live
+            previous = self._dynamic
+            self._dynamic = (t, dynamic)
+            if previous is not None and t > previous[0] and self.settings.motion_delay > 0.0:
+                dt = t - previous[0]
+                rate = np.abs(dynamic - previous[1])
+                rate *= 1.0 / dt
+                envelope = self._lag_rate
+                envelope *= math.exp(-dt / LAG_ENVELOPE_TIME)
+                np.maximum(envelope, rate, out=envelope)
+                lag = envelope * (LAG_FACTOR * self.settings.motion_delay)
+                lag *= lag
+                model += lag
+            else:
+                self._lag_rate.fill(0.0)
+        if not (model > self._published_var * SAME_TEST_SOLVE).any():
+            # Every row's test sigma within 1 % of the published one: its solve will do.
+            return system
+        return LinearSystem(system.kin, system.a, system.y, np.sqrt(model), dynamic)
 
     def _threshold(self, dof, count):
         return self._thresholds[dof][count - 1]
@@ -363,14 +383,17 @@ class FaultMonitor:
             return np.errstate(over='ignore', invalid='ignore')
         return contextlib.nullcontext()
 
-    def update(self, t, readings, system, synchronous=True):
+    def update(self, t, readings, system, synchronous=True, segment=None, held=False):
         """
         Return the MonitorResult of one sample.
 
         readings: every gauge in sensor order; system: its LinearSystem (of all usable rows);
         synchronous: the joint positions are of the gauges' own instant. When not, the arm's
         motion in between is an error the noise model does not hold, so only the checks that
-        need no model (range, stuck) run.
+        need no model (range, stuck) run. segment: the joint stream's segment of the sample
+        (core/segments.py): the live noise and the lag allowance are not carried across a
+        jump between segments, where the gauges step with the pose. held: the joint
+        positions are those of the last sample (the pose is held).
         """
         s = self.settings
         # A copy: the last readings are kept, and the caller may reuse its array.
@@ -382,8 +405,12 @@ class FaultMonitor:
             self._absurd_until = self.samples + 3
         else:
             out = None
-        changed = self._track(z)
-        system, tested = self._live_system(t, system)
+        jumped = segment != self._segment
+        if jumped:
+            self._segment = segment
+            self._dynamic = None
+        changed = self._track(z, jumped, held)
+        tested = self._live_system(t, system)
         before = (set(self.reasons), self._version)
         last_test, self._test_solution = self._test_solution, None
         bad = self._sensor_checks(t, z, out, changed, tested if synchronous else None,

@@ -1,18 +1,33 @@
-"""What a samples file says of the arm's motion: the joint motion for estimate, a check for fit."""
+"""
+What a samples file says of the arm's motion: the joint motion for estimate, a check for fit.
+
+The file's rows are split into segments (core/segments.py) at time gaps and at position
+jumps no joint can make; the motion is differentiated within segments only, and a file
+whose every row is its own segment is a file of independent static poses. The line this
+returns says what was assumed, so a user sees it.
+"""
+from dataclasses import dataclass
+
 import numpy as np
 
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.joint_motion import derivative_delay, joint_motion, MAX_GAP
+from torque_calib_ros.core.joint_motion import derivative_delay, joint_motion
+from torque_calib_ros.core.segments import IGNORED, segment_rows, Segmentation
+from torque_calib_ros.core.stillness import STILL_VELOCITY
 
-# The calibrate node's default still_velocity: slower joints are still.
-STILL_SPEED = 0.01   # rad/s or m/s
 MS = 1e3
 
 
-def is_time_series(stamps):
-    """Whether rows are ticks of one recording: increasing stamps, most closer than MAX_GAP."""
-    steps = np.diff(stamps)
-    return len(stamps) > 1 and bool(np.all(steps > 0)) and float(np.median(steps)) <= MAX_GAP
+@dataclass
+class FileMotion:
+    velocities: np.ndarray        # (N, n) or None: still
+    accelerations: np.ndarray     # (N, n) or None
+    text: str                     # what was assumed, for the user
+    segmentation: Segmentation = None
+
+    def lines(self):
+        """Return the lines to print: the dynamics, then the segments found."""
+        return [self.text, f'stamps and positions: {self.segmentation.text()}']
 
 
 def _filters(bandwidth, stages, zero_phase):
@@ -24,48 +39,76 @@ def _filters(bandwidth, stages, zero_phase):
             f'acceleration delay {delay:.0f} ms')
 
 
-def joint_motion_of(samples, dynamics, bandwidth, has_inertia=True, zero_phase=True):
-    """
-    Return (velocities, accelerations, one line saying where they come from).
+# Where the joint motion of a file comes from.
+STATIC, NO_INERTIA, POSES, COLUMNS, VELOCITIES, POSITIONS = range(6)
 
-    From the v: and a: columns when the file has them; else, when the rows are a time
-    series, differentiated over the stamps (zero-phase, or the node's causal filters);
-    else still. None, None: still.
-    """
+
+def motion_source(samples, dynamics, has_inertia, segmentation):
+    """Decide where the file's joint motion comes from: one of STATIC .. POSITIONS."""
     if dynamics == 'static':
-        return None, None, "dynamics: static (the links' weight only; joint motion not used)"
+        return STATIC
     if not has_inertia:
-        return None, None, 'dynamics: static (the model has no link mass to move)'
-    series = is_time_series(samples.stamp)
+        return NO_INERTIA
+    advancing = int(np.sum(segmentation.role != IGNORED))
+    if len(samples.stamp) > 1 and segmentation.single() == advancing:
+        # No row has a neighbour to differentiate with: each is a pose of its own.
+        return POSES
     if samples.velocities is not None:
-        if samples.accelerations is not None:
-            return (samples.velocities, samples.accelerations,
-                    'dynamics: full, joint motion from the v: and a: columns')
-        if not series:
-            return (samples.velocities, None, 'dynamics: full, velocities from the v: columns, '
-                    'no accelerations (the rows are not a time series to differentiate)')
-        _, accelerations = joint_motion(samples.stamp, samples.positions, samples.velocities,
-                                        bandwidth, zero_phase)
-        return (samples.velocities, accelerations,
-                'dynamics: full, velocities from the v: columns, accelerations differentiated '
+        return COLUMNS if samples.accelerations is not None else VELOCITIES
+    return POSITIONS
+
+
+def motion_text(source, samples, bandwidth, zero_phase):
+    """One line: what the estimate assumes of the file's joint motion."""
+    if source == STATIC:
+        return "dynamics: static (the links' weight only; joint motion not used)"
+    if source == NO_INERTIA:
+        return 'dynamics: static (the model has no link mass to move)'
+    if source == POSES:
+        what = ('velocities from the v: columns, no accelerations'
+                if samples.velocities is not None else 'taken as still')
+        return (f'dynamics: full; read as {len(samples)} independent static poses (no row has '
+                f'a neighbour in its segment to differentiate with): {what}')
+    if source == COLUMNS:
+        return 'dynamics: full, joint motion from the v: and a: columns'
+    if source == VELOCITIES:
+        return ('dynamics: full, velocities from the v: columns, accelerations differentiated '
                 f'over the stamps ({_filters(bandwidth, 1, zero_phase)})')
-    if not series:
-        return None, None, ('dynamics: full, but no v: columns and the stamps are not a time '
-                            'series: the samples are taken as still')
+    return ('dynamics: full, joint motion differentiated from the positions over the stamps '
+            f'({_filters(bandwidth, 2, zero_phase)})')
+
+
+def joint_motion_of(samples, dynamics, bandwidth, rule, has_inertia=True, zero_phase=True):
+    """
+    Return the FileMotion of a samples file for estimate.
+
+    From the v: and a: columns when the file has them; else differentiated over the stamps
+    within each segment (zero-phase, or the node's causal filters). A file of single-row
+    segments is read as independent static poses. rule: the robot's SegmentRule.
+    """
+    segmentation = segment_rows(rule, samples.stamp, samples.positions)
+    source = motion_source(samples, dynamics, has_inertia, segmentation)
+    text = motion_text(source, samples, bandwidth, zero_phase)
+    if source in (STATIC, NO_INERTIA):
+        return FileMotion(None, None, text, segmentation)
+    if source == POSES:
+        return FileMotion(samples.velocities, None, text, segmentation)
+    if source == COLUMNS:
+        return FileMotion(samples.velocities, samples.accelerations, text, segmentation)
     velocities, accelerations = joint_motion(samples.stamp, samples.positions,
-                                             bandwidth=bandwidth, zero_phase=zero_phase)
-    return (velocities, accelerations, 'dynamics: full, joint motion differentiated from the '
-            f'positions over the stamps ({_filters(bandwidth, 2, zero_phase)})')
+                                             samples.velocities, bandwidth, zero_phase,
+                                             segmentation=segmentation)
+    return FileMotion(velocities, accelerations, text, segmentation)
 
 
 def refuse_moving(path, samples, joint_names):
     """Raise InputError naming the first row whose v: columns say the arm moves."""
     if samples.velocities is None:
         return
-    fast = np.abs(samples.velocities) > STILL_SPEED
+    fast = np.abs(samples.velocities) > STILL_VELOCITY
     if fast.any():
         m, k = np.argwhere(fast)[0]
         raise InputError(
             f'{path}: row {samples.file_rows()[m]}, column v:{joint_names[k]}: the joint moves '
-            f'at {samples.velocities[m, k]:.3g}, faster than {STILL_SPEED} (still): fit '
+            f'at {samples.velocities[m, k]:.3g}, faster than {STILL_VELOCITY} (still): fit '
             'calibrates on still samples; estimate takes moving ones')

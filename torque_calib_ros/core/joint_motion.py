@@ -15,10 +15,15 @@ With measured velocities (JointState.velocity) they are used as they come and th
 acceleration is the filter's derivative of them. With positions only, a first filter gives
 the velocity and a second one, on that velocity, the acceleration: twice the delay. The
 trade-off is in docs/dynamics.md.
+
+Nothing is differentiated across a split of the stream (core/segments.py: a time gap, or a
+position jump no joint can make): each segment starts its filters again, and a segment of
+one joint state is still (its given velocities, no acceleration).
 """
 import numpy as np
 
 from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.segments import IGNORED, segment_rows, Segmenter, SegmentRule, START
 
 # Offline (zero-phase) there is no delay to trade: the bandwidth only sets what noise gets
 # through, and 20 Hz keeps a 17-bit encoder's steps out (docs/dynamics.md).
@@ -26,8 +31,6 @@ DEFAULT_BANDWIDTH = 20.0   # Hz
 # Live (causal) each stage delays by 0.32 / bandwidth: 40 Hz (8 ms) keeps a 1 rad/s motion
 # within 3x the still error with the driver's velocities.
 CAUSAL_BANDWIDTH = 40.0   # Hz
-# A gap longer than this is a restart, not a step: the filters start again.
-MAX_GAP = 0.5   # s
 
 
 def check_bandwidth(bandwidth):
@@ -87,15 +90,19 @@ class JointMotion:
     """
     Streaming velocities and accelerations of the joints from stamped positions.
 
-    update() takes each joint state in stamp order; a stamp that does not advance leaves
-    the estimate as it was, a gap over MAX_GAP restarts the filters: the velocity from the
-    slope of the first two positions, the acceleration from zero.
+    update() takes each joint state in stamp order; one that its segment ignores (a stamp
+    back, a duplicate) leaves the estimate as it was; the first of a segment (core/segments:
+    after a gap or a jump) restarts the filters: the velocity from the slope of the first
+    two positions, the acceleration from zero. rule: the robot's SegmentRule (None: every
+    joint at DEFAULT_SPEED_LIMIT).
     """
 
-    def __init__(self, bandwidth=CAUSAL_BANDWIDTH):
+    def __init__(self, bandwidth=CAUSAL_BANDWIDTH, rule=None):
         self.bandwidth = check_bandwidth(bandwidth)
         self._velocity = DerivativeFilter(bandwidth, start_on_slope=True)
         self._acceleration = DerivativeFilter(bandwidth)
+        self._rule = rule
+        self.segments = None if rule is None else Segmenter(rule)
         self._stamp = None
         self.velocities = self.accelerations = None
 
@@ -104,15 +111,24 @@ class JointMotion:
         """Delay of the acceleration with measured velocities [s] (twice without)."""
         return derivative_delay(self.bandwidth)
 
+    @property
+    def segment(self):
+        """Return the current segment's number (-1 before the first joint state)."""
+        return -1 if self.segments is None else self.segments.segment
+
     def update(self, stamp, positions, velocities=None):
         """Return (velocities, accelerations) after the joint state at `stamp` [s]."""
         positions = np.asarray(positions, dtype=float)
-        dt = None if self._stamp is None else stamp - self._stamp
-        if dt is not None and dt <= 0.0:
+        if self.segments is None:
+            self.segments = Segmenter(self._rule or SegmentRule.default(len(positions)))
+        role = self.segments.update(stamp, positions)
+        if role == IGNORED:
             return self.velocities, self.accelerations
-        if dt is None or dt > MAX_GAP:
+        if role == START:
             self._velocity.x1 = self._acceleration.x1 = None
             dt = 0.0
+        else:
+            dt = stamp - self._stamp
         self._stamp = stamp
         if velocities is None:
             velocities = self._velocity.step(positions, dt)
@@ -129,14 +145,17 @@ class JointMotion:
         return self.velocities, self.accelerations
 
 
-def joint_motion(stamps, positions, velocities=None, bandwidth=None, zero_phase=False):
+def joint_motion(stamps, positions, velocities=None, bandwidth=None, zero_phase=False,
+                 rule=None, segmentation=None):
     """
     Return (velocities, accelerations), each (N, n), of a recorded time series.
 
     Causal: the estimator node's filters (JointMotion) in stamp order, so offline and online
     agree. zero_phase: each forward stage is followed by the same filter's low-pass run
     backward in time, which cancels its delay: a recording can look ahead, a live arm not.
-    bandwidth None: DEFAULT_BANDWIDTH zero-phase, CAUSAL_BANDWIDTH causal.
+    bandwidth None: DEFAULT_BANDWIDTH zero-phase, CAUSAL_BANDWIDTH causal. The segments
+    (core/segments) restart every filter, backward too; segmentation: segment_rows' of these
+    rows when the caller has it (else computed with `rule`).
 
     Array code (_stage): the same per-dt recurrences as JointMotion, solved a block of rows
     at a time; they agree with it to rounding (test/test_dynamics.py).
@@ -147,8 +166,11 @@ def joint_motion(stamps, positions, velocities=None, bandwidth=None, zero_phase=
     stamps = np.asarray(stamps, dtype=float)
     positions = np.asarray(positions, dtype=float)
     if not len(stamps) or positions.ndim != 2 or not np.isfinite(stamps).all():
-        return joint_motion_rows(stamps, positions, velocities, bandwidth, zero_phase)
-    kept, row, dt, restart = _advancing(stamps)
+        return joint_motion_rows(stamps, positions, velocities, bandwidth, zero_phase, rule)
+    if segmentation is None:
+        segmentation = segment_rows(rule or SegmentRule.default(positions.shape[1]), stamps,
+                                    positions)
+    kept, row, dt, restart = _advancing(stamps, segmentation)
     if velocities is None:
         # The velocity stage starts on the slope of the first two positions after each
         # restart; the acceleration stage starts on that first real velocity (0 before).
@@ -159,27 +181,35 @@ def joint_motion(stamps, positions, velocities=None, bandwidth=None, zero_phase=
     else:
         v = np.asarray(velocities, dtype=float)[kept]
         a = _stage(w, v, dt, restart, np.zeros_like(restart))[1]
-    if not zero_phase:
-        return v[row], a[row]
-    return _backward(backward_lowpass, stamps, v[row], a[row], bandwidth, velocities is None)
+    if zero_phase:
+        v, a = _backward(lambda x: _lowpass_back(w, x, dt, restart), v, a, velocities is None)
+    return v[row], a[row]
 
 
-def _advancing(stamps):
+def _advancing(stamps, segmentation):
     """
     Rows that advance the filters, as JointMotion.update takes them (stamps finite, N > 0).
 
     Returns (kept: their indices, row: for every row the kept row whose output it repeats,
-    dt: from the previous kept row, restart: first row or after a gap over MAX_GAP). A row
-    whose stamp does not pass the last kept one repeats its output.
+    dt: from the previous kept row, restart: the first of a segment). A row its segment
+    ignores (stamp back, duplicate) repeats its output.
     """
-    accepted = np.ones(len(stamps), dtype=bool)
-    accepted[1:] = stamps[1:] > np.maximum.accumulate(stamps)[:-1]
+    accepted = segmentation.role != IGNORED
     kept = np.flatnonzero(accepted)
     hold = np.maximum.accumulate(np.where(accepted, np.arange(len(stamps)), 0))
     dt = np.diff(stamps[kept], prepend=stamps[kept[0]])
-    restart = dt > MAX_GAP
-    restart[0] = True
+    restart = segmentation.role[kept] == START
+    dt[restart] = 0.0
     return kept, np.searchsorted(kept, hold), dt, restart
+
+
+def _lowpass_back(w, values, dt, restart):
+    """Run the filter's x1 from the last kept row to the first, restarting at segment ends."""
+    back_dt = np.zeros_like(dt)
+    back_dt[1:] = dt[::-1][:-1]
+    back_restart = np.ones_like(restart)
+    back_restart[1:] = restart[::-1][:-1]
+    return _stage(w, values[::-1], back_dt, back_restart, np.zeros_like(restart))[0][::-1]
 
 
 def _stage(w, u, dt, restart, prime):
@@ -244,57 +274,54 @@ def _stage(w, u, dt, restart, prime):
     return x1.reshape(-1, n)[:k], x2.reshape(-1, n)[:k]
 
 
-def joint_motion_rows(stamps, positions, velocities=None, bandwidth=None, zero_phase=False):
+def joint_motion_rows(stamps, positions, velocities=None, bandwidth=None, zero_phase=False,
+                      rule=None):
     """joint_motion by the node's own JointMotion, row by row: the reference it matches."""
     if bandwidth is None:
         bandwidth = DEFAULT_BANDWIDTH if zero_phase else CAUSAL_BANDWIDTH
     stamps = np.asarray(stamps, dtype=float)
     positions = np.asarray(positions, dtype=float)
-    motion = JointMotion(bandwidth)
+    motion = JointMotion(bandwidth, rule)
     v_out = np.empty_like(positions)
     a_out = np.empty_like(positions)
+    roles = []
     for k in range(len(stamps)):
         v, a = motion.update(stamps[k], positions[k],
                              None if velocities is None else velocities[k])
         v_out[k], a_out[k] = v, a
+        roles.append(motion.segments.last_role)
     if not zero_phase:
         return v_out, a_out
-    return _backward(backward_lowpass_rows, stamps, v_out, a_out, bandwidth, velocities is None)
+
+    def lowpass(values):
+        return _lowpass_back_rows(stamps, values, bandwidth, roles)
+    return _backward(lowpass, v_out, a_out, velocities is None)
 
 
-def _backward(lowpass, stamps, v, a, bandwidth, from_positions):
+def _backward(lowpass, v, a, from_positions):
     """Cancel the forward stages' delay: each stage's low-pass run backward (zero phase)."""
     if from_positions:
-        v = lowpass(stamps, v, bandwidth)
-        a = lowpass(stamps, a, bandwidth)
-    return v, lowpass(stamps, a, bandwidth)
+        v = lowpass(v)
+        a = lowpass(a)
+    return v, lowpass(a)
 
 
-def backward_lowpass(stamps, values, bandwidth):
-    """Run the filter's x1 (w^2 / (s + w)^2) from the last row to the first: delay -2 / w."""
-    stamps = np.asarray(stamps, dtype=float)
-    if not len(stamps) or not np.isfinite(stamps).all():
-        return backward_lowpass_rows(stamps, values, bandwidth)
-    kept, row, dt, restart = _advancing(-stamps[::-1])
-    values = np.asarray(values, dtype=float)
-    x1 = _stage(2.0 * np.pi * check_bandwidth(bandwidth), values[::-1][kept], dt, restart,
-                np.zeros_like(restart))[0]
-    return x1[row][::-1]
-
-
-def backward_lowpass_rows(stamps, values, bandwidth):
-    """backward_lowpass by DerivativeFilter, row by row: the reference it matches."""
+def _lowpass_back_rows(stamps, values, bandwidth, roles):
+    """_lowpass_back by DerivativeFilter, row by row: the reference it matches."""
     stage = DerivativeFilter(bandwidth)
     out = np.empty_like(values)
-    later = None
+    later = None   # the stamp of the next kept row, None at a segment's end
     for k in range(len(stamps) - 1, -1, -1):
-        dt = 0.0 if later is None else later - stamps[k]
-        if later is not None and dt <= 0.0:
-            out[k] = stage.x1   # a repeated stamp holds, as forward
+        if roles[k] == IGNORED:
             continue
-        if dt > MAX_GAP:
-            stage.x1 = None
-        stage.step(values[k], dt)
+        if later is None:
+            stage.reset(values[k])
+        else:
+            stage.step(values[k], later - stamps[k])
         out[k] = stage.x1
-        later = stamps[k]
+        later = None if roles[k] == START else stamps[k]
+    # An ignored row repeats the kept row before it, as forward.
+    for k in range(len(stamps)):
+        if roles[k] == IGNORED:
+            out[k] = out[k - 1]
     return out

@@ -1,9 +1,8 @@
-"""Pairing each gauge sample with the joint state nearest in time (calibrate, estimator)."""
+"""Pairing each gauge sample with the joint state of its instant (calibrate, estimator, bags)."""
 from dataclasses import dataclass
 import math
 
-from torque_calib_ros.nodes.messages import MessageError
-from torque_calib_ros.nodes.stamps import clock_seconds, stamp_seconds
+from torque_calib_ros.core.errors import MessageError
 
 # Joint states kept for pairing, at first; the ring grows (see PairingBuffer.add) until it
 # spans max_sync_error plus STALL_SPAN at the rate in use, up to MAX_PAIRING_CAPACITY.
@@ -24,6 +23,7 @@ class JointSample:
     positions: list
     velocities: object = None      # at the same stamp, when the node tracks them
     accelerations: object = None
+    segment: int = 0               # its segment of the joint stream (core/segments.py)
 
 
 class PairingBuffer:
@@ -112,7 +112,9 @@ class PairingBuffer:
         if before is None or after is None or after.stamp - before.stamp > self.max_sync_error:
             return joint, False
         q0, q1 = before.positions, after.positions
-        if max(abs(b - a) for a, b in zip(q0, q1)) > MAX_INTERPOLATION_STEP:
+        if (before.segment != after.segment
+                or max(abs(b - a) for a, b in zip(q0, q1)) > MAX_INTERPOLATION_STEP):
+            # Across a jump there is no motion to interpolate: the nearest pose it is.
             return joint, False
         w = (gauge_stamp - before.stamp) / (after.stamp - before.stamp)
 
@@ -121,7 +123,8 @@ class PairingBuffer:
                                                           for a, b in zip(x0, x1)]
         return JointSample(gauge_stamp, joint.arrival, between(q0, q1),
                            between(before.velocities, after.velocities),
-                           between(before.accelerations, after.accelerations)), True
+                           between(before.accelerations, after.accelerations),
+                           before.segment), True
 
     def pair(self, gauge_stamp, arrival):
         """-> the nearest JointSample; MessageError when there is none close enough."""
@@ -152,41 +155,3 @@ class PairingBuffer:
                                f'{self.max_sync_error:g} s of the gauge sample '
                                f'(nearest {best_gap:.3f} s away)')
         return best
-
-
-class PairedInputs:
-    """
-    The joint-state side of gauge / joint-state pairing, shared by calibrate and estimator.
-
-    The node sets `joints` (JointStateReader), `pairing` (PairingBuffer) and `drops`
-    (DropCounter), and defines `_use_gauge(*held, may_hold)`, which pairs one gauge
-    message; a gauge message held for a joint state that had not arrived yet is retried
-    here when it does.
-    """
-
-    def _drop(self, error, now, what):
-        kind = f'{what}: {error.kind}'
-        if self.drops.drop(kind, now):
-            self.get_logger().warning(f'dropped {what}: {error} '
-                                      f'({self.drops.counts[kind]} so far)')
-
-    def _joint_state_read(self, now, positions, velocities):
-        """Override to see every valid joint state (the calibrate node's still detection)."""
-
-    def _joint_sample(self, stamp, arrival, positions, velocities):
-        """Override to keep more than the positions with each joint state (the dynamics)."""
-        return JointSample(stamp, arrival, positions)
-
-    def _on_joint_state(self, msg):
-        now = clock_seconds(self.get_clock())
-        try:
-            positions, velocities = self.joints.read(msg)
-        except MessageError as e:
-            self._drop(e, now, 'joint state')
-            return
-        self._joint_state_read(now, positions, velocities)
-        stamp = stamp_seconds(msg.header.stamp)
-        held = self.pairing.add(self._joint_sample(now if stamp is None else stamp, now,
-                                                   positions, velocities))
-        if held is not None:
-            self._use_gauge(*held, may_hold=False)

@@ -184,6 +184,16 @@ class Robot:
                          if bounded else np.inf)
         return np.array(lower), np.array(upper)
 
+    def speed_limits(self, default):
+        """Return the URDF's velocity limit per joint [rad/s or m/s]; `default` where none."""
+        limits = np.array([self.model.velocityLimit[self.model.joints[j].idx_v]
+                           for j in range(1, self.model.njoints)], dtype=float)
+        return np.where(np.isfinite(limits) & (limits > 0.0), limits, default)
+
+    def continuous_joints(self):
+        """Bool per joint: continuous (unbounded revolute, its position wraps at +-pi)."""
+        return np.array([self.model.joints[j].nq == 2 for j in range(1, self.model.njoints)])
+
     def check_positions(self, positions):
         """Raise InputError naming the first joint far outside its limits."""
         lower, upper = self._limits

@@ -1,5 +1,5 @@
 """Gauge stamps that must not reach the output: repeated, going back, or far in the future."""
-from torque_calib_ros.nodes.messages import MessageError
+from torque_calib_ros.core.errors import MessageError
 
 # A stamp further ahead of the node's clock than this is a broken clock, not a sample: were
 # it published, every later (correct) sample would look older than it.

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from torque_calib_ros.core.capture import StillDetector
+from torque_calib_ros.core.stillness import StillDetector
 
 # Fewer paired samples than this in a window are not an average worth zeroing on.
 MIN_WINDOW_SAMPLES = 10
@@ -61,8 +61,9 @@ class StillPeriods:
         self._sum = None
         self._recent = deque()
 
-    def joint_state(self, t, positions, velocities=None):
-        self.still.update(t, positions, velocities)
+    def joint_state(self, t, positions, velocities, role):
+        """One joint state at time t; role: what the stream's Segmenter said of it."""
+        self.still.update(t, positions, velocities, role)
 
     def add(self, t, positions, readings):
         """One paired sample (joint positions, all gauge readings) that arrived at t."""

@@ -17,18 +17,20 @@ from std_srvs.srv import Trigger
 
 from torque_calib_ros.core.calibration_file import write_calibration
 from torque_calib_ros.core.capture import AutoCapture
-from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.errors import InputError, MessageError
 from torque_calib_ros.core.fit import fit_calibration
 from torque_calib_ros.core.journal import CalibrationJournal, DROPPED_SUFFIX
 from torque_calib_ros.core.layout import load_layout
+from torque_calib_ros.core.pairing import PairingBuffer
 from torque_calib_ros.core.progress import CalibrationProgress, summary
 from torque_calib_ros.core.report import report_path, write_report
 from torque_calib_ros.core.robot import LoadModel, Robot
+from torque_calib_ros.core.segments import SegmentRule
 from torque_calib_ros.nodes.calibrate_parameters import (check_changed_parameter, check_load_com,
                                                          parameters)
 from torque_calib_ros.nodes.drops import DropCounter
-from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader, MessageError
-from torque_calib_ros.nodes.pairing import PairedInputs, PairingBuffer
+from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader
+from torque_calib_ros.nodes.paired_inputs import PairedInputs
 from torque_calib_ros.nodes.parameters import declare_parameters, parse_help
 from torque_calib_ros.nodes.robot_description import RobotDescription
 from torque_calib_ros.nodes.run import EXIT_INPUT_ERROR, run_node
@@ -79,6 +81,7 @@ class CalibrateNode(PairedInputs, Node):
         self.robot = Robot(urdf, gravity=self.p['gravity'],
                            locked_joints=dict(self.layout.locked_joints))
         self.joints = JointStateReader(self.robot.joint_names, self.robot)
+        self.capture.follow(SegmentRule.of(self.robot))
         self.journal = CalibrationJournal(self.p['journal_file'], self.p['output_file'],
                                           self.robot, self.layout, noise=True)
         self.progress = CalibrationProgress(self.robot, LoadModel(self.robot, self.layout))
@@ -118,8 +121,8 @@ class CalibrateNode(PairedInputs, Node):
             self.get_logger().info(f'load now {self.load_mass:.3f} kg at '
                                    f'{self.load_com.tolist()} m')
 
-    def _joint_state_read(self, now, positions, velocities):
-        self.capture.joint_state(now, positions, velocities)
+    def _joint_state_read(self, now, stamp, positions, velocities):
+        self.capture.joint_state(now, stamp, positions, velocities)
 
     def _on_gauges(self, msg):
         now = clock_seconds(self.get_clock())

@@ -68,8 +68,9 @@ class ContactOutput:
         self.zero = GaugeZero(estimator)
         self.filtered.header.frame_id = frame_id
 
-    def joint_state(self, now, positions, velocities):
-        self.periods.joint_state(now, positions, velocities)
+    def joint_state(self, now, positions, velocities, role):
+        """One joint state; role: what the stream's Segmenter said of it (a jump ends a still)."""
+        self.periods.joint_state(now, positions, velocities, role)
 
     def sample(self, arrival, positions, readings):
         """One paired sample the estimator accepted, published or not (~/zero needs them all)."""

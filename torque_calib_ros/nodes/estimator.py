@@ -19,27 +19,27 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from torque_calib_ros.core.calibration_file import read_calibration
-from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.errors import InputError, MessageError
 from torque_calib_ros.core.estimation import FRAMES, MODELS, NOMINAL, WrenchEstimator
 from torque_calib_ros.core.fault_monitor import FaultMonitor
+from torque_calib_ros.core.pairing import PairingBuffer
 from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.core.segments import SegmentRule
+from torque_calib_ros.core.stream import HELD, PUBLISHED, StreamEstimate
 from torque_calib_ros.nodes.contact import ContactOutput
 from torque_calib_ros.nodes.contact_parameters import CONTACT_PARAMETERS
 from torque_calib_ros.nodes.diagnostics import (diagnostic_array, DIAGNOSTICS_QOS_DEPTH,
                                                 DIAGNOSTICS_TOPIC, EstimatorHealth)
 from torque_calib_ros.nodes.drops import DropCounter
-from torque_calib_ros.nodes.dynamics import (check_dynamics, DYNAMICS_PARAMETERS, JointStates,
-                                             motion)
+from torque_calib_ros.nodes.dynamics import check_dynamics, DYNAMICS_PARAMETERS, dynamics_status
 from torque_calib_ros.nodes.fault_status import FAULT_PARAMETERS, fault_status, monitor_settings
-from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader, MessageError
-from torque_calib_ros.nodes.pairing import PairedInputs, PairingBuffer
+from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader
 from torque_calib_ros.nodes.parameters import (declare_parameters, ParameterSpec, parse_help,
                                                ROBOT_SOURCE_PARAMETERS, SYNC_PARAMETERS)
 from torque_calib_ros.nodes.qos import create_publisher, SUBSCRIPTION_QOS
 from torque_calib_ros.nodes.robot_description import RobotDescription
 from torque_calib_ros.nodes.run import EXIT_INPUT_ERROR, run_node
-from torque_calib_ros.nodes.stamp_order import StampOrder
-from torque_calib_ros.nodes.stamps import clock_seconds, time_message
+from torque_calib_ros.nodes.stamps import clock_seconds, stamp_seconds, time_message
 
 NAME = 'estimator'
 # nominal: the baseline without the paper (each gauge as Ctz times the nominal-axis torque).
@@ -77,7 +77,7 @@ def parameters(link_gravity=True):
     ) + DYNAMICS_PARAMETERS + CONTACT_PARAMETERS + FAULT_PARAMETERS
 
 
-class EstimatorNode(PairedInputs, Node):
+class EstimatorNode(Node):
 
     def __init__(self):
         super().__init__(NAME)
@@ -99,13 +99,12 @@ class EstimatorNode(PairedInputs, Node):
             raise InputError(f'model must be empty or one of {", ".join(ESTIMATION_MODELS)}, '
                              f'got {p["model"]!r}')
         self.p = p
-        self.joint_states = JointStates(p['differentiation_bandwidth'])
         self.gauges = GaugeReader(self.calibration.sensor_names, p['gauge_type'])
         self.pairing = PairingBuffer(p['max_sync_error'], p['stale_timeout'])
         self.drops = DropCounter()
-        self.stamp_order = StampOrder()
         self.estimator = None
         self.monitor = None
+        self.stream = None
         self.fault = None
         self._fault_logged = -float('inf')
         self.out = WrenchStamped()
@@ -134,6 +133,10 @@ class EstimatorNode(PairedInputs, Node):
         except InputError as e:
             raise InputError(f'{self.calibration_file}: {e}') from None
         self.monitor = FaultMonitor(self.estimator, cal, monitor_settings(p))
+        # The one pipeline from inputs to wrench, the offline `estimate --causal` / --bag's.
+        self.stream = StreamEstimate(self.estimator, self.monitor, SegmentRule.of(robot),
+                                     p['differentiation_bandwidth'], self.pairing,
+                                     p['fault_sync_tolerance'])
         if self.monitor.residual_test_off:
             self.get_logger().warning(f'fault monitor: residual test off: '
                                       f'{self.monitor.residual_test_off}')
@@ -167,15 +170,25 @@ class EstimatorNode(PairedInputs, Node):
             if param.name == 'stale_timeout':
                 self.pairing.stale_timeout = param.value
 
-    def _joint_state_read(self, now, positions, velocities):
-        self.contact.joint_state(now, positions, velocities)
+    def _drop(self, error, now, what):
+        kind = f'{what}: {error.kind}'
+        if self.drops.drop(kind, now):
+            self.get_logger().warning(f'dropped {what}: {error} '
+                                      f'({self.drops.counts[kind]} so far)')
 
-    def _joint_sample(self, stamp, arrival, positions, velocities):
-        if self.monitor is not None:
-            # The accelerations lag by one filter stage, two when differentiated twice.
-            self.monitor.settings.motion_delay = self.joint_states.motion.delay * (
-                1 if velocities is not None else 2)
-        return self.joint_states.sample(stamp, arrival, positions, velocities)
+    def _on_joint_state(self, msg):
+        now = clock_seconds(self.get_clock())
+        try:
+            positions, velocities = self.joints.read(msg)
+        except MessageError as e:
+            self._drop(e, now, 'joint state')
+            return
+        stamp = stamp_seconds(msg.header.stamp)
+        held = self.stream.joint_state(now if stamp is None else stamp, now, positions,
+                                       velocities, self.contact.payload)
+        self.contact.joint_state(now, positions, velocities, self.stream.segments.last_role)
+        if held is not None:
+            self._use(held)
 
     def _on_gauges(self, msg):
         start = time.perf_counter()
@@ -189,55 +202,37 @@ class EstimatorNode(PairedInputs, Node):
         # The output carries the gauge's own stamp message: seconds as a float would round
         # it by up to ~0.1 us.
         stamp_msg = time_message(now) if stamp is None else msg.header.stamp
-        self._use_gauge(readings, stamp, stamp_msg, now, start)
+        self._use(self.stream.gauge(readings, stamp, now, (stamp_msg, start),
+                                    self.contact.payload))
 
-    def _use_gauge(self, readings, stamp, stamp_msg, arrival, start, may_hold=True):
-        held = (readings, stamp, stamp_msg, arrival, start)
-        try:
-            self.stamp_order.check(stamp, arrival)
-            joint = self.pairing.pair(stamp, arrival)
-        except MessageError as e:
-            if not (may_hold and self.pairing.hold(held, stamp, e)):
-                self._drop(e, arrival, 'gauge message')
+    def _use(self, result):
+        """Publish, report or count what the stream made of one gauge sample."""
+        if result.kind == HELD:
             return
-        if may_hold and self.pairing.hold_for_own(held, stamp, joint):
+        if result.modelled:
+            # Withheld or not: a zero must see the samples the fault monitor withholds.
+            self.contact.sample(result.arrival, result.positions, result.readings)
+        if result.fault is not None:
+            self.fault = result.fault
+            if self.fault.changed or self.fault.suspects:
+                self._report_fault(result.arrival)
+        if result.kind != PUBLISHED:
+            self._drop(result.error, result.arrival, 'gauge message')
             return
-        state, synchronous = self.pairing.joint_at(stamp, joint)
-        positions = state.positions
-        if stamp is None:
-            synchronous = abs(arrival - joint.arrival) <= self.p['fault_sync_tolerance']
-        try:
-            system = self.estimator.linear_system(positions, readings, self.contact.payload,
-                                                  *motion(state))
-        except InputError as e:
-            self._drop(MessageError('rejected by the estimator', str(e)), arrival,
-                       'gauge message')
-            return
-        # Before the fault monitor's verdict: a zero must see the samples it withholds.
-        self.contact.sample(arrival, positions, readings)
-        self.fault = self.monitor.update(arrival if stamp is None else stamp, readings, system,
-                                         synchronous)
-        if self.fault.changed or self.fault.suspects:
-            self._report_fault(arrival)
-        if not self.fault.publish:
-            self._drop(MessageError('withheld by the fault monitor', self.fault.message),
-                       arrival, 'gauge message')
-            return
-        estimate = self.fault.estimate
-        self.stamp_order.used(stamp)
+        estimate = result.estimate
+        stamp_msg, start = result.tag
         out = self.out
         out.header.stamp = stamp_msg
         f, m = out.wrench.force, out.wrench.torque
         f.x, f.y, f.z, m.x, m.y, m.z = estimate.wrench.tolist()
         self.pub.publish(out)
-        self.contact.estimated(out, stamp, arrival, estimate)
+        self.contact.estimated(out, result.stamp, result.arrival, estimate)
         self.health.wrench_published(estimate, time.perf_counter() - start)
 
     def _dynamics_status(self):
-        values = self.joint_states.status()
-        values['dynamics'] = self.p['dynamics'] if self.estimator is None else \
-            self.estimator.dynamics
-        return values
+        return dynamics_status(self.p['dynamics'] if self.estimator is None else
+                               self.estimator.dynamics, self.stream,
+                               self.p['differentiation_bandwidth'])
 
     def _fault_status(self):
         return fault_status(f'{self.get_fully_qualified_name()}: sensor faults',

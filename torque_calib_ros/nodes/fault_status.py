@@ -1,10 +1,15 @@
 """The estimator's fault monitor in ROS terms: its parameters and its DiagnosticStatus."""
+import math
+
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+import numpy as np
 
 from torque_calib_ros.core.fault_monitor import MonitorSettings
 from torque_calib_ros.nodes.parameters import ParameterSpec
 
 _DEFAULTS = MonitorSettings()
+# A gauge whose live noise is this many times its calibration's is named on /diagnostics.
+NOISY_RATIO = 2.0
 FAULT_PARAMETERS = (
     ParameterSpec('exclude_faulty', _DEFAULTS.exclude_faulty, 'leave a sensor the fault '
                   'monitor names out of the solve while the others determine the wrench; '
@@ -50,10 +55,22 @@ def fault_status(name, hardware_id, result, monitor=None):
               KeyValue(key='excluded_sensors',
                        value=','.join(result.excluded) if result and result.excluded
                        else 'none')]
+    if result is not None and result.estimate is not None:
+        # What the solve on the sensors in use expects: with one excluded, the reduced
+        # solve's own figure (its covariance, from the calibration's noise).
+        cov = result.estimate.covariance
+        values.append(KeyValue(key='expected_force_error_n',
+                               value=f'{math.sqrt(max(0.0, float(np.trace(cov[:3, :3])))):.3g}'))
     if monitor is not None:
         # Samples paired with joint states of another instant are not residual-tested.
         values.append(KeyValue(key='residual_tested_samples',
                                value=f'{monitor.checked} of {monitor.samples}'))
+        ratio = monitor.live_noise_ratio()
+        if ratio is not None:
+            values.append(KeyValue(key='live_noise_ratio', value=', '.join(
+                f'{n} {r:.2f}' for n, r in zip(monitor.names, ratio))))
+            noisy = [n for n, r in zip(monitor.names, ratio) if r > NOISY_RATIO]
+            values.append(KeyValue(key='noisy_sensors', value=','.join(noisy) or 'none'))
     values += [KeyValue(key=sensor, value=reason) for sensor, reason in suspects.items()]
     return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
                             values=values)

@@ -9,19 +9,11 @@ import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.errors import InputError, MessageError
 from torque_calib_ros.nodes.stamps import stamp_seconds
 
 GAUGE_TYPES = ('array', 'joint_state')
 GAUGE_MESSAGE = {'array': Float64MultiArray, 'joint_state': JointState}
-
-
-class MessageError(InputError):
-    """A message that cannot be used; `kind` groups the reasons for counting and warnings."""
-
-    def __init__(self, kind, text):
-        super().__init__(text)
-        self.kind = kind
 
 
 def _check_finite(values, names, what):

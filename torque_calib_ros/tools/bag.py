@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 
 from torque_calib_ros.core.capture import AutoCapture
-from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.errors import InputError, MessageError
 from torque_calib_ros.core.layout import load_yaml
 from torque_calib_ros.core.samples import Samples
-from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader, MessageError
+from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader
 
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 GAUGE_TYPES = {'array': 'std_msgs/msg/Float64MultiArray', 'joint_state': JOINT_STATE_TYPE}
@@ -147,8 +147,16 @@ def _connection(reader, path, topic, wanted_type, option):
     return found
 
 
-def read_streams(path, joint_names, sensor_names, joint_topic, gauge_topic, gauge_type):
-    """(joint states [(t, positions, velocities)], gauges [(t, readings)], events, drops)."""
+def read_messages(path, joint_names, sensor_names, joint_topic, gauge_topic, gauge_type,
+                  parameter_events=False):
+    """
+    Read the joint states and gauge samples of a bag in the order it recorded them.
+
+    -> (messages [(kind, stamp, arrival, values, velocities)], parameter events
+    [(t, msg)], drops by reason). kind: 'joint_state' or 'gauge'; stamp: the header's
+    (None for an array gauge, which has none; a joint state without one: its arrival);
+    arrival: the bag's receive time [s].
+    """
     if gauge_type not in GAUGE_TYPES:
         raise InputError(f'--gauge-type must be one of {", ".join(GAUGE_TYPES)}')
     reader = _open(path)
@@ -158,10 +166,10 @@ def read_streams(path, joint_names, sensor_names, joint_topic, gauge_topic, gaug
         gauge_conns = _connection(reader, path, gauge_topic, GAUGE_TYPES[gauge_type],
                                   '--gauges-topic / --gauge-type')
         event_conns = [c for c in reader.connections if c.topic == PARAMETER_EVENTS_TOPIC
-                       and c.msgtype == PARAMETER_EVENT_TYPE]
+                       and c.msgtype == PARAMETER_EVENT_TYPE] if parameter_events else []
         joints_reader = JointStateReader(joint_names)
         gauge_reader = GaugeReader(sensor_names, gauge_type)
-        joints, gauges, events, drops = [], [], [], {}
+        messages, events, drops = [], [], {}
         for conn, log_time, raw in reader.messages(
                 connections=joint_conns + gauge_conns + event_conns):
             msg = reader.deserialize(raw, conn.msgtype)
@@ -170,33 +178,50 @@ def read_streams(path, joint_names, sensor_names, joint_topic, gauge_topic, gaug
                     events.append((msg.stamp.sec + msg.stamp.nanosec * NS, msg))
                 elif conn in joint_conns:
                     positions, velocities = joints_reader.read(msg)
-                    joints.append((_stamp(msg.header, log_time), positions, velocities))
+                    messages.append(('joint_state', _stamp(msg.header, log_time),
+                                     log_time * NS, positions, velocities))
                 else:
                     readings, stamp = gauge_reader.read(msg)
-                    gauges.append((log_time * NS if stamp is None else stamp, readings))
+                    messages.append(('gauge', stamp, log_time * NS, readings, None))
             except MessageError as e:
                 drops[e.kind] = drops.get(e.kind, 0) + 1
     finally:
         reader.close()
-    if not joints or not gauges:
-        topic = gauge_topic if joints else joint_topic
+    kinds = {m[0] for m in messages}
+    if kinds != {'joint_state', 'gauge'}:
+        topic = gauge_topic if 'joint_state' in kinds else joint_topic
         reasons = ', '.join(f'{n} {k}' for k, n in drops.items()) or 'none recorded'
         raise InputError(f'bag {path}: no usable messages on {topic} (dropped: {reasons})')
+    return messages, events, drops
+
+
+def read_streams(path, joint_names, sensor_names, joint_topic, gauge_topic, gauge_type):
+    """(joint states [(t, positions, velocities)], gauges [(t, readings)], events, drops)."""
+    messages, events, drops = read_messages(path, joint_names, sensor_names, joint_topic,
+                                            gauge_topic, gauge_type, parameter_events=True)
+    joints = [(m[1], m[3], m[4]) for m in messages if m[0] == 'joint_state']
+    # An array gauge has no stamp: its receive time is the best there is.
+    gauges = [(m[2] if m[1] is None else m[1], m[3]) for m in messages if m[0] == 'gauge']
     return joints, gauges, events, drops
 
 
-def still_samples(joints, gauges, still_velocity, still_time, average_window, max_sync_error):
-    """Replay through AutoCapture: [(still start, still end, StaticSample)], periods found."""
+def still_samples(joints, gauges, still_velocity, still_time, average_window, max_sync_error,
+                  rule):
+    """
+    Replay through AutoCapture: [(still start, still end, StaticSample)], periods found.
+
+    rule: the robot's SegmentRule; a pose jump ends a still period, as in the node.
+    """
     joints = sorted(joints, key=lambda j: j[0])
     joint_times = np.array([j[0] for j in joints])
     stream = [(t, 0, k) for k, (t, _, _) in enumerate(joints)]
     stream += [(t, 1, k) for k, (t, _) in enumerate(gauges)]
     stream.sort()
-    capture = AutoCapture(still_velocity, still_time, average_window)
+    capture = AutoCapture(still_velocity, still_time, average_window, rule)
     taken, since = [], None
     for t, kind, k in stream:
         if kind == 0:
-            capture.joint_state(t, joints[k][1], joints[k][2])
+            capture.joint_state(t, t, joints[k][1], joints[k][2])
         else:
             i = bisect_left(joint_times, t)
             near = min((j for j in (i - 1, i) if 0 <= j < len(joints)),
@@ -240,8 +265,8 @@ def bag_samples(periods, timeline):
 
 def read_bag_samples(path, joint_names, sensor_names, joint_topic, gauge_topic, gauge_type,
                      loads_path, calibrate_node, still_velocity, still_time, average_window,
-                     max_sync_error):
-    """Go the whole way from a bag file to calibration samples."""
+                     max_sync_error, rule):
+    """Go the whole way from a bag file to calibration samples (rule: the SegmentRule)."""
     joints, gauges, events, drops = read_streams(path, joint_names, sensor_names, joint_topic,
                                                  gauge_topic, gauge_type)
     if loads_path:
@@ -252,6 +277,6 @@ def read_bag_samples(path, joint_names, sensor_names, joint_topic, gauge_topic, 
         raise InputError(f'bag {path} has no {PARAMETER_EVENTS_TOPIC} to take the loads from: '
                          'give --loads loads.yaml')
     periods = still_samples(joints, gauges, still_velocity, still_time, average_window,
-                            max_sync_error)
+                            max_sync_error, rule)
     samples, straddling, unknown = bag_samples(periods, timeline)
     return BagSamples(samples, len(periods), straddling, unknown, drops)

@@ -21,22 +21,42 @@ from torque_calib_ros.core.calibration_file import read_calibration, write_calib
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation import (DEFAULT_MAX_CONDITION, FRAMES, MODELS, NOMINAL,
                                               WrenchEstimator)
+from torque_calib_ros.core.file_motion import (joint_motion_of, motion_source, motion_text,
+                                               refuse_moving)
 from torque_calib_ros.core.fit import fit_calibration
 from torque_calib_ros.core.joint_motion import (CAUSAL_BANDWIDTH, check_bandwidth,
                                                 DEFAULT_BANDWIDTH)
 from torque_calib_ros.core.link_inertia import DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR, MODES
 from torque_calib_ros.core.robot import Robot, STANDARD_GRAVITY
 from torque_calib_ros.core.samples import format_table, read_samples, Samples, write_samples
+from torque_calib_ros.core.segments import segment_rows, SegmentRule
 from torque_calib_ros.sim import motion, truth
 from torque_calib_ros.tools import plan as plan_tool
 from torque_calib_ros.tools import report as report_tool
 from torque_calib_ros.tools.arguments import finite_triple, robot_and_layout
+from torque_calib_ros.tools.bag import GAUGE_TYPES, read_messages
 from torque_calib_ros.tools.fit_bag import add_bag_arguments, samples_from_bag
 from torque_calib_ros.tools.fit_report import print_goodness, print_link_table
-from torque_calib_ros.tools.sample_motion import joint_motion_of, refuse_moving
+from torque_calib_ros.tools.replay import replay_messages, replay_samples, stream_of
 from torque_calib_ros.tools.validation import TRUTH_COLUMNS, WRENCH_COLUMNS
 
 EXIT_INPUT = 2
+ESTIMATE_HELP = """\
+Estimate the wrench ON the tool for each sample of a file, or replay a bag as the node.
+
+What is assumed about the input is printed. The rows are split into segments at time
+gaps over 0.5 s and at position steps no joint can make between two stamps (twice its
+URDF velocity limit, or 10 rad/s without one): nothing is differentiated across a split.
+  - a file of independent static poses (rows of different poses, whatever their
+    stamps): every row is a segment of its own and taken as still;
+  - a stream that jumps between held poses (velocities zero, or none): each held pose
+    is a segment, still while held;
+  - smooth motion: differentiated within its segment (zero phase by default, the node's
+    causal filters with --causal), or v: and a: columns as given;
+  - motion with gaps, or two recordings joined: a new segment after each gap or jump.
+--causal and --bag run the estimator node's own pipeline (its fault monitor included)
+with its default parameters; a withheld or dropped sample gives a row of NaN.
+"""
 FULL_WRENCH, FORCE_ONLY = 6, 3
 
 
@@ -106,33 +126,69 @@ def run_fit(args, out):
 def run_estimate(args, out):
     cal = read_calibration(args.calibration)
     robot = Robot.from_file(args.urdf, gravity=cal.gravity, locked_joints=cal.locked_joints)
+    dynamics = 'static' if args.dynamics == 'static' else 'full'
     estimator = WrenchEstimator(robot, cal, model=args.model, frame=args.frame,
-                                force_only=args.force_only, max_condition=args.max_condition)
+                                force_only=args.force_only, max_condition=args.max_condition,
+                                dynamics=dynamics,
+                                # As the node publishes it when replaying its inputs.
+                                moment_about='frame' if args.bag else 'ee')
     for name, reason in estimator.dropped.items():
         sys.stderr.write(f'warning: sensor {name} not used: {reason}\n')
     if cal.link_inertials:
         out.write(f"links' weight: the calibration's identified inertials "
                   f'({len(cal.link_inertials)} links)\n')
-    samples = read_samples(args.samples, robot.joint_names, estimator.sensor_names,
-                           loads=False, extra=TRUTH_COLUMNS)
-    check_limits(args.samples, samples, robot)
-    velocities, accelerations, source = joint_motion_of(
-        samples, args.dynamics, args.differentiation_bandwidth or (
-            CAUSAL_BANDWIDTH if args.causal else DEFAULT_BANDWIDTH), estimator.loads.has_inertia,
-        zero_phase=not args.causal)
-    out.write(source + '\n')
-    est = estimator.estimate_many(samples.positions, samples.readings,
-                                  velocities=velocities, accelerations=accelerations)
-    std = np.sqrt(np.clip(np.diagonal(est.covariance, axis1=1, axis2=2), 0.0, None))
-    table = np.column_stack([samples.stamp, est.wrench, est.condition, std])
+    causal = args.causal or bool(args.bag)
+    bandwidth = args.differentiation_bandwidth or (CAUSAL_BANDWIDTH if causal
+                                                   else DEFAULT_BANDWIDTH)
+    samples = None
+    if args.bag:
+        messages = read_messages(args.bag, robot.joint_names, estimator.sensor_names,
+                                 args.joint_states_topic, args.gauges_topic,
+                                 args.gauge_type)[0]
+        stream = stream_of(estimator, cal, robot, bandwidth, not args.keep_faulty)
+        replay = replay_messages(stream, messages)
+        table = replay.table()
+        notes = [f'{args.bag}: {stream.segments.segment + 1} joint stream segments, '
+                 f'{stream.segments.jumps} position jumps, {stream.segments.gaps} time gaps; '
+                 f'dynamics {estimator.dynamics}, causal filters at {bandwidth:g} Hz']
+        notes += replay.lines()
+    else:
+        samples = read_samples(args.samples, robot.joint_names, estimator.sensor_names,
+                               loads=False, extra=TRUTH_COLUMNS)
+        check_limits(args.samples, samples, robot)
+        if causal:
+            stream = stream_of(estimator, cal, robot, bandwidth, not args.keep_faulty)
+            replay = replay_samples(stream, samples)
+            table = replay.table()
+            segmentation = segment_rows(SegmentRule.of(robot), samples.stamp,
+                                        samples.positions)
+            source = motion_source(samples, dynamics, estimator.loads.has_inertia,
+                                   segmentation)
+            notes = [motion_text(source, samples, bandwidth, zero_phase=False),
+                     f'stamps and positions: {segmentation.text()}'] + replay.lines()
+        else:
+            motion = joint_motion_of(samples, dynamics, bandwidth, SegmentRule.of(robot),
+                                     estimator.loads.has_inertia)
+            notes = motion.lines()
+            est = estimator.estimate_many(samples.positions, samples.readings,
+                                          velocities=motion.velocities,
+                                          accelerations=motion.accelerations)
+            std = np.sqrt(np.clip(np.diagonal(est.covariance, axis1=1, axis2=2), 0.0, None))
+            table = np.column_stack([samples.stamp, est.wrench, est.condition, std])
+    for line in notes:
+        out.write(line + '\n')
     head = ['stamp', *WRENCH_COLUMNS, 'cond', *(f'std_{c}' for c in WRENCH_COLUMNS)]
-    write_atomic(args.out, format_table(head, table, ['%r'] + ['%.6g'] * 6 + ['%.4g']
+    # Twelve digits: the file holds the node's wrench to 1e-9 N (estimate --bag).
+    write_atomic(args.out, format_table(head, table, ['%r'] + ['%.12g'] * 6 + ['%.4g']
                                         + ['%.3g'] * 6))
-    out.write(f'wrote {args.out}: {len(samples)} wrenches ON the tool, model {estimator.model}, '
-              f'{args.frame} axes, moment about the {cal.ee_frame} origin\n')
-    if samples.extra is not None and args.frame == 'ee':
+    about = (f'the {cal.ee_frame} origin' if args.frame == 'ee' or not args.bag
+             else f'the {robot.base_frame} origin (as the node publishes it)')
+    out.write(f'wrote {args.out}: {len(table)} wrenches ON the tool, model {estimator.model}, '
+              f'{args.frame} axes, moment about {about}\n')
+    if samples is not None and samples.extra is not None and args.frame == 'ee':
         reference = np.column_stack([samples.extra[c] for c in TRUTH_COLUMNS])
-        error = est.wrench[:, :3] - reference[:, :3]
+        error = table[:, 1:4] - reference[:, :3]
+        error = error[np.isfinite(error).all(axis=1)]
         out.write(f'force RMS error against the true_* columns: '
                   f'{float(np.sqrt(np.mean(error**2))):.4f} N\n')
 
@@ -250,10 +306,23 @@ def _parser():
                      help='one sigma of the prior on each link CoM coordinate [m] '
                      '(default %(default)s)')
     fit.set_defaults(run=run_fit)
-    est = sub.add_parser('estimate', help='estimate the wrench on the tool for each sample')
+    est = sub.add_parser('estimate', help='estimate the wrench on the tool for each sample',
+                         description=ESTIMATE_HELP,
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
     est.add_argument('--urdf', required=True)
     est.add_argument('--calibration', required=True, help='calibration YAML from fit')
-    est.add_argument('--samples', required=True, help='samples CSV (load columns are ignored)')
+    inputs = est.add_mutually_exclusive_group(required=True)
+    inputs.add_argument('--samples', help='samples CSV (load columns are ignored)')
+    inputs.add_argument('--bag', help="ROS 2 bag of the estimator node's inputs (mcap or "
+                        'sqlite3): replayed as the node, causal, as --causal; the output '
+                        'reproduces its ee_wrench (moment about the origin of the output '
+                        'frame, as it publishes)')
+    est.add_argument('--joint-states-topic', default='/joint_states', help='with --bag')
+    est.add_argument('--gauges-topic', default='/gauges', help='with --bag')
+    est.add_argument('--gauge-type', choices=tuple(GAUGE_TYPES), default='array',
+                     help="with --bag: as the node's gauge_type parameter")
+    est.add_argument('--keep-faulty', action='store_true',
+                     help='with --causal or --bag: as the node with exclude_faulty false')
     est.add_argument('--out', required=True, help='wrench CSV to write')
     est.add_argument('--frame', choices=FRAMES, default='ee',
                      help='axes of the output; the moment is about the ee origin in both')

@@ -1,5 +1,6 @@
 """The `fit --bag` options, and the samples they extract (tools/bag.py does the reading)."""
 from torque_calib_ros.core.samples import write_samples
+from torque_calib_ros.core.segments import SegmentRule
 from torque_calib_ros.nodes.calibrate_parameters import parameters as calibrate_parameters
 from torque_calib_ros.nodes.parameters import SYNC_PARAMETERS
 from torque_calib_ros.tools.bag import GAUGE_TYPES, read_bag_samples
@@ -35,7 +36,8 @@ def samples_from_bag(args, robot, layout, out):
     found = read_bag_samples(args.bag, robot.joint_names, layout.names,
                              args.joint_states_topic, args.gauges_topic, args.gauge_type,
                              args.loads, args.calibrate_node, args.still_velocity,
-                             args.still_time, args.average_window, args.max_sync_error)
+                             args.still_time, args.average_window, args.max_sync_error,
+                             SegmentRule.of(robot))
     drops = ', '.join(f'{n} {k}' for k, n in found.drops.items())
     out.write(f'{args.bag}: {found.still_periods} still periods, {len(found.samples)} used; '
               f'dropped {found.straddling} during which the load changed'

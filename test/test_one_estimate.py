@@ -1,0 +1,210 @@
+"""
+One estimate, right on any input: the inputs users have, through every offline path.
+
+Independent static poses in one file, a stream that jumps between held poses, two
+recordings joined: the segmentation (core/segments.py) says what each is, the default
+`estimate` is right on it and says what it assumed, the node's pipeline (`--causal`, the
+stream core) gives the batch path's numbers, and gauge faults on a jumping stream are
+named within a second while the wrench stays that of the solve without the faulty sensor.
+"""
+import io
+
+from conftest import ARM_URDF, MIXED_AXES_URDF, SENSORS, TILTED_GRAVITY
+import numpy as np
+import pytest
+from torque_calib_ros.core.calibration_file import write_calibration
+from torque_calib_ros.core.estimation import WrenchEstimator
+from torque_calib_ros.core.joint_motion import joint_motion, joint_motion_rows
+from torque_calib_ros.core.layout import load_layout
+from torque_calib_ros.core.payload import identify_payload, static_wrenches
+from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.core.segments import (IGNORED, segment_rows, Segmenter, SegmentRule,
+                                            START)
+from torque_calib_ros.core.still_periods import StillPeriods
+from torque_calib_ros.sim.faults import GaugeFault
+from torque_calib_ros.sim.truth import table1_sensors, TruthArm
+from torque_calib_ros.tools.cli import main
+from torque_calib_ros.tools.replay import replay_samples, stream_of
+from user_inputs import force_rms, held_poses, independent_poses, joined_runs
+
+RATE = 500.0    # Hz of the streams
+HOLD = 5        # samples a pose is held: a jump every 10 ms, as the issue's rig
+FAULT_START = 1.503   # s, inside a held pose
+
+
+def truth_arm(urdf, seed=3):
+    robot = Robot.from_file(urdf, gravity=TILTED_GRAVITY)
+    layout = load_layout(SENSORS)
+    sensors = table1_sensors(0.01, np.random.default_rng(seed))
+    return robot, layout, TruthArm(robot, layout, sensors)
+
+
+@pytest.fixture(scope='module')
+def arm6(tmp_path_factory):
+    robot, layout, arm = truth_arm(ARM_URDF)
+    path = tmp_path_factory.mktemp('one') / 'oracle.yaml'
+    write_calibration(path, arm.oracle_calibration())
+    return robot, layout, arm, path
+
+
+def estimate(urdf, cal, csv, out, *extra):
+    text = io.StringIO()
+    code = main(['estimate', '--urdf', str(urdf), '--calibration', str(cal), '--samples',
+                 str(csv), '--out', str(out), *extra], out=text)
+    assert code == 0
+    w = np.genfromtxt(out, delimiter=',', names=True)
+    columns = ('fx', 'fy', 'fz', 'tx', 'ty', 'tz')
+    return text.getvalue(), np.column_stack([w[c] for c in columns])
+
+
+def test_the_stream_and_the_batch_segmentation_agree():
+    """Segmenter (the nodes') and segment_rows (the files') on gaps, jumps, reorders."""
+    rng = np.random.default_rng(2)
+    rule = SegmentRule(np.array([1.0, 2.0, 3.0]), np.array([False, False, True]))
+    t = np.arange(3000) * 0.002 + rng.uniform(-4e-4, 4e-4, 3000)
+    t[101:104] = t[100]                  # repeated stamps
+    t[700] = t[699] - 0.01               # one going back
+    t[2000:] += 0.8                      # a gap
+    q = np.cumsum(rng.normal(0.0, 3e-4, (3000, 3)), axis=0)
+    q[[300, 301, 1500], :] += [0.5, 0.0, 0.0]        # jumps there and back: 4
+    q[102, 1] += 0.3                     # a jump at a repeated stamp, and back: 2
+    q[900:, 2] += 2.0 * np.pi            # a continuous joint wraps: no jump
+    segments = Segmenter(rule)
+    stream = [segments.update(a, b) for a, b in zip(t, q)]
+    batch = segment_rows(rule, t, q)
+    np.testing.assert_array_equal(batch.role, stream)
+    assert (batch.jumps, batch.gaps) == (segments.jumps, segments.gaps) == (6, 1)
+    assert batch.count == segments.segment + 1 == 8
+    # Ignored: the duplicate at 101, and 700 going back.
+    assert np.flatnonzero(batch.role == IGNORED).tolist() == [101, 700]
+    assert batch.role[102] == batch.role[103] == START
+
+
+def test_the_filters_restart_at_jumps_row_by_row_as_in_the_node():
+    """joint_motion's array code gives JointMotion's numbers across jumps, both phases."""
+    rng = np.random.default_rng(4)
+    t = np.arange(0.0, 2.0, 0.002)
+    q = np.sin(t[:, None] * [1.0, 2.0]) + np.where(t[:, None] > 1.0, 0.7, 0.0)
+    q[400:405] = q[400]                  # a held pose jumped to and from
+    v = np.cos(t[:, None] * [1.0, 2.0]) + rng.normal(0.0, 1e-3, q.shape)
+    for velocities in (None, v):
+        for zero_phase in (False, True):
+            fast = joint_motion(t, q, velocities, 20.0, zero_phase)
+            rows = joint_motion_rows(t, q, velocities, 20.0, zero_phase)
+            for x, y in zip(fast, rows):
+                assert np.abs(x - y).max() < 1e-9 * np.abs(y).max()
+            # Nothing differentiated across the jump at 1 s: no spike.
+            assert np.abs(fast[1]).max() < 10.0
+
+
+@pytest.mark.parametrize('urdf', [ARM_URDF, MIXED_AXES_URDF])
+def test_a_file_of_independent_poses_is_read_as_static_poses(urdf, tmp_path):
+    robot, layout, arm = truth_arm(urdf)
+    write_calibration(tmp_path / 'cal.yaml', arm.oracle_calibration())
+    stream = independent_poses(arm, 200, np.random.default_rng(5), dt=0.01)
+    csv = stream.write(tmp_path / 'poses.csv', robot, layout.names)
+    text, default = estimate(urdf, tmp_path / 'cal.yaml', csv, tmp_path / 'w.csv')
+    _, static = estimate(urdf, tmp_path / 'cal.yaml', csv, tmp_path / 's.csv', '--dynamics',
+                         'static')
+    assert 'read as 200 independent static poses' in text
+    assert '200 segments, 199 position jumps' in text
+    assert force_rms(default, stream.wrenches) <= 1.05 * force_rms(static, stream.wrenches)
+    assert force_rms(static, stream.wrenches) < 0.1
+
+
+def test_two_recordings_joined_are_two_segments(arm6, tmp_path):
+    """Positions and stamps only: the jump restarts the filters instead of a 10^3 N spike."""
+    robot, layout, arm, cal = arm6
+    stream = joined_runs(arm, 4.0, RATE, np.random.default_rng(6))
+    positions_only = stream.write(tmp_path / 'joined.csv', robot, layout.names,
+                                  with_velocities=False)
+    text, w = estimate(ARM_URDF, cal, positions_only, tmp_path / 'w.csv')
+    assert '2 segments, 1 position jump' in text
+    # The oracle: the true model with the true joint motion, on the same gauges.
+    truth = WrenchEstimator(robot, arm.oracle_calibration())
+    exact = truth.estimate_many(stream.positions, stream.readings, velocities=stream.velocities,
+                                accelerations=joint_motion(stream.stamps, stream.positions,
+                                                           stream.velocities, 100.0, True)[1])
+    oracle = force_rms(exact.wrench, stream.wrenches)
+    assert oracle < 0.1
+    assert force_rms(w, stream.wrenches) < 3.0 * oracle
+    jump = int(4.0 * RATE)
+    assert force_rms(w, stream.wrenches, slice(jump - 50, jump + 50)) < 1.0
+
+
+def test_the_causal_replay_of_a_held_pose_stream_is_the_static_estimate(arm6, tmp_path):
+    robot, layout, arm, cal = arm6
+    stream = held_poses(arm, 100, HOLD, RATE, np.random.default_rng(7))
+    csv = stream.write(tmp_path / 'held.csv', robot, layout.names, with_velocities=False)
+    text, causal = estimate(ARM_URDF, cal, csv, tmp_path / 'c.csv', '--causal')
+    _, static = estimate(ARM_URDF, cal, csv, tmp_path / 's.csv', '--dynamics', 'static')
+    _, default = estimate(ARM_URDF, cal, csv, tmp_path / 'd.csv')
+    assert '100 segments, 99 position jumps' in text
+    assert f'published {len(stream.stamps)}' not in text   # said as "N of N"
+    assert f'{len(stream.stamps)} of {len(stream.stamps)} gauge samples published' in text
+    # Each held pose is still: every path gives the static solve to rounding.
+    np.testing.assert_allclose(causal, static, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(default, static, rtol=0, atol=1e-9)
+    assert force_rms(static, stream.wrenches) < 0.1
+
+
+def fault_replay(arm, robot, cal, fault, seconds, seed):
+    stream = held_poses(arm, int(seconds * RATE / HOLD), HOLD, RATE,
+                        np.random.default_rng(seed), fault=fault)
+    estimator = WrenchEstimator(robot, cal)
+    replay = replay_samples(stream_of(estimator, cal, robot, 40.0), stream.samples())
+    return stream, replay
+
+
+@pytest.mark.fault_monitor
+def test_a_clean_minute_of_jumping_poses_raises_no_alarm(arm6):
+    robot, layout, arm, _ = arm6
+    stream, replay = fault_replay(arm, robot, arm.oracle_calibration(), None, 60.0, 8)
+    assert replay.changes == 0 and replay.counts == {'published': len(stream.stamps)}
+
+
+@pytest.mark.fault_monitor
+@pytest.mark.parametrize('kind', ['bias', 'stuck'])
+@pytest.mark.parametrize('sensor', range(8))
+def test_faults_on_a_jumping_stream_are_named_and_the_rest_solve(arm6, kind, sensor):
+    """60-sigma bias or stuck, any sensor: named within 1 s, the wrench then the reduced one."""
+    robot, layout, arm, _ = arm6
+    cal = arm.oracle_calibration()
+    size = 60.0 * arm.noise[sensor] if kind == 'bias' else 0.0
+    stream, replay = fault_replay(arm, robot, cal, GaugeFault(kind, sensor, FAULT_START, size),
+                                  3.0, 20 + sensor)
+    name = layout.names[sensor]
+    named = [line for line in replay.findings if name in line]
+    assert named, replay.findings
+    assert float(named[0].split(' at ')[1].split(' s')[0]) - FAULT_START < 1.0
+    wrench = np.array(replay.wrenches)
+    after = (stream.stamps > FAULT_START + 1.0) & np.isfinite(wrench[:, 0])
+    assert after.sum() > 0.9 * np.sum(stream.stamps > FAULT_START + 1.0)
+    # The solve without that sensor on the same samples, and what its covariance expects.
+    reduced = WrenchEstimator(robot, cal)
+    active = np.arange(8) != sensor
+    solves = [reduced.estimate(q, z, active=active)
+              for q, z in zip(stream.positions[after], stream.readings[after])]
+    expected = np.sqrt(np.mean([np.trace(e.covariance[:3, :3]) / 3.0 for e in solves]))
+    error = force_rms(wrench[after], stream.wrenches[after])
+    assert error <= 1.25 * force_rms([e.wrench for e in solves], stream.wrenches[after])
+    assert error <= 1.25 * expected
+
+
+def test_identify_payload_after_held_poses_reached_by_jumps(arm6):
+    """Zero velocities all along: each held pose is still period of its own."""
+    robot, layout, arm, _ = arm6
+    estimator = WrenchEstimator(robot, arm.oracle_calibration())
+    rng = np.random.default_rng(9)
+    poses = held_poses(arm, 8, 300, RATE, rng, max_force=0.0)
+    mass, com = 0.4, (0.01, -0.02, 0.05)
+    periods = StillPeriods(0.01, 0.5, 8)
+    segments = Segmenter(SegmentRule.of(robot))
+    for t, q, v in zip(poses.stamps, poses.positions, poses.velocities):
+        periods.joint_state(t, q, v, segments.update(t, q))
+        periods.add(t, q, arm.readings(q, load_kg=mass, load_com=com, rng=rng))
+    found = periods.recent_periods()
+    assert len(found) == 8
+    fit = identify_payload(*static_wrenches(estimator, found))
+    assert fit.mass == pytest.approx(mass, abs=0.01)
+    np.testing.assert_allclose(fit.com, com, atol=0.01)

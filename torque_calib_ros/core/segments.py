@@ -1,0 +1,167 @@
+"""
+Where a stream of joint states is one motion: segments, split at time gaps and jumps.
+
+A user's joint states are not always one smooth recording: a file of independent static
+poses stamped a few ms apart, a driver or rig that holds a pose and then reports the next
+one, two recordings joined, a driver that restarts. A position step larger than any joint
+can make in the time between two stamps is a discontinuity, never motion: differentiated,
+a 1 rad step in 10 ms is 10^4 rad/s^2. So the stream is split into segments, and nothing
+(velocity, acceleration, a still period, the fault monitor's noise) is carried across a
+split. This module is the one place that decides it, for the nodes and the files alike:
+`Segmenter` for a stream, `segment_starts` for a recording (the same rule; a test checks
+the one against the other).
+
+Between consecutive joint states (the previous one: the last whose stamp did not go back):
+- the stamp goes back: the state is ignored (a reordered message);
+- the stamps are more than MAX_GAP apart: a gap, a new segment;
+- some joint moved more than SPEED_MARGIN x its speed limit x dt + STEP_TOLERANCE (with
+  dt = 0 any step beyond the tolerance): a jump, a new segment;
+- the same stamp and no jump: a duplicate, ignored;
+- otherwise the same segment.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+# A gap longer than this is a restart, not a step: the filters start again.
+MAX_GAP = 0.5   # s
+# A joint with no usable URDF velocity limit is taken to move at most this fast.
+DEFAULT_SPEED_LIMIT = 10.0   # rad/s or m/s
+# Controllers track their limits with some overshoot, and stamps jitter: a step counts as
+# motion up to this multiple of the limit times the interval.
+SPEED_MARGIN = 2.0
+# Steps below this are never a jump (encoder noise, rounding of interpolated states).
+STEP_TOLERANCE = 1e-3   # rad or m
+
+
+@dataclass(frozen=True)
+class SegmentRule:
+    """What a joint can do between two stamps: its speed limit, and whether it wraps."""
+
+    speed_limits: np.ndarray   # (n,) rad/s or m/s
+    wraps: np.ndarray          # (n,) bool: continuous joints, positions taken modulo 2 pi
+
+    @classmethod
+    def of(cls, robot):
+        """Take the robot's URDF velocity limits (DEFAULT_SPEED_LIMIT where it gives none)."""
+        return cls(robot.speed_limits(DEFAULT_SPEED_LIMIT), robot.continuous_joints())
+
+    @classmethod
+    def default(cls, joints):
+        return cls(np.full(joints, DEFAULT_SPEED_LIMIT), np.zeros(joints, dtype=bool))
+
+    def jumps(self, dt, steps):
+        """Bool (K,): whether each step (K, n) over its interval dt (K,) is a jump."""
+        steps = np.abs(steps)
+        if self.wraps.any():
+            # A continuous joint's reading wraps at +-pi: its step is the short way round.
+            wrapped = np.mod(steps[:, self.wraps], 2.0 * np.pi)
+            steps[:, self.wraps] = np.minimum(wrapped, 2.0 * np.pi - wrapped)
+        allowed = SPEED_MARGIN * np.outer(dt, self.speed_limits) + STEP_TOLERANCE
+        return (steps > allowed).any(axis=1)
+
+
+# What a joint state is to its segment.
+SAME, START, IGNORED = 0, 1, 2
+# Why a segment starts, or why a state is ignored, between two consecutive states.
+_NEXT, _GAP, _JUMP, _DUPLICATE = 0, 1, 2, 3
+
+
+def _classify(rule, dt, steps):
+    """Each consecutive pair (dt >= 0, steps (K, n)) -> _NEXT, _GAP, _JUMP or _DUPLICATE."""
+    kind = np.full(len(dt), _NEXT, dtype=np.int8)
+    gap = dt > MAX_GAP
+    jump = ~gap & rule.jumps(dt, steps)
+    kind[gap] = _GAP
+    kind[jump] = _JUMP
+    kind[~gap & ~jump & (dt == 0.0)] = _DUPLICATE
+    return kind
+
+
+_ROLE = np.array([SAME, START, START, IGNORED], dtype=np.int8)
+
+
+class Segmenter:
+    """The segment of each joint state of a stream, as it comes (see the module)."""
+
+    def __init__(self, rule):
+        self.rule = rule
+        self._stamp = None
+        self._positions = None
+        self.segment = -1          # the current segment's number, from 0
+        self.jumps = self.gaps = 0
+        self.last_role = None      # what the last joint state was to its segment
+
+    def update(self, stamp, positions):
+        """-> START (a new segment begins here), SAME, or IGNORED (stamp back, duplicate)."""
+        self.last_role = role = self._role(stamp, np.asarray(positions, dtype=float))
+        if role == START:
+            self.segment += 1
+        return role
+
+    def _role(self, stamp, positions):
+        if self._stamp is None:
+            self._stamp, self._positions = stamp, positions
+            return START
+        dt = stamp - self._stamp
+        if dt < 0.0:
+            return IGNORED
+        kind = int(_classify(self.rule, np.array([dt]), (positions - self._positions)[None])[0])
+        self._stamp, self._positions = stamp, positions
+        self.gaps += kind == _GAP
+        self.jumps += kind == _JUMP
+        return int(_ROLE[kind])
+
+
+@dataclass
+class Segmentation:
+    """The segments of a recording, row by row."""
+
+    role: np.ndarray      # (N,) SAME, START or IGNORED, as Segmenter.update gives them
+    segment: np.ndarray   # (N,) the segment of each row (an ignored row: the current one)
+    jumps: int
+    gaps: int
+
+    @property
+    def count(self):
+        return int(self.segment[-1]) + 1 if len(self.segment) else 0
+
+    def single(self):
+        """How many segments hold one row that advances the stream (no neighbour: static)."""
+        sizes = np.bincount(self.segment[self.role != IGNORED], minlength=self.count)
+        return int(np.sum(sizes == 1))
+
+    def text(self):
+        """One line for the user: what was found in the stamps and positions."""
+        parts = [f'{self.count} segment{"s" if self.count != 1 else ""}']
+        if self.jumps:
+            parts.append(f'{self.jumps} position jump{"s" if self.jumps != 1 else ""} '
+                         "beyond the joints' speed limits")
+        if self.gaps:
+            parts.append(f'{self.gaps} time gap{"s" if self.gaps != 1 else ""} over '
+                         f'{MAX_GAP:g} s')
+        ignored = int(np.sum(self.role == IGNORED))
+        if ignored:
+            parts.append(f'{ignored} row{"s" if ignored != 1 else ""} repeating or going back '
+                         'in time')
+        return ', '.join(parts)
+
+
+def segment_rows(rule, stamps, positions):
+    """Segmenter.update over the rows of a recording, in array code: a Segmentation."""
+    stamps = np.asarray(stamps, dtype=float)
+    positions = np.asarray(positions, dtype=float)
+    n = len(stamps)
+    role = np.full(n, IGNORED, dtype=np.int8)
+    if not n:
+        return Segmentation(role, np.zeros(0, dtype=int), 0, 0)
+    # A row is compared with the last row before it whose stamp did not go back: the
+    # running maximum of the stamps before it, reached by exactly those rows.
+    considered = np.ones(n, dtype=bool)
+    considered[1:] = stamps[1:] >= np.maximum.accumulate(stamps)[:-1]
+    rows = np.flatnonzero(considered)
+    kind = _classify(rule, np.diff(stamps[rows]), np.diff(positions[rows], axis=0))
+    role[rows[0]] = START
+    role[rows[1:]] = _ROLE[kind]
+    segment = np.cumsum(role == START) - 1
+    return Segmentation(role, segment, int(np.sum(kind == _JUMP)), int(np.sum(kind == _GAP)))
