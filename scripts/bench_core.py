@@ -21,12 +21,14 @@ import numpy as np
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from torque_calib_ros.core.estimation import WrenchEstimator  # noqa: E402
-from torque_calib_ros.core.fault_monitor import FaultMonitor, MonitorSettings  # noqa: E402
-from torque_calib_ros.core.fit import fit_calibration  # noqa: E402
-from torque_calib_ros.core.joint_motion import CAUSAL_BANDWIDTH, derivative_delay  # noqa: E402
-from torque_calib_ros.core.layout import load_layout  # noqa: E402
-from torque_calib_ros.core.robot import Robot  # noqa: E402
+from torque_calib_ros.core.calibration.fit import fit_calibration  # noqa: E402
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator  # noqa: E402
+from torque_calib_ros.core.model.joint_motion import (CAUSAL_BANDWIDTH,  # noqa: E402
+                                                      derivative_delay)
+from torque_calib_ros.core.model.layout import load_layout  # noqa: E402
+from torque_calib_ros.core.model.robot import Robot  # noqa: E402
+from torque_calib_ros.core.monitoring.fault_monitor import (FaultMonitor,  # noqa: E402
+                                                            MonitorSettings)
 from torque_calib_ros.sim import motion, truth  # noqa: E402
 
 TILTED = (0.0, 3.354072, -9.215237)

@@ -34,12 +34,12 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from torque_calib_ros.core.calibration_file import write_calibration  # noqa: E402
-from torque_calib_ros.core.layout import load_layout  # noqa: E402
-from torque_calib_ros.core.robot import Robot  # noqa: E402
-from torque_calib_ros.nodes.qos import create_publisher, SUBSCRIPTION_QOS  # noqa: E402
-from torque_calib_ros.nodes.run import run_node  # noqa: E402
-from torque_calib_ros.nodes.stamps import stamp_seconds, time_message  # noqa: E402
+from torque_calib_ros.core.files.calibration_file import write_calibration  # noqa: E402
+from torque_calib_ros.core.model.layout import load_layout  # noqa: E402
+from torque_calib_ros.core.model.robot import Robot  # noqa: E402
+from torque_calib_ros.nodes.plumbing.qos import create_publisher, SUBSCRIPTION_QOS  # noqa: E402
+from torque_calib_ros.nodes.plumbing.run import run_node  # noqa: E402
+from torque_calib_ros.nodes.plumbing.stamps import stamp_seconds, time_message  # noqa: E402
 from torque_calib_ros.sim.truth import (random_positions, random_wrenches,  # noqa: E402
                                         table1_sensors, TruthArm)
 from torque_calib_ros.tools.orchestrate import node_environment, private_domain  # noqa: E402

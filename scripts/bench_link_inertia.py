@@ -20,12 +20,13 @@ import numpy as np
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from torque_calib_ros.core.actual_frame import (actual_frame_from_compliance,  # noqa: E402
-                                                axial_sensitivity, axis_in_nominal)
-from torque_calib_ros.core.estimation import WrenchEstimator  # noqa: E402
-from torque_calib_ros.core.fit import fit_calibration  # noqa: E402
-from torque_calib_ros.core.layout import load_layout  # noqa: E402
-from torque_calib_ros.core.robot import Robot  # noqa: E402
+from torque_calib_ros.core.calibration.fit import fit_calibration  # noqa: E402
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator  # noqa: E402
+from torque_calib_ros.core.model.layout import load_layout  # noqa: E402
+from torque_calib_ros.core.model.robot import Robot  # noqa: E402
+from torque_calib_ros.core.sensor_model.actual_frame import (  # noqa: E402
+                                                             actual_frame_from_compliance,
+                                                             axial_sensitivity, axis_in_nominal)
 from torque_calib_ros.sim import truth  # noqa: E402
 from torque_calib_ros.sim.urdf_errors import perturb_inertials  # noqa: E402
 

@@ -4,8 +4,8 @@ import pathlib
 import numpy as np
 import pytest
 
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.sim import truth
 from torque_calib_ros.tools.cli import main
 

@@ -2,12 +2,13 @@
 import numpy as np
 import pytest
 
-from torque_calib_ros.core.actual_frame import (actual_frame_covariance,
-                                                actual_frame_from_compliance, ActualFrame,
-                                                axial_sensitivity, axis_in_nominal,
-                                                compliance_from_actual_frame,
-                                                nominal_in_actual_rotation)
-from torque_calib_ros.core.compliance import crosstalk_percent
+from torque_calib_ros.core.sensor_model.actual_frame import (actual_frame_covariance,
+                                                             actual_frame_from_compliance,
+                                                             ActualFrame, axial_sensitivity,
+                                                             axis_in_nominal,
+                                                             compliance_from_actual_frame,
+                                                             nominal_in_actual_rotation)
+from torque_calib_ros.core.sensor_model.compliance import crosstalk_percent
 from torque_calib_ros.sim.truth import TABLE1, TABLE1_CROSSTALK_PERCENT
 
 

@@ -8,11 +8,12 @@ from conftest import make_truth_arm, MIXED_AXES_URDF, SENSORS, TILTED_GRAVITY, T
 import numpy as np
 import pytest
 
-from torque_calib_ros.core.actual_frame import actual_frame_from_compliance, axis_in_nominal
-from torque_calib_ros.core.estimation import WrenchEstimator
-from torque_calib_ros.core.fit import fit_calibration, fit_sensor, theoretical_loads
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.robot import LoadModel
+from torque_calib_ros.core.calibration.fit import fit_calibration, fit_sensor, theoretical_loads
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import LoadModel
+from torque_calib_ros.core.sensor_model.actual_frame import (actual_frame_from_compliance,
+                                                             axis_in_nominal)
 from torque_calib_ros.sim import truth
 
 POSES = 200

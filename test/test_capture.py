@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from torque_calib_ros.core.capture import AutoCapture, mean_uncertainty, MIN_AVERAGED
-from torque_calib_ros.core.segments import Segmenter, SegmentRule
-from torque_calib_ros.core.stillness import StillDetector
+from torque_calib_ros.core.calibration.capture import AutoCapture, mean_uncertainty, MIN_AVERAGED
+from torque_calib_ros.core.model.segments import Segmenter, SegmentRule
+from torque_calib_ros.core.model.stillness import StillDetector
 
 RATE = 100.0   # Hz of the synthetic streams
 STILL_VELOCITY = 0.01

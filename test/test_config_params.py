@@ -5,9 +5,9 @@ import pytest
 from rcl_interfaces.srv import GetParameters
 from rclpy.parameter import parameter_value_to_python
 
-from torque_calib_ros.core.calibration_file import write_calibration
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.core.files.calibration_file import write_calibration
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.nodes import calibrate_parameters, estimator
 from torque_calib_ros.sim.truth import table1_sensors, TruthArm
 from torque_calib_ros.tools.orchestrate import NodeProcess, Session

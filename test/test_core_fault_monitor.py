@@ -6,14 +6,14 @@ from conftest import ARM_URDF, SENSORS
 import numpy as np
 import pytest
 
+from torque_calib_ros.core.calibration.fit import fit_calibration
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.estimation import WrenchEstimator
-from torque_calib_ros.core.fault_monitor import (chi2_threshold, FaultMonitor,
-                                                 MonitorSettings)
-from torque_calib_ros.core.fit import fit_calibration
-from torque_calib_ros.core.joint_motion import JointMotion
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.model.joint_motion import JointMotion
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.core.monitoring.fault_monitor import (chi2_threshold, FaultMonitor,
+                                                            MonitorSettings)
 from torque_calib_ros.sim import motion, routine, truth
 from torque_calib_ros.sim.faults import GaugeFault
 

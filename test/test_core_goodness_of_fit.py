@@ -10,12 +10,12 @@ from conftest import ARM_URDF, SENSORS
 import numpy as np
 import pytest
 
+from torque_calib_ros.core.calibration.fit import fit_calibration
+from torque_calib_ros.core.calibration.goodness_of_fit import repeated_pose_noise
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.fit import fit_calibration
-from torque_calib_ros.core.goodness_of_fit import repeated_pose_noise
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.core.samples import write_samples
+from torque_calib_ros.core.files.samples import write_samples
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.sim import truth
 from torque_calib_ros.sim.urdf_errors import perturb_inertials
 from torque_calib_ros.tools import cli

@@ -10,18 +10,19 @@ from conftest import ARM_URDF, SENSORS
 import numpy as np
 import pytest
 
-from torque_calib_ros.core.actual_frame import (actual_frame_from_compliance, axial_sensitivity,
-                                                axis_in_nominal)
-from torque_calib_ros.core.bilinear import weighted_sensor_fit
-from torque_calib_ros.core.calibration_file import read_calibration, write_calibration
+from torque_calib_ros.core.calibration.bilinear import weighted_sensor_fit
+from torque_calib_ros.core.calibration.fit import fit_calibration, theoretical_loads
+from torque_calib_ros.core.calibration.link_inertia import (fit_links, floored_noise,
+                                                            GravityRegressor, identified_bodies,
+                                                            urdf_theta)
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.estimation import WrenchEstimator
-from torque_calib_ros.core.fit import fit_calibration, theoretical_loads
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.link_inertia import (DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR,
-                                                fit_links, floored_noise, GravityRegressor,
-                                                identified_bodies, urdf_theta)
-from torque_calib_ros.core.robot import LoadModel, Robot
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import LoadModel, Robot
+from torque_calib_ros.core.sensor_model.actual_frame import (actual_frame_from_compliance,
+                                                             axial_sensitivity, axis_in_nominal)
+from torque_calib_ros.core.sensor_model.calibration import DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR
 from torque_calib_ros.sim import truth
 from torque_calib_ros.sim.urdf_errors import perturb_inertials
 import yaml

@@ -14,13 +14,13 @@ from conftest import ROOT, TILTED_GRAVITY, TWO_POINT_LOADS
 import numpy as np
 import pytest
 
-from torque_calib_ros.core.calibration_file import read_calibration, write_calibration
+from torque_calib_ros.core.calibration.fit import fit_calibration
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.estimation import WrenchEstimator
-from torque_calib_ros.core.fit import fit_calibration
-from torque_calib_ros.core.layout import load_layout, parse_layout
-from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.core.samples import read_samples, write_samples
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
+from torque_calib_ros.core.files.samples import read_samples, write_samples
+from torque_calib_ros.core.model.layout import load_layout, parse_layout
+from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.sim import truth
 from torque_calib_ros.tools import cli
 

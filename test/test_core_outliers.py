@@ -5,14 +5,14 @@ from conftest import ARM_URDF, SENSORS, TILTED_GRAVITY, TWO_POINT_LOADS
 import numpy as np
 import pytest
 
-from torque_calib_ros.core.calibration_file import read_calibration, write_calibration
+from torque_calib_ros.core.calibration.fit import fit_calibration
+from torque_calib_ros.core.calibration.outliers import find_outliers
+from torque_calib_ros.core.calibration.progress import summary
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.estimation import WrenchEstimator
-from torque_calib_ros.core.fit import fit_calibration
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.outliers import find_outliers
-from torque_calib_ros.core.progress import summary
-from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.sim import truth
 from torque_calib_ros.tools.cli import print_fit_table
 

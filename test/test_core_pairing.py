@@ -2,7 +2,7 @@
 import pytest
 
 from torque_calib_ros.core.errors import MessageError
-from torque_calib_ros.core.pairing import JointSample, PairingBuffer, STALL_SPAN
+from torque_calib_ros.core.estimation.pairing import JointSample, PairingBuffer, STALL_SPAN
 
 pytestmark = pytest.mark.ros
 

@@ -3,14 +3,14 @@ from conftest import ARM_URDF, MIXED_AXES_URDF, SENSORS, TILTED_GRAVITY
 import numpy as np
 import pytest
 
-from torque_calib_ros.core.compliance import fit_compliance
+from torque_calib_ros.core.calibration.fit import fit_calibration
+from torque_calib_ros.core.calibration.pose_planning import (design_frame_std, joint_ranges,
+                                                             load_cases, plan_poses, random_poses)
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.fit import fit_calibration
-from torque_calib_ros.core.layout import load_layout, parse_layout
-from torque_calib_ros.core.pose_planning import (design_frame_std, joint_ranges, load_cases,
-                                                 plan_poses, random_poses)
-from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.core.samples import Samples
+from torque_calib_ros.core.files.samples import Samples
+from torque_calib_ros.core.model.layout import load_layout, parse_layout
+from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.core.sensor_model.compliance import fit_compliance
 from torque_calib_ros.sim import truth
 
 pytestmark = pytest.mark.slow

@@ -3,13 +3,15 @@ from conftest import ARM_URDF, SENSORS, TILTED_GRAVITY
 import numpy as np
 import pytest
 
-from torque_calib_ros.core.actual_frame import (ActualFrame, compliance_from_actual_frame,
-                                                compliance_in_actual_frame)
-from torque_calib_ros.core.fit import fit_calibration
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.report import render_report, report_data, report_path, write_report
-from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.core.samples import Samples
+from torque_calib_ros.core.calibration.fit import fit_calibration
+from torque_calib_ros.core.files.report import (render_report, report_data, report_path,
+                                                write_report)
+from torque_calib_ros.core.files.samples import Samples
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.core.sensor_model.actual_frame import (ActualFrame,
+                                                             compliance_from_actual_frame,
+                                                             compliance_in_actual_frame)
 from torque_calib_ros.sim import truth
 
 LOADS = [(0.0, (0.0, 0.0, 0.0)), (0.5, (0.1, 0.0, 0.03)), (0.5, (0.0, 0.1, 0.03))]

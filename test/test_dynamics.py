@@ -5,10 +5,10 @@ import pinocchio as pin
 import pytest
 
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.estimation import WrenchEstimator
-from torque_calib_ros.core.joint_motion import (derivative_delay, joint_motion, joint_motion_rows,
-                                                JointMotion)
-from torque_calib_ros.core.robot import LoadModel, Robot
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.model.joint_motion import (derivative_delay, joint_motion,
+                                                      joint_motion_rows, JointMotion)
+from torque_calib_ros.core.model.robot import LoadModel, Robot
 
 
 def body_sum_loads(load_model, q, v, a):
@@ -247,7 +247,7 @@ def test_full_dynamics_removes_the_phantom_force(layout):
 
 
 def test_moving_point_mass_payload_is_taken_out(layout):
-    from torque_calib_ros.core.payload import Payload
+    from torque_calib_ros.core.monitoring.payload import Payload
     robot, arm = make_truth_arm(ARM_URDF, layout, TILTED_GRAVITY, seed=4)
     est = WrenchEstimator(robot, arm.oracle_calibration())
     positions, v, a = np.full(6, 0.4), np.full(6, 0.8), np.full(6, -1.5)

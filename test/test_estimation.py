@@ -3,9 +3,9 @@ from conftest import ARM_URDF, make_truth_arm, TILTED_GRAVITY
 import numpy as np
 import pytest
 
-from torque_calib_ros.core.actual_frame import sensing_row
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.estimation import actual_frame_jacobian, WrenchEstimator
+from torque_calib_ros.core.estimation.estimation import actual_frame_jacobian, WrenchEstimator
+from torque_calib_ros.core.sensor_model.actual_frame import sensing_row
 from torque_calib_ros.sim import truth
 
 POSE = np.array([0.3, -1.1, 1.4, -0.8, 1.2, 0.4])

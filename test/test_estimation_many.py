@@ -6,14 +6,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from torque_calib_ros.core.estimation import WrenchEstimator
-from torque_calib_ros.core.estimation_many import estimate_still
-from torque_calib_ros.core.kinematics_many import BatchLoadModel
-from torque_calib_ros.core.link_inertia import (_unit_regressor, GravityRegressor,
-                                                identified_bodies)
-from torque_calib_ros.core.payload import Payload
-from torque_calib_ros.core.robot import LoadModel, Robot
-from torque_calib_ros.core.samples import Samples
+from torque_calib_ros.core.calibration.link_inertia import (_unit_regressor, GravityRegressor,
+                                                            identified_bodies)
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.estimation.estimation_many import estimate_still
+from torque_calib_ros.core.files.samples import Samples
+from torque_calib_ros.core.model.kinematics_many import BatchLoadModel
+from torque_calib_ros.core.model.robot import LoadModel, Robot
+from torque_calib_ros.core.monitoring.payload import Payload
 
 FIELDS = ('sensor_rotation', 'sensor_position', 'ee_rotation', 'ee_position', 'link_world',
           'ee_angular_velocity', 'ee_angular_acceleration', 'ee_acceleration')

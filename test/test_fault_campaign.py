@@ -26,10 +26,10 @@ from test_nodes_calibrate import start as start_calibrate
 import test_nodes_estimator as estimator_tests
 from test_nodes_estimator import Feed, force, STALE_TIMEOUT, STARTUP, TOLERANCE, WAIT
 
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.core.samples import read_samples, SampleJournal
-from torque_calib_ros.nodes.stamps import time_message
+from torque_calib_ros.core.files.samples import read_samples, SampleJournal
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.nodes.plumbing.stamps import time_message
 from torque_calib_ros.sim.routine import mount_gravity
 from torque_calib_ros.sim.truth import (CALIBRATION_BAR, calibration_samples, random_positions,
                                         table1_sensors, TruthArm)

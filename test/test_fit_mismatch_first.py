@@ -13,10 +13,10 @@ from conftest import ARM_URDF, make_truth_arm, run_cli, SENSORS, TILTED_GRAVITY,
 import numpy as np
 import pytest
 
+from torque_calib_ros.core.calibration.fit import fit_calibration
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.fit import fit_calibration
-from torque_calib_ros.core.robot import Robot, STANDARD_GRAVITY
-from torque_calib_ros.core.samples import write_samples
+from torque_calib_ros.core.files.samples import write_samples
+from torque_calib_ros.core.model.robot import Robot, STANDARD_GRAVITY
 from torque_calib_ros.sim import truth
 
 G = 9.80665

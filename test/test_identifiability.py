@@ -3,11 +3,11 @@ from conftest import ARM_URDF, make_truth_arm, TILTED_GRAVITY, TWO_POINT_LOADS
 import numpy as np
 import pytest
 
-from torque_calib_ros.core.calibration_file import read_calibration, write_calibration
-from torque_calib_ros.core.compliance import fit_compliance
-from torque_calib_ros.core.estimation import WrenchEstimator
-from torque_calib_ros.core.fit import fit_calibration
-from torque_calib_ros.core.robot import STANDARD_GRAVITY
+from torque_calib_ros.core.calibration.fit import fit_calibration
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
+from torque_calib_ros.core.model.robot import STANDARD_GRAVITY
+from torque_calib_ros.core.sensor_model.compliance import fit_compliance
 from torque_calib_ros.sim import truth
 import yaml
 

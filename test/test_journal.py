@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.journal import CalibrationJournal
-from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.core.files.journal import CalibrationJournal
+from torque_calib_ros.core.model.robot import Robot
 
 
 def journal_for(tmp_path, layout, gravity):

@@ -1,16 +1,28 @@
-"""The layers stay apart: rclpy only in nodes/ and tools/; core/ and sim/ never import them."""
+"""
+The layers stay apart and the rooms stack: rclpy only in nodes/, tools/ and harness/.
+
+Layers: core < sim < nodes < tools < harness. Inside core/ the rooms stack as its docstring
+says (model < sensor_model < estimation < monitoring < calibration < files, errors.py
+beneath all); nodes/plumbing/ is plumbing below the node modules.
+"""
 import pathlib
 import re
 
 import pytest
 
 PACKAGE = pathlib.Path(__file__).resolve().parents[1] / 'torque_calib_ros'
-ROS_LAYERS = ('nodes', 'tools')
+ROS_LAYERS = ('nodes', 'tools', 'harness')
 IMPORTS_RCLPY = re.compile(r'^\s*(import rclpy|from rclpy)', re.M)
 IMPORTS_LAYER = re.compile(r'^\s*(?:from|import) torque_calib_ros\.(\w+)', re.M)
 # What each layer may import from the package (itself always).
 MAY_IMPORT = {'core': {'core'}, 'sim': {'core', 'sim'}, 'nodes': {'core', 'sim', 'nodes'},
-              'tools': {'core', 'sim', 'nodes', 'tools'}}
+              'tools': {'core', 'sim', 'nodes', 'tools'},
+              'harness': {'core', 'sim', 'nodes', 'tools', 'harness'}}
+# core's rooms, bottom first: each may import errors.py, itself and the rooms before it.
+CORE_ROOMS = ('model', 'sensor_model', 'estimation', 'monitoring', 'calibration', 'files')
+IMPORTS_ROOM = re.compile(r'^\s*(?:from|import) torque_calib_ros\.(\w+)\.(\w+)', re.M)
+# A folder a reader can take in at a glance.
+MAX_MODULES = 12
 
 
 def layer_of(path):
@@ -32,7 +44,7 @@ def test_every_module_is_in_a_layer():
     assert {layer_of(p) for p in sources()} - {None} == set(MAY_IMPORT)
 
 
-def test_rclpy_is_imported_only_under_nodes_and_tools():
+def test_rclpy_is_imported_only_under_nodes_tools_and_harness():
     found = files_importing_rclpy(sources())
     assert found, 'the nodes import rclpy: the check itself is broken'
     outside = [str(p.relative_to(PACKAGE)) for p in found if layer_of(p) not in ROS_LAYERS]
@@ -53,3 +65,48 @@ def test_layers_import_only_the_layers_below(layer):
         used = set(IMPORTS_LAYER.findall(path.read_text(encoding='utf-8')))
         wrong += [f'{path.relative_to(PACKAGE)} imports {u}' for u in used - MAY_IMPORT[layer]]
     assert wrong == []
+
+
+def room_imports(path):
+    """(layer, room) of each package module that `path` imports."""
+    return set(IMPORTS_ROOM.findall(path.read_text(encoding='utf-8')))
+
+
+@pytest.mark.parametrize('room', CORE_ROOMS)
+def test_core_rooms_import_only_the_rooms_below(room):
+    allowed = set(CORE_ROOMS[:CORE_ROOMS.index(room) + 1]) | {'errors'}
+    wrong = []
+    for path in (PACKAGE / 'core' / room).rglob('*.py'):
+        used = {r for layer, r in room_imports(path) if layer == 'core'}
+        wrong += [f'{path.relative_to(PACKAGE)} imports core.{u}' for u in used - allowed]
+    assert wrong == []
+
+
+def test_every_core_module_is_in_a_room():
+    loose = sorted(p.name for p in (PACKAGE / 'core').glob('*.py'))
+    assert loose == ['__init__.py', 'errors.py']
+    rooms = {p.name for p in (PACKAGE / 'core').iterdir() if p.is_dir()} - {'__pycache__'}
+    assert rooms == set(CORE_ROOMS)
+
+
+def test_the_nodes_plumbing_imports_no_node():
+    wrong = []
+    for path in (PACKAGE / 'nodes' / 'plumbing').rglob('*.py'):
+        used = {r for layer, r in room_imports(path) if layer == 'nodes'}
+        wrong += [f'{path.relative_to(PACKAGE)} imports nodes.{u}' for u in used - {'plumbing'}]
+    assert wrong == []
+
+
+def test_folders_are_small_and_say_what_they_hold():
+    for folder in [p.parent for p in PACKAGE.rglob('*/__init__.py')]:
+        modules = [p for p in folder.glob('*.py') if p.name != '__init__.py']
+        assert len(modules) <= MAX_MODULES, f'{folder.relative_to(PACKAGE)}: {len(modules)}'
+        doc = (folder / '__init__.py').read_text(encoding='utf-8')
+        assert doc.startswith('"""') and 'import' in doc, folder   # what it may import
+
+
+def test_the_room_check_can_fail(tmp_path):
+    stray = tmp_path / 'model' / 'stray.py'
+    stray.parent.mkdir()
+    stray.write_text('"""x."""\nfrom torque_calib_ros.core.files.samples import Samples\n')
+    assert room_imports(stray) == {('core', 'files')}

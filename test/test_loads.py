@@ -5,8 +5,8 @@ import pinocchio as pin
 import pytest
 
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.layout import parse_layout
-from torque_calib_ros.core.robot import LoadModel, Robot
+from torque_calib_ros.core.model.layout import parse_layout
+from torque_calib_ros.core.model.robot import LoadModel, Robot
 
 
 def newton_euler_loads(load_model, q, mass, com_ee):

@@ -13,10 +13,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.core.samples import read_samples
-from torque_calib_ros.nodes.stamps import clock_seconds, time_message
+from torque_calib_ros.core.files.samples import read_samples
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, time_message
 from torque_calib_ros.sim.routine import mount_gravity
 from torque_calib_ros.sim.truth import random_positions, table1_sensors, TruthArm
 from torque_calib_ros.tools.orchestrate import NodeProcess, Session

@@ -11,10 +11,10 @@ from geometry_msgs.msg import InertiaStamped, WrenchStamped
 import pytest
 from rclpy.qos import DurabilityPolicy, qos_profile_sensor_data, ReliabilityPolicy
 
-from torque_calib_ros.core.calibration_file import write_calibration
-from torque_calib_ros.nodes.qos import LATCHED_QOS
+from torque_calib_ros.core.files.calibration_file import write_calibration
+from torque_calib_ros.harness.arm_feed import ArmFeed, push_steps, SimulatedArm, still_steps
+from torque_calib_ros.nodes.plumbing.qos import LATCHED_QOS
 from torque_calib_ros.sim.routine import Hold
-from torque_calib_ros.tools.arm_feed import ArmFeed, push_steps, SimulatedArm, still_steps
 from torque_calib_ros.tools.orchestrate import NodeProcess, Session
 
 pytestmark = pytest.mark.ros

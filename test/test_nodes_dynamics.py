@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 from std_msgs.msg import String
 
-from torque_calib_ros.core.calibration_file import write_calibration
-from torque_calib_ros.core.joint_motion import CAUSAL_BANDWIDTH
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.core.files.calibration_file import write_calibration
+from torque_calib_ros.core.model.joint_motion import CAUSAL_BANDWIDTH
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.nodes.sim import parse_phase, PHASE_QOS, PHASE_TOPIC, TRUE_WRENCH_TOPIC
 from torque_calib_ros.sim.routine import mount_gravity
 from torque_calib_ros.sim.truth import table1_sensors, TruthArm

@@ -10,13 +10,13 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from torque_calib_ros.core.calibration_file import write_calibration
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.link_inertia import LinkInertia, LinkInertial
-from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.nodes.messages import GAUGE_MESSAGE
-from torque_calib_ros.nodes.robot_description import ROBOT_DESCRIPTION_QOS
-from torque_calib_ros.nodes.stamps import clock_seconds, stamp_seconds, time_message
+from torque_calib_ros.core.files.calibration_file import write_calibration
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.core.sensor_model.calibration import LinkInertia, LinkInertial
+from torque_calib_ros.nodes.plumbing.messages import GAUGE_MESSAGE
+from torque_calib_ros.nodes.plumbing.robot_description import ROBOT_DESCRIPTION_QOS
+from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, stamp_seconds, time_message
 from torque_calib_ros.sim.truth import random_sensor, table1_sensors, TruthArm
 from torque_calib_ros.sim.urdf_errors import perturb_inertials
 from torque_calib_ros.tools.orchestrate import NodeProcess, Session

@@ -7,8 +7,8 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader, MessageError
-from torque_calib_ros.nodes.stamps import time_message
+from torque_calib_ros.nodes.plumbing.messages import GaugeReader, JointStateReader, MessageError
+from torque_calib_ros.nodes.plumbing.stamps import time_message
 
 pytestmark = pytest.mark.ros
 

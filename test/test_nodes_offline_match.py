@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from test_nodes_estimator import Arm, Feed, force, moment, STARTUP, WAIT
 
-from torque_calib_ros.core.calibration_file import read_calibration
-from torque_calib_ros.core.estimation import WrenchEstimator
-from torque_calib_ros.nodes.stamps import time_message
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.files.calibration_file import read_calibration
+from torque_calib_ros.nodes.plumbing.stamps import time_message
 from torque_calib_ros.tools.orchestrate import NodeProcess, Session
 
 pytestmark = pytest.mark.ros

@@ -15,9 +15,9 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import JointState
 from test_nodes_estimator import Arm, Feed, force, moment, STARTUP
-from torque_calib_ros.core.calibration_file import read_calibration
-from torque_calib_ros.core.estimation import WrenchEstimator
-from torque_calib_ros.nodes.stamps import time_message
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.files.calibration_file import read_calibration
+from torque_calib_ros.nodes.plumbing.stamps import time_message
 from torque_calib_ros.tools.cli import main
 from torque_calib_ros.tools.orchestrate import NodeProcess, Session
 from torque_calib_ros.tools.replay import replay_messages, stream_of

@@ -3,11 +3,11 @@ from builtin_interfaces.msg import Time
 import pytest
 
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.nodes.drops import DropCounter
-from torque_calib_ros.nodes.package_files import bundled_file
-from torque_calib_ros.nodes.parameters import parameters_help, ParameterSpec
-from torque_calib_ros.nodes.robot_description import urdf_from_parameters
-from torque_calib_ros.nodes.stamps import stamp_seconds, time_message
+from torque_calib_ros.nodes.plumbing.drops import DropCounter
+from torque_calib_ros.nodes.plumbing.package_files import bundled_file
+from torque_calib_ros.nodes.plumbing.parameters import parameters_help, ParameterSpec
+from torque_calib_ros.nodes.plumbing.robot_description import urdf_from_parameters
+from torque_calib_ros.nodes.plumbing.stamps import stamp_seconds, time_message
 
 pytestmark = pytest.mark.ros
 

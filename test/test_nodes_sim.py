@@ -11,11 +11,11 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.pose_planning import plan_poses
-from torque_calib_ros.core.poses_file import write_poses
-from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.nodes.robot_description import ROBOT_DESCRIPTION_QOS
+from torque_calib_ros.core.calibration.pose_planning import plan_poses
+from torque_calib_ros.core.files.poses_file import write_poses
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.nodes.plumbing.robot_description import ROBOT_DESCRIPTION_QOS
 from torque_calib_ros.nodes.sim import parse_phase, PHASE_QOS
 from torque_calib_ros.sim.routine import mount_gravity
 from torque_calib_ros.sim.truth import CALIBRATION_BAR, table1_sensors, TruthArm

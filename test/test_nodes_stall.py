@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
 
-from torque_calib_ros.core.calibration_file import write_calibration
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.nodes.diagnostics import DIAGNOSTICS_QOS_DEPTH, DIAGNOSTICS_TOPIC
+from torque_calib_ros.core.files.calibration_file import write_calibration
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.nodes.estimator import DIAGNOSTICS_PERIOD
-from torque_calib_ros.nodes.qos import SUBSCRIPTION_QOS
-from torque_calib_ros.nodes.stamps import stamp_seconds, time_message
+from torque_calib_ros.nodes.plumbing.diagnostics import DIAGNOSTICS_QOS_DEPTH, DIAGNOSTICS_TOPIC
+from torque_calib_ros.nodes.plumbing.qos import SUBSCRIPTION_QOS
+from torque_calib_ros.nodes.plumbing.stamps import stamp_seconds, time_message
 from torque_calib_ros.sim.truth import table1_sensors, TruthArm
 from torque_calib_ros.tools.orchestrate import node_environment, Session, STOP_TIMEOUT
 
@@ -42,7 +42,7 @@ POSE = [0.3, -1.2, 1.4, -0.9, 1.1, 0.4]
 STALLED_ESTIMATOR = f"""
 import sys, time
 from torque_calib_ros.nodes.estimator import EstimatorNode, NAME
-from torque_calib_ros.nodes.run import run_node
+from torque_calib_ros.nodes.plumbing.run import run_node
 
 def stall():
     time.sleep({STALL})

@@ -12,15 +12,15 @@ import io
 from conftest import ARM_URDF, MIXED_AXES_URDF, SENSORS, TILTED_GRAVITY
 import numpy as np
 import pytest
-from torque_calib_ros.core.calibration_file import write_calibration
-from torque_calib_ros.core.estimation import WrenchEstimator
-from torque_calib_ros.core.joint_motion import joint_motion, joint_motion_rows
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.payload import identify_payload, static_wrenches
-from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.core.segments import (IGNORED, segment_rows, Segmenter, SegmentRule,
-                                            START)
-from torque_calib_ros.core.still_periods import StillPeriods
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.files.calibration_file import write_calibration
+from torque_calib_ros.core.model.joint_motion import joint_motion, joint_motion_rows
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.core.model.segments import (IGNORED, segment_rows, Segmenter, SegmentRule,
+                                                  START)
+from torque_calib_ros.core.monitoring.payload import identify_payload, static_wrenches
+from torque_calib_ros.core.monitoring.still_periods import StillPeriods
 from torque_calib_ros.sim.faults import GaugeFault
 from torque_calib_ros.sim.truth import table1_sensors, TruthArm
 from torque_calib_ros.tools.cli import main

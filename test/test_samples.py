@@ -5,9 +5,9 @@ import os
 import numpy as np
 import pytest
 
-from torque_calib_ros.core.atomic import write_atomic
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.samples import read_samples, SampleJournal, Samples, write_samples
+from torque_calib_ros.core.files.atomic import write_atomic
+from torque_calib_ros.core.files.samples import read_samples, SampleJournal, Samples, write_samples
 
 JOINTS = ['a', 'b']
 SENSORS = ['s1', 's2', 's3']

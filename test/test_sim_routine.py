@@ -3,11 +3,11 @@ from conftest import ARM_URDF
 import numpy as np
 import pytest
 
-from torque_calib_ros.core.pose_planning import PlannedPose
-from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.core.calibration.pose_planning import PlannedPose
+from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.sim.routine import (calibration_steps, ChangeLoad, Hold, min_jerk,
-                                          mount_gravity, Move, planned_steps, RoutinePlayer,
-                                          Sway, validation_steps)
+                                          mount_gravity, Move, planned_steps, RoutinePlayer, Sway,
+                                          validation_steps)
 
 G = 9.80665
 

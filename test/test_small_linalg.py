@@ -1,7 +1,7 @@
 """The estimator's 6 x 6 inverse and eigenvalues against numpy's public functions."""
 import numpy as np
 
-from torque_calib_ros.core import small_linalg
+from torque_calib_ros.core.estimation import small_linalg
 
 
 def spd(rng, n=6, condition=1e3):

@@ -11,11 +11,11 @@ import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import get_typestore, Stores
 
-from torque_calib_ros.core.fit import fit_calibration
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.pose_planning import plan_poses
-from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.core.samples import read_samples, Samples
+from torque_calib_ros.core.calibration.fit import fit_calibration
+from torque_calib_ros.core.calibration.pose_planning import plan_poses
+from torque_calib_ros.core.files.samples import read_samples, Samples
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.sim import truth
 from torque_calib_ros.sim.routine import min_jerk
 from torque_calib_ros.tools.cli import main

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from torque_calib_ros.core.samples import Samples, write_samples
+from torque_calib_ros.core.files.samples import Samples, write_samples
 from torque_calib_ros.sim import motion
 from torque_calib_ros.sim.truth import random_positions, random_wrenches
 from torque_calib_ros.tools.validation import TRUTH_COLUMNS

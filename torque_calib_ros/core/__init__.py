@@ -1,9 +1,13 @@
 """
-The ROS-free core: the paper's equations, the file formats, and the calibrate node's logic.
+The ROS-free core: the paper's method and everything around it, as rooms stacked in order.
 
-The kinematics and loads (robot.py), compliance and actual frames, J' estimation, the fit,
-identifiability, the calibration YAML and samples CSV, still detection and averaging
-(capture.py) and the calibrate node's samples journal (journal.py). Imports numpy,
-pinocchio, yaml and the standard library only: never rclpy, nor anything under nodes/ or
-tools/, so the command line, the nodes and offline tools run the same code.
+    model < sensor_model < estimation < monitoring < calibration < files
+
+Each room may import errors.py and the rooms before it, never one after it (test_layout.py):
+model/ the robot, its sensor layout and its joint motion; sensor_model/ the paper's sensor
+model and what a calibration is; estimation/ the wrench (eqs. 19-23) and the pipeline of a
+stream; monitoring/ the fault monitor, zero, payload and filters; calibration/ the fit
+(eqs. 7-17) with the links' inertials, outliers, identifiability and pose planning; files/
+every file format. Imports numpy, pinocchio, yaml and the standard library only: never
+rclpy, nor anything under nodes/, tools/ or harness/.
 """

@@ -1,9 +1,9 @@
 """
-Everything that imports rclpy: the calibrate, estimator and sim nodes and their plumbing.
+Everything that imports rclpy: the calibrate, estimator and sim nodes and their features.
 
 One module per node (calibrate.py, estimator.py, sim.py), each a thin adapter that turns
-parameters and messages into core calls and publishes the results; beside them small
-modules named for what they hold: message readers, pairing, drop counting, parameters and
---help, the robot description source, diagnostics, running a node. May import core/ and
-sim/ (the sim node); never tools/.
+parameters and messages into core calls and publishes the results; beside them the
+features they carry (contact.py: zero, payload, filter; fault_status.py; dynamics.py;
+remote_load.py; their parameters) and, in plumbing/, the plumbing. May import core/ and sim/
+(the sim node); never tools/ or harness/.
 """

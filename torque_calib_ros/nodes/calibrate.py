@@ -15,26 +15,26 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from torque_calib_ros.core.calibration_file import write_calibration
-from torque_calib_ros.core.capture import AutoCapture
+from torque_calib_ros.core.calibration.capture import AutoCapture
+from torque_calib_ros.core.calibration.fit import fit_calibration
+from torque_calib_ros.core.calibration.progress import CalibrationProgress, summary
 from torque_calib_ros.core.errors import InputError, MessageError
-from torque_calib_ros.core.fit import fit_calibration
-from torque_calib_ros.core.journal import CalibrationJournal, DROPPED_SUFFIX
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.pairing import PairingBuffer
-from torque_calib_ros.core.progress import CalibrationProgress, summary
-from torque_calib_ros.core.report import report_path, write_report
-from torque_calib_ros.core.robot import LoadModel, Robot
-from torque_calib_ros.core.segments import SegmentRule
+from torque_calib_ros.core.estimation.pairing import PairingBuffer
+from torque_calib_ros.core.files.calibration_file import write_calibration
+from torque_calib_ros.core.files.journal import CalibrationJournal, DROPPED_SUFFIX
+from torque_calib_ros.core.files.report import report_path, write_report
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import LoadModel, Robot
+from torque_calib_ros.core.model.segments import SegmentRule
 from torque_calib_ros.nodes.calibrate_parameters import (check_changed_parameter, check_load_com,
                                                          parameters)
-from torque_calib_ros.nodes.drops import DropCounter
-from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader
-from torque_calib_ros.nodes.paired_inputs import PairedInputs
-from torque_calib_ros.nodes.parameters import declare_parameters, parse_help
-from torque_calib_ros.nodes.robot_description import RobotDescription
-from torque_calib_ros.nodes.run import EXIT_INPUT_ERROR, run_node
-from torque_calib_ros.nodes.stamps import clock_seconds
+from torque_calib_ros.nodes.plumbing.drops import DropCounter
+from torque_calib_ros.nodes.plumbing.messages import GaugeReader, JointStateReader
+from torque_calib_ros.nodes.plumbing.paired_inputs import PairedInputs
+from torque_calib_ros.nodes.plumbing.parameters import declare_parameters, parse_help
+from torque_calib_ros.nodes.plumbing.robot_description import RobotDescription
+from torque_calib_ros.nodes.plumbing.run import EXIT_INPUT_ERROR, run_node
+from torque_calib_ros.nodes.plumbing.stamps import clock_seconds
 
 NAME = 'calibrate'
 DESCRIPTION = __doc__.strip().splitlines()[0]

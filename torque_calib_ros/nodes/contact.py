@@ -13,16 +13,16 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.lowpass import LowPass
-from torque_calib_ros.core.payload import (check_payload_com, check_payload_mass,
-                                           identify_payload, Payload, static_wrenches)
-from torque_calib_ros.core.rest_check import RestCheck
-from torque_calib_ros.core.still_periods import MIN_WINDOW_SAMPLES, StillPeriods
-from torque_calib_ros.core.tare import GaugeZero
+from torque_calib_ros.core.monitoring.lowpass import LowPass
+from torque_calib_ros.core.monitoring.payload import (check_payload_com, check_payload_mass,
+                                                      identify_payload, Payload, static_wrenches)
+from torque_calib_ros.core.monitoring.rest_check import RestCheck
+from torque_calib_ros.core.monitoring.still_periods import MIN_WINDOW_SAMPLES, StillPeriods
+from torque_calib_ros.core.monitoring.tare import GaugeZero
 from torque_calib_ros.nodes.contact_parameters import CONTACT_PARAMETERS
-from torque_calib_ros.nodes.parameters import declare_parameters
-from torque_calib_ros.nodes.qos import create_publisher, LATCHED_QOS
-from torque_calib_ros.nodes.stamps import clock_seconds, time_message
+from torque_calib_ros.nodes.plumbing.parameters import declare_parameters
+from torque_calib_ros.nodes.plumbing.qos import create_publisher, LATCHED_QOS
+from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, time_message
 
 FILTERED_TOPIC = 'ee_wrench_filtered'
 PAYLOAD_TOPIC = '~/payload'

@@ -6,10 +6,10 @@ derivative of the positions over the header stamps; accelerations are always a f
 derivative (core.joint_motion), run on every joint state as it arrives (core.stream).
 """
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.estimation import DYNAMICS
-from torque_calib_ros.core.joint_motion import CAUSAL_BANDWIDTH
-from torque_calib_ros.nodes.diagnostics import SECONDS_TO_MS
-from torque_calib_ros.nodes.parameters import ParameterSpec
+from torque_calib_ros.core.estimation.estimation import DYNAMICS
+from torque_calib_ros.core.model.joint_motion import CAUSAL_BANDWIDTH
+from torque_calib_ros.nodes.plumbing.diagnostics import SECONDS_TO_MS
+from torque_calib_ros.nodes.plumbing.parameters import ParameterSpec
 
 # Above a few hundred Hz the derivative of joint states at usual rates is mostly noise.
 MAX_BANDWIDTH = 1000.0   # Hz

@@ -18,28 +18,29 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from torque_calib_ros.core.calibration_file import read_calibration
 from torque_calib_ros.core.errors import InputError, MessageError
-from torque_calib_ros.core.estimation import FRAMES, MODELS, NOMINAL, WrenchEstimator
-from torque_calib_ros.core.fault_monitor import FaultMonitor
-from torque_calib_ros.core.pairing import PairingBuffer
-from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.core.segments import SegmentRule
-from torque_calib_ros.core.stream import HELD, PUBLISHED, StreamEstimate
+from torque_calib_ros.core.estimation.estimation import FRAMES, MODELS, NOMINAL, WrenchEstimator
+from torque_calib_ros.core.estimation.pairing import PairingBuffer
+from torque_calib_ros.core.estimation.stream import HELD, PUBLISHED, StreamEstimate
+from torque_calib_ros.core.files.calibration_file import read_calibration
+from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.core.model.segments import SegmentRule
+from torque_calib_ros.core.monitoring.fault_monitor import FaultMonitor
 from torque_calib_ros.nodes.contact import ContactOutput
 from torque_calib_ros.nodes.contact_parameters import CONTACT_PARAMETERS
-from torque_calib_ros.nodes.diagnostics import (diagnostic_array, DIAGNOSTICS_QOS_DEPTH,
-                                                DIAGNOSTICS_TOPIC, EstimatorHealth)
-from torque_calib_ros.nodes.drops import DropCounter
 from torque_calib_ros.nodes.dynamics import check_dynamics, DYNAMICS_PARAMETERS, dynamics_status
 from torque_calib_ros.nodes.fault_status import FAULT_PARAMETERS, fault_status, monitor_settings
-from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader
-from torque_calib_ros.nodes.parameters import (declare_parameters, ParameterSpec, parse_help,
-                                               ROBOT_SOURCE_PARAMETERS, SYNC_PARAMETERS)
-from torque_calib_ros.nodes.qos import create_publisher, SUBSCRIPTION_QOS
-from torque_calib_ros.nodes.robot_description import RobotDescription
-from torque_calib_ros.nodes.run import EXIT_INPUT_ERROR, run_node
-from torque_calib_ros.nodes.stamps import clock_seconds, stamp_seconds, time_message
+from torque_calib_ros.nodes.plumbing.diagnostics import (diagnostic_array, DIAGNOSTICS_QOS_DEPTH,
+                                                         DIAGNOSTICS_TOPIC, EstimatorHealth)
+from torque_calib_ros.nodes.plumbing.drops import DropCounter
+from torque_calib_ros.nodes.plumbing.messages import GaugeReader, JointStateReader
+from torque_calib_ros.nodes.plumbing.parameters import (declare_parameters, ParameterSpec,
+                                                        parse_help, ROBOT_SOURCE_PARAMETERS,
+                                                        SYNC_PARAMETERS)
+from torque_calib_ros.nodes.plumbing.qos import create_publisher, SUBSCRIPTION_QOS
+from torque_calib_ros.nodes.plumbing.robot_description import RobotDescription
+from torque_calib_ros.nodes.plumbing.run import EXIT_INPUT_ERROR, run_node
+from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, stamp_seconds, time_message
 
 NAME = 'estimator'
 # nominal: the baseline without the paper (each gauge as Ctz times the nominal-axis torque).

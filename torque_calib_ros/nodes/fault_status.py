@@ -4,8 +4,8 @@ import math
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 import numpy as np
 
-from torque_calib_ros.core.fault_monitor import MonitorSettings
-from torque_calib_ros.nodes.parameters import ParameterSpec
+from torque_calib_ros.core.monitoring.fault_monitor import MonitorSettings
+from torque_calib_ros.nodes.plumbing.parameters import ParameterSpec
 
 _DEFAULTS = MonitorSettings()
 # A gauge whose live noise is this many times its calibration's is named on /diagnostics.

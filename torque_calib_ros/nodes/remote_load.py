@@ -9,7 +9,7 @@ given up and sent again: the calibrate node may have died mid-request and come b
 from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.parameter import Parameter
 
-from torque_calib_ros.nodes.stamps import clock_seconds
+from torque_calib_ros.nodes.plumbing.stamps import clock_seconds
 
 # Seconds between "waiting for the calibrate node" log lines, and before asking it again
 # after a refusal.

@@ -20,20 +20,20 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.poses_file import read_poses
-from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.nodes.messages import GaugeReader
-from torque_calib_ros.nodes.package_files import bundled_file
-from torque_calib_ros.nodes.parameters import (declare_parameters, ParameterSpec, parse_help,
-                                               SYNC_PARAMETERS)
-from torque_calib_ros.nodes.qos import create_publisher
+from torque_calib_ros.core.files.poses_file import read_poses
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.nodes.plumbing.messages import GaugeReader
+from torque_calib_ros.nodes.plumbing.package_files import bundled_file
+from torque_calib_ros.nodes.plumbing.parameters import (declare_parameters, ParameterSpec,
+                                                        parse_help, SYNC_PARAMETERS)
+from torque_calib_ros.nodes.plumbing.qos import create_publisher
+from torque_calib_ros.nodes.plumbing.robot_description import (ROBOT_DESCRIPTION_QOS,
+                                                               ROBOT_DESCRIPTION_TOPIC,
+                                                               urdf_from_parameters)
+from torque_calib_ros.nodes.plumbing.run import run_node
+from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, time_message
 from torque_calib_ros.nodes.remote_load import RemoteLoad
-from torque_calib_ros.nodes.robot_description import (ROBOT_DESCRIPTION_QOS,
-                                                      ROBOT_DESCRIPTION_TOPIC,
-                                                      urdf_from_parameters)
-from torque_calib_ros.nodes.run import run_node
-from torque_calib_ros.nodes.stamps import clock_seconds, time_message
 from torque_calib_ros.sim.routine import (calibration_steps, mount_gravity, planned_steps,
                                           RoutinePlayer, ROUTINES, SWAY_FREQUENCY,
                                           validation_steps)

@@ -15,7 +15,7 @@ from typing import Tuple
 
 import numpy as np
 
-from torque_calib_ros.core.robot import STANDARD_GRAVITY
+from torque_calib_ros.core.model.robot import STANDARD_GRAVITY
 from torque_calib_ros.sim.truth import random_positions
 
 ROUTINES = ('calibration', 'validation', 'idle')

@@ -8,13 +8,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from torque_calib_ros.core.actual_frame import (actual_frame_from_compliance, ActualFrame,
-                                                compliance_from_actual_frame,
-                                                nominal_in_actual_rotation)
-from torque_calib_ros.core.calibration_file import Calibration, SensorCalibration
-from torque_calib_ros.core.compliance import crosstalk_percent
-from torque_calib_ros.core.robot import LoadModel
-from torque_calib_ros.core.samples import Samples
+from torque_calib_ros.core.files.samples import Samples
+from torque_calib_ros.core.model.robot import LoadModel
+from torque_calib_ros.core.sensor_model.actual_frame import (actual_frame_from_compliance,
+                                                             ActualFrame,
+                                                             compliance_from_actual_frame,
+                                                             nominal_in_actual_rotation)
+from torque_calib_ros.core.sensor_model.calibration import Calibration, SensorCalibration
+from torque_calib_ros.core.sensor_model.compliance import crosstalk_percent
 
 # Table 1 of Kim, Park, Song (2010): compliance of the nominal sensing elements
 # [Cfx, Cfy, Cfz, Ctx, Cty, Ctz] and the crosstalk ratio in percent (last column).

@@ -1,7 +1,9 @@
 """
-What a user runs from a shell: the offline command line, the demo, and process orchestration.
+What a user runs from a shell: the offline command line, the demo, and their plumbing.
 
-cli.py (`fit`, `estimate`, `simulate`), demo.py (sim, calibrate and estimators over DDS,
-with an accuracy table) and orchestrate.py (starting node processes on a private ROS
-domain, bounded waits; used by the demo and the DDS tests). May import every other layer.
+cli.py (`fit`, `estimate`, `simulate`, `plan`, `report`), replay.py (`estimate --causal`
+and `--bag`: the node's pipeline offline), bag.py and fit_bag.py (reading bags), demo.py
+(sim, calibrate and estimators over DDS, with an accuracy table) and orchestrate.py
+(starting node processes on a private ROS domain, bounded waits; used by the demo, the
+harnesses and the DDS tests). May import core/, sim/ and nodes/; never harness/.
 """

@@ -2,8 +2,8 @@
 import argparse
 import math
 
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.robot import Robot
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
 
 
 def finite_triple(text, what, form):

@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from torque_calib_ros.core.capture import AutoCapture
+from torque_calib_ros.core.calibration.capture import AutoCapture
 from torque_calib_ros.core.errors import InputError, MessageError
-from torque_calib_ros.core.layout import load_yaml
-from torque_calib_ros.core.samples import Samples
-from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader
+from torque_calib_ros.core.files.samples import Samples
+from torque_calib_ros.core.model.layout import load_yaml
+from torque_calib_ros.nodes.plumbing.messages import GaugeReader, JointStateReader
 
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 GAUGE_TYPES = {'array': 'std_msgs/msg/Float64MultiArray', 'joint_state': JOINT_STATE_TYPE}

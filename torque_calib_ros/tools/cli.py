@@ -16,20 +16,21 @@ import sys
 
 import numpy as np
 
-from torque_calib_ros.core.atomic import write_atomic
-from torque_calib_ros.core.calibration_file import read_calibration, write_calibration
+from torque_calib_ros.core.calibration.fit import fit_calibration
+from torque_calib_ros.core.calibration.link_inertia import MODES
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.estimation import (DEFAULT_MAX_CONDITION, FRAMES, MODELS, NOMINAL,
-                                              WrenchEstimator)
-from torque_calib_ros.core.file_motion import (joint_motion_of, motion_source, motion_text,
-                                               refuse_moving)
-from torque_calib_ros.core.fit import fit_calibration
-from torque_calib_ros.core.joint_motion import (CAUSAL_BANDWIDTH, check_bandwidth,
-                                                DEFAULT_BANDWIDTH)
-from torque_calib_ros.core.link_inertia import DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR, MODES
-from torque_calib_ros.core.robot import Robot, STANDARD_GRAVITY
-from torque_calib_ros.core.samples import format_table, read_samples, Samples, write_samples
-from torque_calib_ros.core.segments import segment_rows, SegmentRule
+from torque_calib_ros.core.estimation.estimation import (DEFAULT_MAX_CONDITION, FRAMES, MODELS,
+                                                         NOMINAL, WrenchEstimator)
+from torque_calib_ros.core.files.atomic import write_atomic
+from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
+from torque_calib_ros.core.files.samples import format_table, read_samples, Samples, write_samples
+from torque_calib_ros.core.model.file_motion import (joint_motion_of, motion_source, motion_text,
+                                                     refuse_moving)
+from torque_calib_ros.core.model.joint_motion import (CAUSAL_BANDWIDTH, check_bandwidth,
+                                                      DEFAULT_BANDWIDTH)
+from torque_calib_ros.core.model.robot import Robot, STANDARD_GRAVITY
+from torque_calib_ros.core.model.segments import segment_rows, SegmentRule
+from torque_calib_ros.core.sensor_model.calibration import DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR
 from torque_calib_ros.sim import motion, truth
 from torque_calib_ros.tools import plan as plan_tool
 from torque_calib_ros.tools import report as report_tool

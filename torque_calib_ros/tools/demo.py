@@ -39,23 +39,23 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from torque_calib_ros.core.calibration_file import read_calibration
-from torque_calib_ros.core.estimation import MODELS, NOMINAL, WrenchEstimator
-from torque_calib_ros.core.joint_motion import CAUSAL_BANDWIDTH, joint_motion
-from torque_calib_ros.core.layout import load_layout
-from torque_calib_ros.core.pose_planning import plan_poses
-from torque_calib_ros.core.poses_file import write_poses
-from torque_calib_ros.core.report import report_path
-from torque_calib_ros.core.robot import Robot
-from torque_calib_ros.nodes.messages import GaugeReader, JointStateReader
-from torque_calib_ros.nodes.package_files import bundled_file
-from torque_calib_ros.nodes.robot_description import ROBOT_DESCRIPTION_QOS
+from torque_calib_ros.core.calibration.pose_planning import plan_poses
+from torque_calib_ros.core.estimation.estimation import MODELS, NOMINAL, WrenchEstimator
+from torque_calib_ros.core.files.calibration_file import read_calibration
+from torque_calib_ros.core.files.poses_file import write_poses
+from torque_calib_ros.core.files.report import report_path
+from torque_calib_ros.core.model.joint_motion import CAUSAL_BANDWIDTH, joint_motion
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.nodes.plumbing.messages import GaugeReader, JointStateReader
+from torque_calib_ros.nodes.plumbing.package_files import bundled_file
+from torque_calib_ros.nodes.plumbing.robot_description import ROBOT_DESCRIPTION_QOS
 from torque_calib_ros.nodes.sim import (parse_phase, PHASE_QOS, PHASE_TOPIC, ROUTINE_TOPIC,
                                         TRUE_WRENCH_TOPIC)
 from torque_calib_ros.sim.routine import mount_gravity, MOVING, STILL
 from torque_calib_ros.sim.truth import CALIBRATION_BAR
-from torque_calib_ros.tools.orchestrate import (claim_domain, NodeProcess, private_domain,
-                                                Session, Timeout)
+from torque_calib_ros.tools.orchestrate import (claim_domain, NodeProcess, private_domain, Session,
+                                                Timeout)
 from torque_calib_ros.tools.validation import phase_errors, Phases
 
 MOUNT_TILT = 20.0          # deg about base x: lets gravity excite the base-yaw sensor

@@ -1,8 +1,8 @@
 """The `fit --bag` options, and the samples they extract (tools/bag.py does the reading)."""
-from torque_calib_ros.core.samples import write_samples
-from torque_calib_ros.core.segments import SegmentRule
+from torque_calib_ros.core.files.samples import write_samples
+from torque_calib_ros.core.model.segments import SegmentRule
 from torque_calib_ros.nodes.calibrate_parameters import parameters as calibrate_parameters
-from torque_calib_ros.nodes.parameters import SYNC_PARAMETERS
+from torque_calib_ros.nodes.plumbing.parameters import SYNC_PARAMETERS
 from torque_calib_ros.tools.bag import GAUGE_TYPES, read_bag_samples
 
 

@@ -12,9 +12,10 @@ import argparse
 
 import numpy as np
 
-from torque_calib_ros.core.pose_planning import (DEFAULT_NOISE_TORQUE, design_frame_std,
-                                                 load_cases, plan_poses, random_poses)
-from torque_calib_ros.core.poses_file import DEG, MM, write_poses
+from torque_calib_ros.core.calibration.pose_planning import (DEFAULT_NOISE_TORQUE,
+                                                             design_frame_std, load_cases,
+                                                             plan_poses, random_poses)
+from torque_calib_ros.core.files.poses_file import DEG, MM, write_poses
 from torque_calib_ros.tools.arguments import finite_triple, robot_and_layout
 
 DEFAULT_POSES = 40

@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from torque_calib_ros.core.fault_monitor import FaultMonitor
-from torque_calib_ros.core.pairing import PairingBuffer
-from torque_calib_ros.core.segments import SegmentRule
-from torque_calib_ros.core.stream import HELD, PUBLISHED, StreamEstimate
+from torque_calib_ros.core.estimation.pairing import PairingBuffer
+from torque_calib_ros.core.estimation.stream import HELD, PUBLISHED, StreamEstimate
+from torque_calib_ros.core.model.segments import SegmentRule
+from torque_calib_ros.core.monitoring.fault_monitor import FaultMonitor
 from torque_calib_ros.nodes.estimator import parameters as estimator_parameters
 from torque_calib_ros.nodes.fault_status import monitor_settings
 

@@ -1,0 +1,148 @@
+"""
+The wrench of a stream of joint states and gauge samples: the estimator node's pipeline.
+
+One definition, fed by the estimator node (from DDS), by `estimate --causal` (a samples
+file, row by row) and by `estimate --bag` (a recording of the node's inputs, in the order
+the recorder heard them): each joint state is placed in its segment (core/segments.py)
+and differentiated (core/joint_motion.py); each gauge sample is checked for stamp order,
+paired with the joint state of its instant (core/pairing.py), modelled (the links' loads,
+the payload), solved and judged by the fault monitor. What comes out for a sample is an
+Output: published, withheld by the monitor, dropped (and why), or held for the joint state
+of its own instant. The same inputs give the same numbers on every path.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from torque_calib_ros.core.errors import InputError, MessageError
+from torque_calib_ros.core.estimation.pairing import JointSample
+from torque_calib_ros.core.estimation.stamp_order import StampOrder
+from torque_calib_ros.core.model.joint_motion import JointMotion
+
+# Joint motion below this (rad/s, rad/s^2) loads a sensor by far less than any gauge
+# resolves: the model's still path then gives the same wrench at a third of the cost. The
+# filters' outputs decay towards zero after a move but reach it only after many seconds.
+AT_REST = 1e-9
+
+PUBLISHED, WITHHELD, DROPPED, HELD = 'published', 'withheld', 'dropped', 'held'
+
+
+@dataclass
+class Output:
+    """What became of one gauge sample."""
+
+    kind: str                  # PUBLISHED, WITHHELD, DROPPED or HELD
+    stamp: float               # the gauge's stamp, None without one
+    arrival: float
+    tag: object = None         # the caller's, handed back (the node: the header stamp)
+    estimate: object = None    # the WrenchEstimate, when PUBLISHED
+    fault: object = None       # the MonitorResult, when the monitor saw the sample
+    error: MessageError = None   # why, when DROPPED or WITHHELD
+    positions: object = None   # the paired joint positions, when the model took the sample
+    readings: object = None
+
+    @property
+    def modelled(self):
+        """Say whether the estimator took the sample (published or not): ~/zero may use it."""
+        return self.kind in (PUBLISHED, WITHHELD)
+
+
+def motion(sample):
+    """-> (velocities, accelerations) of a JointSample for the estimator; None at rest."""
+    v, a = sample.velocities, sample.accelerations
+    if v is None or (max(map(abs, v)) < AT_REST and max(map(abs, a)) < AT_REST):
+        return None, None
+    return v, a
+
+
+class StreamEstimate:
+    """
+    Joint states and gauge samples in, in arrival order; an Output per gauge sample.
+
+    estimator: core.estimation.WrenchEstimator; monitor: its core.fault_monitor
+    FaultMonitor; rule: the robot's core.segments.SegmentRule; bandwidth: of the joint
+    motion's filters; pairing: a core.pairing.PairingBuffer (its max_sync_error and
+    stale_timeout). fault_sync_tolerance: for gauges without a stamp, how far their
+    arrival may be from their joint state's for the sample to count as of one instant.
+    """
+
+    def __init__(self, estimator, monitor, rule, bandwidth, pairing, fault_sync_tolerance):
+        self.estimator = estimator
+        self.monitor = monitor
+        self.motion = JointMotion(bandwidth, rule)
+        self.pairing = pairing
+        self.stamp_order = StampOrder()
+        self.fault_sync_tolerance = fault_sync_tolerance
+        self.measured = self.differentiated = 0   # joint states by velocity source
+        self._last_positions = None   # of the last sample the monitor saw
+
+    def joint_state(self, stamp, arrival, positions, velocities=None, payload=None):
+        """
+        One joint state (stamp: its header's, or the arrival time without one).
+
+        -> the Output of a gauge sample that was held for it, else None.
+        """
+        if velocities is None:
+            self.differentiated += 1
+        else:
+            self.measured += 1
+        # The accelerations lag by one filter stage, two when differentiated twice.
+        self.monitor.settings.motion_delay = self.motion.delay * (
+            1 if velocities is not None else 2)
+        v, a = self.motion.update(stamp, positions, velocities)
+        held = self.pairing.add(JointSample(stamp, arrival, positions, v, a,
+                                            self.motion.segment))
+        return None if held is None else self.gauge(*held, payload=payload, may_hold=False)
+
+    @property
+    def segments(self):
+        """Return the Segmenter of the joint states (its counts of jumps and gaps)."""
+        return self.motion.segments
+
+    def gauge(self, readings, stamp, arrival, tag=None, payload=None, may_hold=True):
+        """One gauge sample (all gauges, sensor order); stamp None when it has none."""
+        held = (readings, stamp, arrival, tag)
+        try:
+            self.stamp_order.check(stamp, arrival)
+            joint = self.pairing.pair(stamp, arrival)
+        except MessageError as e:
+            if may_hold and self.pairing.hold(held, stamp, e):
+                return Output(HELD, stamp, arrival, tag)
+            return Output(DROPPED, stamp, arrival, tag, error=e)
+        if may_hold and self.pairing.hold_for_own(held, stamp, joint):
+            return Output(HELD, stamp, arrival, tag)
+        state, synchronous = self.pairing.joint_at(stamp, joint)
+        if stamp is None:
+            synchronous = abs(arrival - joint.arrival) <= self.fault_sync_tolerance
+        positions = state.positions
+        try:
+            system = self.estimator.linear_system(positions, readings, payload, *motion(state))
+        except InputError as e:
+            return Output(DROPPED, stamp, arrival, tag,
+                          error=MessageError('rejected by the estimator', str(e)))
+        # The same pose as the last sample: only noise changes the gauges (the monitor's
+        # live noise needs that when poses are held for two samples only).
+        held = self._last_positions is not None and np.array_equal(positions,
+                                                                   self._last_positions)
+        self._last_positions = positions
+        fault = self.monitor.update(arrival if stamp is None else stamp, readings, system,
+                                    synchronous, state.segment, held)
+        if not fault.publish:
+            return Output(WITHHELD, stamp, arrival, tag, fault=fault,
+                          error=MessageError('withheld by the fault monitor', fault.message),
+                          positions=positions, readings=readings)
+        self.stamp_order.used(stamp)
+        return Output(PUBLISHED, stamp, arrival, tag, fault.estimate, fault,
+                      positions=positions, readings=readings)
+
+    def velocity_source(self):
+        """Where the joint velocities came from since the last call (for diagnostics)."""
+        measured, differentiated = self.measured, self.differentiated
+        self.measured = self.differentiated = 0
+        if not (measured or differentiated):
+            return 'none', 2
+        if not differentiated:
+            return 'measured', 1
+        if not measured:
+            return 'differentiated', 2
+        return f'mixed ({measured} measured, {differentiated} differentiated)', 2

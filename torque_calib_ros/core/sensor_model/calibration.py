@@ -1,0 +1,123 @@
+"""
+What a calibration is: each sensor's fitted model and the links' inertials it used.
+
+The types that calibration writes and estimation reads, below both (core/files reads and
+writes them as YAML): the paper's per-sensor result (compliance, actual frame, their
+uncertainty, identifiability) and where the links' weight came from.
+"""
+from dataclasses import dataclass, field
+import datetime
+from typing import Dict, List, Optional
+
+import numpy as np
+
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.model.layout import SensorLayout, SensorSpec
+from torque_calib_ros.core.sensor_model.actual_frame import ActualFrame
+
+DEFAULT_MASS_PRIOR = 0.20   # one sigma, relative to the URDF mass
+DEFAULT_COM_PRIOR = 0.020   # one sigma [m], per axis
+
+
+@dataclass
+class LinkInertial:
+    link: str
+    joint: str
+    urdf_mass: float
+    urdf_com: np.ndarray      # (3,) in the link frame [m]
+    mass: float               # identified
+    com: np.ndarray
+    mass_std: float
+    com_std: np.ndarray
+
+
+@dataclass
+class WeakDirection:
+    """A combination of link parameters the data do not determine (kept at the prior)."""
+
+    components: List[str]     # per link, e.g. 'wrist_3_link mass, CoM y'
+    information: float        # data information in prior units (< WEAK_INFORMATION)
+    traded_with: List[str]    # sensors whose compliance it trades against; [] = harmless
+
+    def text(self):
+        what = ', '.join(self.components)
+        if not self.traded_with:
+            return (f'{what}: no reading depends on it beyond what the biases absorb '
+                    '(kept at the URDF value, harmless)')
+        return (f'{what}: trades against the compliance of {", ".join(self.traded_with)} '
+                '(kept at the URDF prior); hang the weight at a third point off the line '
+                'of the other two, or tighten the prior')
+
+
+@dataclass
+class LinkInertia:
+    """What the calibration used for the links' weight, and why."""
+
+    source: str                                   # 'identified' or 'urdf'
+    note: Optional[str] = None
+    mass_prior: float = DEFAULT_MASS_PRIOR
+    com_prior: float = DEFAULT_COM_PRIOR
+    links: List[LinkInertial] = field(default_factory=list)
+    weak: List[WeakDirection] = field(default_factory=list)
+
+    @property
+    def identified_links(self):
+        return self.links if self.source == 'identified' else None
+
+
+@dataclass
+class SensorCalibration:
+    spec: SensorSpec                   # resolved: link, xyz, rpy explicit
+    identifiable: bool
+    reason: Optional[str]              # why not identifiable, and what to do
+    residual_rms: float                # full-compliance fit, gauge units
+    rank: int
+    compliance: Optional[np.ndarray] = None
+    bias: Optional[float] = None
+    crosstalk_percent: Optional[float] = None
+    frame: Optional[ActualFrame] = None
+    frame_std: Optional[np.ndarray] = None     # one sigma of gamma, ax, ay, lx, ly
+    axial_sensitivity: Optional[float] = None  # kappa [m]
+    residual_rms_actual_frame: Optional[float] = None
+    note: Optional[str] = None                 # a limit of an identifiable sensor's fit
+    bias_actual_frame: Optional[float] = None  # bias of the 5-parameter fit
+    reading_range: Optional[np.ndarray] = None  # (2,) lowest, highest gauge in the samples
+
+
+@dataclass
+class Calibration:
+    model: str
+    robot_fingerprint: str
+    base_frame: str
+    ee_frame: str
+    gravity: np.ndarray
+    link_gravity: bool
+    samples: int
+    sensors: List[SensorCalibration]
+    created: str = field(default_factory=lambda: datetime.datetime.now(
+        datetime.timezone.utc).replace(microsecond=0).isoformat().replace('+00:00', 'Z'))
+    held_out_force_rms: Dict[str, float] = field(default_factory=dict)
+    link_inertia: Optional[LinkInertia] = None   # what the links' weight came from
+    goodness_of_fit: Optional[dict] = None       # core.goodness_of_fit, as written
+    locked_joints: Dict[str, float] = field(default_factory=dict)
+
+    @property
+    def link_inertials(self):
+        """Return the identified link masses and CoMs for the load model, or None (the URDF's)."""
+        return None if self.link_inertia is None else self.link_inertia.identified_links
+    # Samples the fit left out (core/outliers.py): [{'row': line, 'reason': text}].
+    excluded_samples: List[Dict] = field(default_factory=list)
+
+    def check_robot(self, robot):
+        if robot.fingerprint != self.robot_fingerprint:
+            raise InputError('calibration is for another robot: its urdf_sha256 '
+                             f'{self.robot_fingerprint[:12]}... does not match this URDF '
+                             f'({robot.fingerprint[:12]}...)')
+
+    def layout_of(self, sensors=None):
+        sensors = self.sensors if sensors is None else sensors
+        return SensorLayout(ee_frame=self.ee_frame, sensors=tuple(s.spec for s in sensors))
+
+    @property
+    def sensor_names(self):
+        return [s.spec.name for s in self.sensors]

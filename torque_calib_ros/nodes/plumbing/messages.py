@@ -1,0 +1,114 @@
+"""
+Reading joint states and gauge messages into arrays in model order, or a reason why not.
+
+Plain classes that need no DDS to test: matching names, checking lengths and finiteness.
+"""
+import math
+
+import numpy as np
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from torque_calib_ros.core.errors import InputError, MessageError
+from torque_calib_ros.nodes.plumbing.stamps import stamp_seconds
+
+GAUGE_TYPES = ('array', 'joint_state')
+GAUGE_MESSAGE = {'array': Float64MultiArray, 'joint_state': JointState}
+
+
+def _check_finite(values, names, what):
+    if not all(map(math.isfinite, values)):
+        bad = [n for n, v in zip(names, values) if not math.isfinite(v)]
+        raise MessageError('non-finite', f'{what} contain NaN or inf ({", ".join(bad)})')
+
+
+class NameIndex:
+    """Positions of wanted names in a message's name list, cached per name list."""
+
+    def __init__(self, wanted, what):
+        self.wanted = list(wanted)
+        self.what = what
+        self._names = None
+        self._index = None
+
+    def index(self, names, allow_extra):
+        if names != self._names:
+            if len(set(names)) != len(names):
+                twice = sorted({n for n in names if names.count(n) > 1})
+                raise MessageError('duplicate names',
+                                   f'{self.what} named twice: {", ".join(twice)}')
+            where = {n: k for k, n in enumerate(names)}
+            missing = [n for n in self.wanted if n not in where]
+            if missing:
+                raise MessageError('missing names', f'{self.what} missing: {", ".join(missing)}')
+            extra = [n for n in names if n not in set(self.wanted)]
+            if extra and not allow_extra:
+                raise MessageError('unknown names',
+                                   f'unknown {self.what} {", ".join(extra)} '
+                                   f'(expected {", ".join(self.wanted)})')
+            self._index = [where[n] for n in self.wanted]
+            self._names = list(names)
+        return self._index
+
+
+class JointStateReader:
+    """Joint positions (and velocities when given) in model order, matched by name."""
+
+    def __init__(self, joint_names, robot=None):
+        self.names = NameIndex(joint_names, 'joints')
+        self.robot = robot   # when given, positions far outside the URDF limits are refused
+
+    def read(self, msg):
+        """-> (positions, velocities or None); extra joints are ignored."""
+        if len(msg.position) != len(msg.name):
+            raise MessageError('wrong length', f'joint state has {len(msg.name)} names and '
+                               f'{len(msg.position)} positions')
+        index = self.names.index(list(msg.name), allow_extra=True)
+        positions = [msg.position[k] for k in index]
+        _check_finite(positions, self.names.wanted, 'joint positions')
+        if self.robot is not None:
+            try:
+                self.robot.check_positions(np.asarray(positions))
+            except InputError as e:
+                raise MessageError('out of limits', str(e)) from None
+        velocities = None
+        if len(msg.velocity) == len(msg.name):
+            velocities = [msg.velocity[k] for k in index]
+            if not all(map(math.isfinite, velocities)):
+                velocities = None   # still usable: stillness falls back to position change
+        return positions, velocities
+
+
+class GaugeReader:
+    """Gauge readings in the sensor file's order, from either gauge message type."""
+
+    def __init__(self, sensor_names, gauge_type):
+        if gauge_type not in GAUGE_TYPES:
+            raise InputError(f'gauge_type must be one of {", ".join(GAUGE_TYPES)}, '
+                             f'got {gauge_type!r}')
+        self.sensor_names = list(sensor_names)
+        self.gauge_type = gauge_type
+        self.message_type = GAUGE_MESSAGE[gauge_type]
+        self.names = NameIndex(sensor_names, 'sensors')
+        # Sensors whose readings must be finite: the estimator ignores unidentifiable ones,
+        # so a dead gauge sending NaN must not silence the others.
+        self.required = list(range(len(self.sensor_names)))
+
+    def read(self, msg):
+        """-> (readings, stamp in s or None when the message has none)."""
+        if self.gauge_type == 'array':
+            readings = list(msg.data)
+            if len(readings) != len(self.sensor_names):
+                raise MessageError('wrong length', f'expected {len(self.sensor_names)} gauge '
+                                   f'readings, got {len(readings)}')
+            stamp = None
+        else:
+            if len(msg.effort) != len(msg.name):
+                raise MessageError('wrong length', f'gauge message has {len(msg.name)} names '
+                                   f'and {len(msg.effort)} efforts')
+            index = self.names.index(list(msg.name), allow_extra=False)
+            readings = [msg.effort[k] for k in index]
+            stamp = stamp_seconds(msg.header.stamp)
+        _check_finite([readings[k] for k in self.required],
+                      [self.sensor_names[k] for k in self.required], 'gauge readings')
+        return readings, stamp
