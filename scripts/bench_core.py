@@ -5,7 +5,7 @@ Benchmark of the core estimator step (kinematics, link dynamics, solve), no DDS.
 Prints per-call latency percentiles for each model with the links' full dynamics, on a
 1 kHz stream of an arm whose every joint sways at 1 rad/s peak (0.3 Hz sinusoids, their
 exact velocities and accelerations), alone and with the sensor fault monitor
-(core/fault_monitor.py, with the node's 40 Hz filter delay) on every sample as the
+(core/monitoring/fault_monitor.py, with the node's 40 Hz filter delay) on every sample as the
 estimator node runs it, and the load average it ran under; docs/performance.md quotes its
 output.
 """

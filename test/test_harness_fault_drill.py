@@ -1,5 +1,5 @@
 """
-The fault drill over DDS (tools/fault_drill.py), short: the estimator as a user runs it.
+The fault drill over DDS (harness/fault_drill.py), short: the estimator as a user runs it.
 
 The drill feeds the arm's full dynamics with the driver's velocities, so the node runs in
 its default configuration (dynamics full, monitor excluding); a drill whose gauges lacked

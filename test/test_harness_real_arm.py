@@ -1,5 +1,5 @@
 """
-The issue's figures over DDS, measured by tools/real_arm.py (minutes: marked slow).
+The issue's figures over DDS, measured by harness/real_arm.py (minutes: marked slow).
 
 A calibration fitted on simulated samples, the arm played at 500 Hz: QoS at that rate,
 payload compensation, identification, zero after drift, the at-rest check, refusals.

@@ -33,7 +33,7 @@ def running(tmp_path_factory):
     write_calibration(calibration, arm.truth.oracle_calibration())
     with NodeProcess('nodes.estimator', str(folder / 'estimator.log'), {
             'calibration_file': calibration, 'urdf_file': str(ARM_URDF),
-            # ArmFeed's gauges carry the links' weight only (see tools/real_arm.py).
+            # ArmFeed's gauges carry the links' weight only (see harness/real_arm.py).
             'gauge_type': 'joint_state', 'dynamics': 'static', 'payload_mass': PAYLOAD[0],
             'payload_com': PAYLOAD[1],
             'qos_overrides./ee_wrench_filtered.publisher.reliability': 'best_effort'}) as node, \

@@ -2,7 +2,7 @@
 One estimate, right on any input: the inputs users have, through every offline path.
 
 Independent static poses in one file, a stream that jumps between held poses, two
-recordings joined: the segmentation (core/segments.py) says what each is, the default
+recordings joined: the segmentation (core/model/segments.py) says what each is, the default
 `estimate` is right on it and says what it assumed, the node's pipeline (`--causal`, the
 stream core) gives the batch path's numbers, and gauge faults on a jumping stream are
 named within a second while the wrench stays that of the solve without the faulty sensor.

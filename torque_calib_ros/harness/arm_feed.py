@@ -10,18 +10,15 @@ scripts/real_arm.py and the tests.
 """
 from dataclasses import dataclass
 
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
-from rcl_interfaces.srv import GetParameters, SetParameters
-from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_srvs.srv import Trigger
 
 from torque_calib_ros.core.calibration.fit import fit_calibration
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.harness.estimator_remote import EstimatorRemote, TAIL
 from torque_calib_ros.nodes.plumbing.qos import PUBLISHER_QOS
 from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, time_message
 from torque_calib_ros.sim import truth
@@ -32,8 +29,6 @@ NOISE_TORQUE = 0.01      # N m, one sigma, as the sim
 CALIBRATION_POSES = 100  # per load of the offline calibration
 CALIBRATION_LOADS = [(0.0, (0.0, 0.0, 0.0)), (0.5, truth.CALIBRATION_BAR[0]),
                      (0.5, truth.CALIBRATION_BAR[1])]
-SERVICE_TIMEOUT = 10.0   # s
-TAIL = 0.5               # s listened after the last tick, for the last outputs
 # Best effort, deep enough that this process falling behind for a moment (2 cores shared
 # with the estimator) loses nothing: what is measured is the match, not this queue.
 BEST_EFFORT = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -101,11 +96,12 @@ def still_steps(poses, move_time, hold_time):
     return steps
 
 
-class ArmFeed:
+class ArmFeed(EstimatorRemote):
     """Plays routines of a SimulatedArm into the estimator named `estimator`."""
 
     def __init__(self, session, arm, rate=500.0, estimator='/estimator'):
-        self.session, self.arm, self.rate = session, arm, rate
+        super().__init__(session, estimator)
+        self.arm, self.rate = arm, rate
         node = session.node
         self.pub_joints = node.create_publisher(JointState, 'joint_states', PUBLISHER_QOS)
         self.pub_gauges = node.create_publisher(JointState, 'gauges', PUBLISHER_QOS)
@@ -117,13 +113,6 @@ class ArmFeed:
                                  lambda m: self._heard(self._best_effort, m), BEST_EFFORT)
         node.create_subscription(WrenchStamped, 'ee_wrench_filtered',
                                  lambda m: self._heard(self._filtered, m), DEEP_RELIABLE)
-        self.diagnostics = []
-        node.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append, 10)
-        self.estimator = estimator
-        self.services = {name: node.create_client(Trigger, f'{estimator}/{name}')
-                         for name in ('zero', 'identify_payload')}
-        self.parameters = node.create_client(SetParameters, f'{estimator}/set_parameters')
-        self.get_client = node.create_client(GetParameters, f'{estimator}/get_parameters')
         self.payload = (0.0, (0.0, 0.0, 0.0))
         self.drift = np.zeros(len(arm.layout.names))
         self.positions = arm.poses(1)[0]
@@ -222,42 +211,3 @@ class ArmFeed:
         message = JointState(name=self.arm.layout.names, effort=gauges)
         message.header.stamp = stamp
         self.pub_gauges.publish(message)
-
-    def call(self, service):
-        return self.session.call(self.services[service], Trigger.Request(), SERVICE_TIMEOUT)
-
-    def set_parameters(self, **values):
-        request = SetParameters.Request(parameters=[
-            Parameter(name, value=value).to_parameter_msg() for name, value in values.items()])
-        return self.session.call(self.parameters, request, SERVICE_TIMEOUT).results
-
-    def published(self, timeout, after=None):
-        """
-        Return the estimator's count of published ee_wrench, from its /diagnostics.
-
-        From the first report stamped more than TAIL after the stamp key `after` (so every
-        output of the ticks up to then is counted), or the next one.
-        """
-        start = len(self.diagnostics)
-        later = None if after is None else after[0] + after[1] * 1e-9 + TAIL
-
-        def report():
-            found = [s for d in self.diagnostics[start:] if later is None
-                     or d.header.stamp.sec + d.header.stamp.nanosec * 1e-9 > later
-                     for s in self.named(d, 'external wrench')]
-            return found[-1] if found else None
-        self.session.spin_until(report, timeout, f'diagnostics of {self.estimator}')
-        return int({kv.key: kv.value for kv in report().values}['published'])
-
-    def named(self, array, suffix):
-        """Return the statuses of this estimator named '<node>: <suffix>' in one array."""
-        return [s for s in array.status if s.name == f'{self.estimator}: {suffix}']
-
-    def statuses(self, suffix, start=0):
-        """Return this estimator's statuses named '<node>: <suffix>', from index `start`."""
-        return [s for d in self.diagnostics[start:] for s in self.named(d, suffix)]
-
-    def get_parameters(self, *names):
-        answer = self.session.call(self.get_client, GetParameters.Request(names=list(names)),
-                                   SERVICE_TIMEOUT)
-        return [parameter_value_to_python(v) for v in answer.values]

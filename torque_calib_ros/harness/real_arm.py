@@ -2,7 +2,7 @@
 real_arm: the estimator's real-arm features measured over DDS on the simulated arm.
 
 Starts an estimator process with a calibration fitted on simulated samples and plays a
-simulated arm into it from this process (tools/arm_feed.py, 500 Hz): QoS (every ee_wrench
+simulated arm into it from this process (harness/arm_feed.py, 500 Hz): QoS (every ee_wrench
 reaches a default-QoS and a best-effort subscriber), the contact-force error with and
 without a 0.8 kg payload, ~/identify_payload on payloads of 0.3-1.5 kg, ~/zero after the
 gauges drift, and the refusals of bad input. About three minutes on 2 cores.

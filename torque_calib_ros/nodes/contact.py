@@ -3,23 +3,22 @@ The estimator's real-arm features: zero, payload, identification, filter, at-res
 
 ~/zero, payload_mass / payload_com and ~/payload, ~/identify_payload, ee_wrench_filtered
 and the at-rest diagnostics: ROS plumbing over core/ (tare, payload, still_periods, lowpass,
-rest_check). The node hands it every joint state and every estimate.
+rest_check). The node hands it every joint state and every estimate. The two services
+are in contact_services.py.
 """
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import InertiaStamped, WrenchStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.parameter import Parameter
-from std_srvs.srv import Trigger
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.monitoring.lowpass import LowPass
-from torque_calib_ros.core.monitoring.payload import (check_payload_com, check_payload_mass,
-                                                      identify_payload, Payload, static_wrenches)
+from torque_calib_ros.core.monitoring.payload import check_payload_com, check_payload_mass, Payload
 from torque_calib_ros.core.monitoring.rest_check import RestCheck
-from torque_calib_ros.core.monitoring.still_periods import MIN_WINDOW_SAMPLES, StillPeriods
+from torque_calib_ros.core.monitoring.still_periods import StillPeriods
 from torque_calib_ros.core.monitoring.tare import GaugeZero
 from torque_calib_ros.nodes.contact_parameters import CONTACT_PARAMETERS
+from torque_calib_ros.nodes.contact_services import ContactServices
 from torque_calib_ros.nodes.plumbing.parameters import declare_parameters
 from torque_calib_ros.nodes.plumbing.qos import create_publisher, LATCHED_QOS
 from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, time_message
@@ -28,16 +27,12 @@ FILTERED_TOPIC = 'ee_wrench_filtered'
 PAYLOAD_TOPIC = '~/payload'
 
 
-class Refusal(Exception):
-    """A service request that cannot be served now; the text says why."""
-
-
 def fill_wrench(msg, wrench):
     f, m = msg.wrench.force, msg.wrench.torque
     f.x, f.y, f.z, m.x, m.y, m.z = np.asarray(wrench, dtype=float).tolist()
 
 
-class ContactOutput:
+class ContactOutput(ContactServices):
     """Zero, payload, filter and at-rest check of one estimator node."""
 
     def __init__(self, node, ee_frame, pairing):
@@ -60,8 +55,7 @@ class ContactOutput:
         self.pub_filtered = create_publisher(node, WrenchStamped, FILTERED_TOPIC)
         self.pub_payload = create_publisher(node, InertiaStamped, PAYLOAD_TOPIC, LATCHED_QOS)
         self._publish_payload()
-        node.create_service(Trigger, '~/zero', self._serve(self._zero))
-        node.create_service(Trigger, '~/identify_payload', self._serve(self._identify))
+        self._create_services(node)
 
     def start(self, estimator, frame_id):
         self.estimator = estimator
@@ -125,73 +119,6 @@ class ContactOutput:
         c = msg.inertia.com
         c.x, c.y, c.z = self.payload.com
         self.pub_payload.publish(msg)
-
-    def _serve(self, handler):
-        def serve(request, response):
-            try:
-                response.message = handler()
-                response.success = True
-            except Refusal as e:
-                response.success, response.message = False, f'refused: {e}'
-            self.node.get_logger().info(response.message)
-            return response
-        return serve
-
-    def _check_at_rest(self, what):
-        if self.estimator is None:
-            raise Refusal('no robot model yet (waiting for robot_description)')
-        last = self.periods.last_sample
-        if last is None:
-            raise Refusal('no paired joint state and gauge sample received yet')
-        age = clock_seconds(self.node.get_clock()) - last
-        if age > self.pairing.stale_timeout:
-            raise Refusal(f'the inputs are stale: the last paired sample is {age:.3f} s old '
-                          f'(stale_timeout {self.pairing.stale_timeout:g} s)')
-        still = self.periods.still
-        if still.still_since is None:
-            raise Refusal(f'the arm is moving ({still.speed:.3g} rad/s, still_velocity '
-                          f'{still.still_velocity:g}): {what}')
-
-    def _zero(self):
-        self._check_at_rest('hold it still without contact and call again')
-        window = self.periods.recent()
-        window_s = self.p['zero_window']
-        if window is None:
-            still_for = self.periods.still_for(clock_seconds(self.node.get_clock()))
-            raise Refusal(f'the arm has been still for only {still_for:.2f} s; zero_window '
-                          f'is {window_s:g} s: call again when it has been still that long')
-        if window.count < MIN_WINDOW_SAMPLES:
-            raise Refusal(f'only {window.count} paired samples in the last {window_s:g} s '
-                          f'(at least {MIN_WINDOW_SAMPLES} needed)')
-        try:
-            self.zero.zero(window.positions, window.readings, self.payload)
-        except InputError as e:
-            raise Refusal(str(e)) from None
-        self.rest.restart()
-        return (f'zeroed on {window.count} samples over {window.end - window.start:.2f} s at '
-                f'rest, payload {self.payload.mass:g} kg modelled; offsets from the '
-                f'calibration [gauge units]: {self.zero.text()}')
-
-    def _identify(self):
-        self._check_at_rest('call it at rest, after the last still pose')
-        if self.estimator.force_only:
-            raise Refusal('force_only estimates no moment, so the centre of mass cannot be '
-                          'identified: restart without force_only')
-        try:
-            fit = identify_payload(*static_wrenches(self.estimator,
-                                                    self.periods.recent_periods()))
-        except InputError as e:
-            raise Refusal(str(e)) from None
-        text = fit.text()
-        if not self.p['apply_identified_payload']:
-            return text + '; not applied (apply_identified_payload is false)'
-        results = self.node.set_parameters([
-            Parameter('payload_mass', value=fit.mass),
-            Parameter('payload_com', value=[float(c) for c in fit.com])])
-        refused = [r.reason for r in results if not r.successful]
-        if refused:
-            return text + '; not applied: ' + '; '.join(refused)
-        return text + '; applied to payload_mass and payload_com'
 
     def status(self, now, name):
         """Return the zero, the payload and the at-rest check as one DiagnosticStatus."""

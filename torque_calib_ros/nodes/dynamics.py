@@ -43,7 +43,7 @@ def dynamics_status(dynamics, stream, bandwidth):
     values.update({
         'velocity_source': source,
         'acceleration_delay_ms': f'{stages * stream.motion.delay * SECONDS_TO_MS:.1f}',
-        # A jump or a gap restarts the filters and ends a still period (core/segments.py).
+        # A jump or a gap restarts the filters and ends a still period (core/model/segments.py).
         'joint_stream_segments': segments.segment + 1,
         'pose_jumps': segments.jumps,
         'time_gaps': segments.gaps})

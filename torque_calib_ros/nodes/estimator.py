@@ -7,18 +7,18 @@ frame with frame:=base), stamped with the gauge sample's time; with payload_mass
 contact wrench only. With dynamics:=full (the default) the links' inertial loads of a
 moving arm are taken out as well as their weight (nodes/dynamics.py). The same low-pass
 filtered on ee_wrench_filtered, the payload on ~/payload; services ~/zero and
-~/identify_payload (nodes/contact.py). Diagnostics on /diagnostics.
+~/identify_payload (nodes/contact.py, contact_services.py). Diagnostics on /diagnostics
+(nodes/estimator_diagnostics.py).
 """
 import gc
 import sys
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from torque_calib_ros.core.errors import InputError, MessageError
+from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.estimation import FRAMES, MODELS, NOMINAL, WrenchEstimator
 from torque_calib_ros.core.estimation.pairing import PairingBuffer
 from torque_calib_ros.core.estimation.stream import HELD, PUBLISHED, StreamEstimate
@@ -28,11 +28,11 @@ from torque_calib_ros.core.model.segments import SegmentRule
 from torque_calib_ros.core.monitoring.fault_monitor import FaultMonitor
 from torque_calib_ros.nodes.contact import ContactOutput
 from torque_calib_ros.nodes.contact_parameters import CONTACT_PARAMETERS
-from torque_calib_ros.nodes.dynamics import check_dynamics, DYNAMICS_PARAMETERS, dynamics_status
-from torque_calib_ros.nodes.fault_status import FAULT_PARAMETERS, fault_status, monitor_settings
-from torque_calib_ros.nodes.plumbing.diagnostics import (diagnostic_array, DIAGNOSTICS_QOS_DEPTH,
-                                                         DIAGNOSTICS_TOPIC, EstimatorHealth)
-from torque_calib_ros.nodes.plumbing.drops import DropCounter
+from torque_calib_ros.nodes.dynamics import check_dynamics, DYNAMICS_PARAMETERS
+from torque_calib_ros.nodes.estimator_diagnostics import EstimatorDiagnostics
+from torque_calib_ros.nodes.fault_status import FAULT_PARAMETERS, monitor_settings
+from torque_calib_ros.nodes.plumbing.diagnostics import EstimatorHealth
+from torque_calib_ros.nodes.plumbing.drops import DropCounter, DropWarnings
 from torque_calib_ros.nodes.plumbing.messages import GaugeReader, JointStateReader
 from torque_calib_ros.nodes.plumbing.parameters import (declare_parameters, ParameterSpec,
                                                         parse_help, ROBOT_SOURCE_PARAMETERS,
@@ -40,14 +40,13 @@ from torque_calib_ros.nodes.plumbing.parameters import (declare_parameters, Para
 from torque_calib_ros.nodes.plumbing.qos import create_publisher, SUBSCRIPTION_QOS
 from torque_calib_ros.nodes.plumbing.robot_description import RobotDescription
 from torque_calib_ros.nodes.plumbing.run import EXIT_INPUT_ERROR, run_node
-from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, stamp_seconds, time_message
+from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, time_message
 
 NAME = 'estimator'
 # nominal: the baseline without the paper (each gauge as Ctz times the nominal-axis torque).
 ESTIMATION_MODELS = MODELS + (NOMINAL,)
 DESCRIPTION = __doc__.strip().splitlines()[0]
 DIAGNOSTICS_PERIOD = 1.0   # s
-FAULT_LOG_PERIOD = 1.0     # s between fault warnings in the log
 
 
 def link_gravity_parameter(default):
@@ -78,7 +77,7 @@ def parameters(link_gravity=True):
     ) + DYNAMICS_PARAMETERS + CONTACT_PARAMETERS + FAULT_PARAMETERS
 
 
-class EstimatorNode(Node):
+class EstimatorNode(EstimatorDiagnostics, DropWarnings, Node):
 
     def __init__(self):
         super().__init__(NAME)
@@ -106,13 +105,10 @@ class EstimatorNode(Node):
         self.estimator = None
         self.monitor = None
         self.stream = None
-        self.fault = None
-        self._fault_logged = -float('inf')
         self.out = WrenchStamped()
         self.health = EstimatorHealth(clock_seconds(self.get_clock()))
         self.pub = create_publisher(self, WrenchStamped, 'ee_wrench')
-        self.pub_diagnostics = create_publisher(self, DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                                DIAGNOSTICS_QOS_DEPTH)
+        self._create_diagnostics()
         self.contact = ContactOutput(self, self.calibration.ee_frame, self.pairing)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self.robot_description = RobotDescription(
@@ -171,22 +167,12 @@ class EstimatorNode(Node):
             if param.name == 'stale_timeout':
                 self.pairing.stale_timeout = param.value
 
-    def _drop(self, error, now, what):
-        kind = f'{what}: {error.kind}'
-        if self.drops.drop(kind, now):
-            self.get_logger().warning(f'dropped {what}: {error} '
-                                      f'({self.drops.counts[kind]} so far)')
-
     def _on_joint_state(self, msg):
-        now = clock_seconds(self.get_clock())
-        try:
-            positions, velocities = self.joints.read(msg)
-        except MessageError as e:
-            self._drop(e, now, 'joint state')
+        read = self._read_joint_state(msg)
+        if read is None:
             return
-        stamp = stamp_seconds(msg.header.stamp)
-        held = self.stream.joint_state(now if stamp is None else stamp, now, positions,
-                                       velocities, self.contact.payload)
+        now, stamp, positions, velocities = read
+        held = self.stream.joint_state(stamp, now, positions, velocities, self.contact.payload)
         self.contact.joint_state(now, positions, velocities, self.stream.segments.last_role)
         if held is not None:
             self._use(held)
@@ -195,11 +181,10 @@ class EstimatorNode(Node):
         start = time.perf_counter()
         now = clock_seconds(self.get_clock())
         self.health.gauge_received(now)
-        try:
-            readings, stamp = self.gauges.read(msg)
-        except MessageError as e:
-            self._drop(e, now, 'gauge message')
+        read = self._read(self.gauges, msg, now, 'gauge message')
+        if read is None:
             return
+        readings, stamp = read
         # The output carries the gauge's own stamp message: seconds as a float would round
         # it by up to ~0.1 us.
         stamp_msg = time_message(now) if stamp is None else msg.header.stamp
@@ -214,9 +199,7 @@ class EstimatorNode(Node):
             # Withheld or not: a zero must see the samples the fault monitor withholds.
             self.contact.sample(result.arrival, result.positions, result.readings)
         if result.fault is not None:
-            self.fault = result.fault
-            if self.fault.changed or self.fault.suspects:
-                self._report_fault(result.arrival)
+            self._fault_seen(result.fault, result.arrival)
         if result.kind != PUBLISHED:
             self._drop(result.error, result.arrival, 'gauge message')
             return
@@ -229,38 +212,6 @@ class EstimatorNode(Node):
         self.pub.publish(out)
         self.contact.estimated(out, result.stamp, result.arrival, estimate)
         self.health.wrench_published(estimate, time.perf_counter() - start)
-
-    def _dynamics_status(self):
-        return dynamics_status(self.p['dynamics'] if self.estimator is None else
-                               self.estimator.dynamics, self.stream,
-                               self.p['differentiation_bandwidth'])
-
-    def _fault_status(self):
-        return fault_status(f'{self.get_fully_qualified_name()}: sensor faults',
-                            self.calibration.robot_fingerprint[:12], self.fault, self.monitor)
-
-    def _report_fault(self, now):
-        """Say it at once: a diagnostics message of its own, and the log (throttled)."""
-        if self.fault.changed:
-            self.pub_diagnostics.publish(diagnostic_array([self._fault_status()], now))
-        # Throttled here: rclpy's throttle_duration_sec inspects the caller's source file on
-        # every call, about a tenth of a millisecond per suspect sample.
-        if self.fault.suspects and now - self._fault_logged >= FAULT_LOG_PERIOD:
-            self._fault_logged = now
-            reasons = '; '.join(f'{n}: {r}' for n, r in self.fault.suspects.items())
-            self.get_logger().warning(f'{self.fault.message} ({reasons})')
-
-    def _publish_diagnostics(self):
-        now = clock_seconds(self.get_clock())
-        latest = self.pairing.latest
-        status = self.health.status(
-            now, f'{self.get_fully_qualified_name()}: external wrench',
-            self.calibration.robot_fingerprint[:12], self.estimator is not None,
-            None if latest is None else now - latest.arrival, self.pairing.stale_timeout,
-            self.drops, self._dynamics_status())
-        contact = self.contact.status(now, f'{self.get_fully_qualified_name()}: zero and payload')
-        self.pub_diagnostics.publish(diagnostic_array([status, contact, self._fault_status()],
-                                                      now))
 
 
 def main(args=None):

@@ -2,11 +2,11 @@
 Calibration samples from a ROS 2 bag (mcap or sqlite3), read with the pure-Python rosbags.
 
 The joint states and gauges are replayed in stamp order through the calibrate node's own
-still detection and averaging (core/capture.py AutoCapture), so a bag gives the samples the
-node would have taken. Times are header stamps (the bag's receive time for array gauges,
-which carry none). The load of each still period comes from load segments or from the
-calibrate node's load_mass / load_com changes on /parameter_events; a still period during
-which the load changed is dropped and counted.
+still detection and averaging (core/calibration/capture.py AutoCapture), so a bag gives
+the samples the node would have taken. Times are header stamps (the bag's receive time
+for array gauges, which carry none). The load of each still period comes from load
+segments or from the calibrate node's load_mass / load_com changes on /parameter_events;
+a still period during which the load changed is dropped and counted.
 """
 from bisect import bisect_left
 from dataclasses import dataclass, field

@@ -304,7 +304,7 @@ class Demo:
                                self.remaining(STARTUP_TIMEOUT), 'ee_wrench from every estimator')
             self.validate(session, recorder, sim)
             self.stop_all()
-        return self.results(calibration, recorder)
+        return results(self.urdf_file, self.seed, calibration, recorder, self.estimator_logs)
 
     def plan(self, layout, gravity):
         robot = Robot.from_file(self.urdf_file, gravity=gravity)
@@ -363,31 +363,32 @@ class Demo:
         session.spin_until(done, self.remaining(TIME_LIMIT), 'the validation routine')
         self.log(f'recorded {len(recorder.truth)} validation ticks')
 
-    def results(self, calibration, recorder):
-        robot = Robot.from_file(self.urdf_file, gravity=calibration.gravity)
-        offline = {(model, dynamics): WrenchEstimator(robot, calibration, model=model,
-                                                      dynamics=dynamics)
-                   for model, dynamics in OFFLINE}
-        rates = {name: rate_statistics(recorder, name, calibration.ee_frame) for name in NODES}
-        for name, stats in rates.items():
-            if stats['wrong_frames']:
-                raise DemoError(f'{name} estimator published frame_id '
-                                f'{stats["wrong_frames"]}, expected {calibration.ee_frame}')
-        ticks, outputs = common_ticks(recorder, self.seed)
-        if not ticks:
-            raise DemoError('no validation tick was heard from every estimator node')
-        offline_errors, online_errors = force_errors(recorder, ticks, offline, outputs)
-        truth = [recorder.truth[t][:3] for t in ticks]
 
-        def by_phase(errors):
-            return {name: phase_errors(recorder.phases, ticks, e, truth)
-                    for name, e in errors.items()}
-        return {'offline': by_phase(offline_errors), 'online': by_phase(online_errors),
-                'phases': recorder.phases.evaluated(), 'ticks': len(ticks),
-                'heard': len(recorder.truth), 'rates': rates, 'calibration': calibration,
-                'recorder': recorder,
-                'faults': {name: fault_warnings(path) for name, path in
-                           getattr(self, 'estimator_logs', {}).items()}}
+def results(urdf_file, seed, calibration, recorder, estimator_logs):
+    """Return the demo's figures: force errors by phase, offline and over DDS, rates, faults."""
+    robot = Robot.from_file(urdf_file, gravity=calibration.gravity)
+    offline = {(model, dynamics): WrenchEstimator(robot, calibration, model=model,
+                                                  dynamics=dynamics)
+               for model, dynamics in OFFLINE}
+    rates = {name: rate_statistics(recorder, name, calibration.ee_frame) for name in NODES}
+    for name, stats in rates.items():
+        if stats['wrong_frames']:
+            raise DemoError(f'{name} estimator published frame_id '
+                            f'{stats["wrong_frames"]}, expected {calibration.ee_frame}')
+    ticks, outputs = common_ticks(recorder, seed)
+    if not ticks:
+        raise DemoError('no validation tick was heard from every estimator node')
+    offline_errors, online_errors = force_errors(recorder, ticks, offline, outputs)
+    truth = [recorder.truth[t][:3] for t in ticks]
+
+    def by_phase(errors):
+        return {name: phase_errors(recorder.phases, ticks, e, truth)
+                for name, e in errors.items()}
+    return {'offline': by_phase(offline_errors), 'online': by_phase(online_errors),
+            'phases': recorder.phases.evaluated(), 'ticks': len(ticks),
+            'heard': len(recorder.truth), 'rates': rates, 'calibration': calibration,
+            'recorder': recorder,
+            'faults': {name: fault_warnings(path) for name, path in estimator_logs.items()}}
 
 
 FAULT_WARNING = re.compile(r'\[WARN\].*(disagree|jumped by|stuck at|outside the range|'

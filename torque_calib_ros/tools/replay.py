@@ -1,7 +1,7 @@
 """
 `estimate --causal` and `estimate --bag`: the estimator node's pipeline, fed offline.
 
-The stream core (core/stream.py) with the node's default parameters, so that a recording
+The stream core (core/estimation/stream.py) with the node's default parameters, so that a recording
 gives the node's wrenches.
 
 A samples file is fed row by row (each row a joint state and the gauge sample of its

@@ -78,7 +78,7 @@ class AutoCapture:
     """
     One averaged sample per still period, once the joints have been still long enough.
 
-    A still period ends at a split of the joint stream (core/segments.py): a rig that holds
+    A still period ends at a split of the joint stream (core/model/segments.py): a rig that holds
     a pose and then reports the next one gives one sample per pose, zero velocities or not.
     """
 

@@ -1,30 +1,30 @@
 """
 External wrench from the gauges: J' (eqs. 19-22), eq. 23, and the full-compliance model.
 
-Both models reduce to A F = y with one row per sensor, solved by noise-weighted least
-squares (best linear unbiased for independent sensor noise), damped near singularity.
-F is solved in base axes with the moment about the ee origin, then expressed as asked.
+Both models reduce to A F = y with one row per sensor (sensor_rows), solved by
+noise-weighted least squares (weighted_solve: best linear unbiased for independent sensor
+noise), damped near singularity. F is solved in base axes with the moment about the ee
+origin, then expressed as asked (solution_frame). WrenchEstimator's per-sample methods
+are the reference; estimate_many (estimation_many) is their fast form over N samples.
 """
 from dataclasses import dataclass
-import math
 
 import numpy as np
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.estimation_many import estimate_many
-from torque_calib_ros.core.estimation.small_linalg import eigenvalues, inverse
-from torque_calib_ros.core.model.robot import cross_rows, LoadModel, skew_stack
-from torque_calib_ros.core.sensor_model.actual_frame import sensing_row
+from torque_calib_ros.core.estimation.sample_checks import (check_options, DYNAMICS, FRAMES,
+                                                            MODELS, NOMINAL, SampleChecks)
+from torque_calib_ros.core.estimation.sensor_rows import gauge_part, SensorRows
+from torque_calib_ros.core.estimation.solution_frame import SolutionFrame
+from torque_calib_ros.core.estimation.weighted_solve import (column_scale,
+                                                             DEFAULT_MAX_CONDITION,
+                                                             WeightedSolve)
+from torque_calib_ros.core.model.robot import cross_rows, LoadModel
 
-MODELS = ('actual_frame', 'compliance')
-# Baseline without the paper: each gauge taken as Ctz times the torque about its nominal axis.
-NOMINAL = 'nominal'
-FRAMES = ('ee', 'base')
-# 'full': the links' (and a payload's) inertial loads from the joint velocities and
-# accelerations; 'static': their weight only, exact while the arm is still.
-DYNAMICS = ('full', 'static')
-DEFAULT_MAX_CONDITION = 1e3
-_TINY = np.finfo(float).tiny
+# Importable from here as before: the estimator's options and defaults.
+__all__ = ['DEFAULT_MAX_CONDITION', 'DYNAMICS', 'FRAMES', 'MODELS', 'NOMINAL', 'LinearSystem',
+           'WeightedSolve', 'WrenchEstimate', 'WrenchEstimator', 'actual_frame_jacobian']
 
 
 @dataclass
@@ -44,7 +44,7 @@ class LinearSystem:
 class WrenchEstimate:
     wrench: np.ndarray       # (6,) [f; m] ON the tool in the requested axes and reference
     covariance: np.ndarray   # (6, 6) same axes
-    condition: float         # geometric (see solve_weighted), before damping
+    condition: float         # geometric (see weighted_solve), before damping
     damped: bool
     system: LinearSystem = None       # what was solved, for the fault monitor
     active: np.ndarray = None         # (m,) bool: the rows used
@@ -57,53 +57,6 @@ def actual_frame_jacobian(axis_direction, axis_point, ee_position):
     return np.vstack([cross_rows(axis_direction, ee_position - axis_point).T, axis_direction.T])
 
 
-class WeightedSolve:
-    """
-    Minimise sum ((a x - y) / sigma)^2: eq. 23 with weights, the BLUE for independent noise.
-
-    Also the geometric condition of a: with unit rows and unit-consistent columns, rows
-    normalised so a quiet sensor does not look like a singularity, force columns over a
-    characteristic length (column_scale) so N and N m weigh alike; this is what a singular
-    pose raises. Above max_condition the normal equations are Tikhonov-damped. On a 6 x 6
-    system the call overhead is the cost: the condition is one eigenvalue call, the
-    undamped solve one inverse (small_linalg), each product a BLAS dot.
-    """
-
-    def __init__(self, column_scale, max_condition=DEFAULT_MAX_CONDITION):
-        column_scale = np.asarray(column_scale, dtype=float)
-        self.max_condition = max_condition
-        self.scale_squared = column_scale * column_scale
-        self._gram_scale = np.outer(column_scale, column_scale)
-
-    def __call__(self, a, y, sigma):
-        """-> (x, covariance, geometric condition, damped)."""
-        condition = self.condition(a)
-        damped = condition > self.max_condition
-        return self.weighted(a, y, sigma, damped) + (condition, damped)
-
-    def condition(self, a):
-        """Geometric condition of the rows a (see the class)."""
-        # A zero row (a sensor that sees nothing here) stays zero instead of dividing by 0.
-        geometric = (a.T * (1.0 / ((a * a).dot(self.scale_squared) + _TINY))).dot(a)
-        geometric *= self._gram_scale
-        eig = eigenvalues(geometric)
-        low, high = float(eig[0]), float(eig[-1])
-        return math.sqrt(high / low) if low > 0 else math.inf
-
-    def weighted(self, a, y, sigma, damped):
-        """-> (x, covariance) of the weighted solve, Tikhonov-damped if `damped`."""
-        weighted = a.T * (1.0 / (sigma * sigma))
-        gram = weighted.dot(a)
-        rhs = weighted.dot(y)
-        if damped:
-            normal, vec = np.linalg.eigh(gram)
-            gain = 1.0 / (normal + normal.sum() / len(normal) / self.max_condition)
-            cov = (vec * (normal * gain * gain)).dot(vec.T)
-            return vec.dot(gain * vec.T.dot(rhs)), cov
-        cov = inverse(gram)
-        return cov.dot(rhs), cov
-
-
 class WrenchEstimator:
     """Calibration + robot -> wrench on the tool from one set of joint positions and gauges."""
 
@@ -111,29 +64,9 @@ class WrenchEstimator:
                  link_gravity=None, max_condition=DEFAULT_MAX_CONDITION,
                  moment_about='ee', dynamics='full'):
         model = model or calibration.model
-        if model not in MODELS + (NOMINAL,):
-            raise InputError(f'model must be one of {", ".join(MODELS + (NOMINAL,))}, '
-                             f'got {model!r}')
-        if frame not in FRAMES:
-            raise InputError(f'frame must be ee or base, got {frame!r}')
-        if dynamics not in DYNAMICS:
-            raise InputError(f'dynamics must be full or static, got {dynamics!r}')
-        if moment_about not in ('ee', 'frame'):
-            raise InputError(f'moment_about must be ee or frame, got {moment_about!r}')
-        # 'frame': the moment about the origin of the output frame, as a ROS WrenchStamped in
-        # that frame_id means it (same as 'ee' for frame='ee').
-        self.moment_about = moment_about
-        if not max_condition >= 1.0:
-            raise InputError(f'max_condition must be at least 1, got {max_condition}')
-        calibration.check_robot(robot)
-        if not np.allclose(robot.gravity, calibration.gravity, rtol=0, atol=1e-6):
-            raise InputError(f'the robot model has gravity {list(robot.gravity)}, the '
-                             f'calibration {list(calibration.gravity)}: build it with the '
-                             "calibration's gravity")
-        self.model = model
-        self.frame = frame
-        self.force_only = force_only
-        self.max_condition = max_condition
+        check_options(model, frame, dynamics, moment_about, max_condition, robot, calibration)
+        self.model, self.frame, self.moment_about = model, frame, moment_about
+        self.force_only, self.max_condition, self.robot = force_only, max_condition, robot
         self.sensor_names = [s.spec.name for s in calibration.sensors]
         self.usable = [k for k, s in enumerate(calibration.sensors) if s.identifiable]
         self.dropped = {s.spec.name: s.reason for s in calibration.sensors if not s.identifiable}
@@ -142,85 +75,43 @@ class WrenchEstimator:
             raise InputError(f'only {len(self.usable)} identifiable sensors; estimating '
                              f'{"a force" if force_only else "a wrench"} needs {unknowns}')
         used = [calibration.sensors[k] for k in self.usable]
-        if link_gravity is None:
-            link_gravity = calibration.link_gravity
-        self.loads = LoadModel(robot, calibration.layout_of(used), link_gravity,
-                               calibration.link_inertials)
-        self.robot = robot
+        self.loads = LoadModel(robot, calibration.layout_of(used),
+                               calibration.link_gravity if link_gravity is None
+                               else link_gravity, calibration.link_inertials)
         # Without any link mass 'full' would model nothing, so it says static.
         self.dynamics = dynamics if self.loads.has_inertia else 'static'
-        if model == 'actual_frame':
-            # tau' = (z - b) / gamma is the torque about the actual axis: e . L_i with the
-            # actual frame's row e (its J' column, eq. 22, once mapped to the ee).
-            self.bias = np.array([s.bias_actual_frame for s in used])
-            self.gamma = np.array([s.frame.gamma for s in used])
-            self.rows = np.stack([sensing_row(s.frame) for s in used])
-            self._scale = 1.0 / self.gamma
-            self.sigma = np.array([s.residual_rms_actual_frame for s in used]) / self.gamma
-        else:
-            self.bias = np.array([s.bias for s in used])
-            self.rows = np.stack([s.compliance for s in used])
-            if model == NOMINAL:
-                self.rows[:, :5] = 0.0
-            self._scale = 1.0
-            self.sigma = np.array([s.residual_rms for s in used])
+        rows = SensorRows.of(model, used)
+        if rows.gamma is not None:
+            self.gamma = rows.gamma
+        # bias is read per sample: core.monitoring.tare re-zeroes it in place of the fit's.
+        self.rows, self.bias, self._scale = rows.rows, rows.bias, rows.scale
+        self.sigma, self.gauge_noise = rows.sigma, rows.gauge_noise
         self._w = self.loads.sensor_rows(self.rows)
         # Readings -> the usable ones; a slice (a view) when every sensor is usable.
         self.usable_index = (slice(None) if len(self.usable) == len(self.sensor_names)
                              else np.array(self.usable))
         self.all_rows = np.ones(len(self.usable), dtype=bool)
-        self._to_ee = np.zeros((6, 6))   # blockdiag(R^T, R^T), filled per sample
-        self._limits = robot.position_limits()
-        # Gauge units whatever the model: what the fault monitor's per-gauge checks compare to.
-        self.gauge_noise = np.array([s.residual_rms for s in used])
-        if not np.all(self.sigma > 0):
-            raise InputError('every sensor needs a positive residual_rms (its noise level)')
+        self._checks = SampleChecks(robot, len(self.sensor_names), self.usable_index)
+        self._frame = SolutionFrame(frame, moment_about, force_only)
         kin = self.loads.evaluate(robot.configuration(np.zeros(len(robot.joint_names))))
-        length = float(np.sqrt(np.mean(np.sum((kin.sensor_position - kin.ee_position)**2,
-                                              axis=1)))) or 1.0
-        self._solve = WeightedSolve(np.ones(3) if force_only else
-                                    np.array([1.0 / length] * 3 + [1.0] * 3), max_condition)
+        self._solve = WeightedSolve(column_scale(kin, force_only), max_condition)
 
     def system(self, kin, readings):
         """Build (A, y) of A F = y for one configuration; F at the ee in base axes."""
         # Row i is e_i X_i F (e_i: the sensor's row, C_i or the actual-frame row C_i / gamma)
         # and y_i the scaled gauge less e_i L_i of the links, both in one product each.
         a = kin.ee_jacobian.dot(self._w).T
-        y = (readings[self.usable_index] - self.bias) * self._scale + kin.joint_wrench.dot(
-            self._w)
+        y = gauge_part(readings, self.usable_index, self.bias, self._scale) + (
+            kin.joint_wrench.dot(self._w))
         return a, y
 
     def check_motion(self, values, what):
         """Joint velocities or accelerations -> array, or None when not given."""
-        if values is None:
-            return None
-        values = np.asarray(values, dtype=float)
-        if values.shape != (len(self.robot.joint_names),):
-            raise InputError(f'expected {len(self.robot.joint_names)} joint {what}, '
-                             f'got {values.size}')
-        if (values * 0.0).any():
-            raise InputError(f'joint {what} contain NaN or inf')
-        return values
+        return self._checks.motion(values, what)
 
     def check_inputs(self, positions, readings):
-        positions = np.asarray(positions, dtype=float)
-        readings = np.asarray(readings, dtype=float)
-        if positions.shape != (len(self.robot.joint_names),):
-            raise InputError(f'expected {len(self.robot.joint_names)} joint positions, '
-                             f'got {positions.size}')
-        if readings.shape != (len(self.sensor_names),):
-            raise InputError(f'expected {len(self.sensor_names)} gauge readings, '
-                             f'got {readings.size}')
-        # One comparison on the sample path: NaN fails it as a position out of limits does.
-        lower, upper = self._limits
-        if not ((positions >= lower) & (positions <= upper)).all():
-            if not np.isfinite(positions).all():
-                raise InputError('joint positions contain NaN or inf')
-            self.robot.check_positions(positions)
-        # x * 0 is NaN exactly for NaN and inf, and overflows for nothing.
-        if (readings[self.usable_index] * 0.0).any():
-            raise InputError('gauge readings contain NaN or inf')
-        return positions, readings
+        """Return one sample's (positions, readings) as arrays; InputError says what is wrong."""
+        return self._checks.inputs(positions, readings)
 
     def linear_system(self, positions, readings, payload=None, velocities=None,
                       accelerations=None):
@@ -261,7 +152,8 @@ class WrenchEstimator:
         """
         Estimate for N samples at once (rows of each array): WrenchEstimates.
 
-        The numbers of estimate() on each row, all sensors active, in array code.
+        The fast form of estimate() (the reference) on each row, all sensors active, in
+        array code; its checks, constants and damping rule are estimate()'s own.
         """
         return estimate_many(self, positions, readings, payload, velocities, accelerations)
 
@@ -285,22 +177,7 @@ class WrenchEstimator:
 
     def solve(self, system, active=None):
         """Weighted solve of `system` on the active rows (all when None)."""
-        kin = system.kin
         active = self.all_rows if active is None else active
         x, x_cov, cond, damped = self._solve(*self._rows(system, active))
-        if self.force_only:
-            wrench = np.concatenate([x, np.zeros(3)])
-            cov = np.zeros((6, 6))
-            cov[:3, :3] = x_cov
-        else:
-            wrench, cov = x, x_cov
-        if self.frame == 'ee':
-            rot = self._to_ee
-            rot[:3, :3] = rot[3:, 3:] = kin.ee_rotation.T
-            wrench, cov = rot.dot(wrench), rot.dot(cov).dot(rot.T)
-        elif self.moment_about == 'frame':
-            # Base axes about the base origin: m_0 = m_E + p_E x f.
-            shift = np.eye(6)
-            shift[3:, :3] = skew_stack(kin.ee_position[None, :])[0]
-            wrench, cov = shift @ wrench, shift @ cov @ shift.T
+        wrench, cov = self._frame.one(system.kin, x, x_cov)
         return WrenchEstimate(wrench, cov, cond, damped, system, active, x, x_cov)

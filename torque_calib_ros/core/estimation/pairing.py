@@ -23,7 +23,7 @@ class JointSample:
     positions: list
     velocities: object = None      # at the same stamp, when the node tracks them
     accelerations: object = None
-    segment: int = 0               # its segment of the joint stream (core/segments.py)
+    segment: int = 0               # its segment of the joint stream (core/model/segments.py)
 
 
 class PairingBuffer:

@@ -3,10 +3,11 @@ The wrench of a stream of joint states and gauge samples: the estimator node's p
 
 One definition, fed by the estimator node (from DDS), by `estimate --causal` (a samples
 file, row by row) and by `estimate --bag` (a recording of the node's inputs, in the order
-the recorder heard them): each joint state is placed in its segment (core/segments.py)
-and differentiated (core/joint_motion.py); each gauge sample is checked for stamp order,
-paired with the joint state of its instant (core/pairing.py), modelled (the links' loads,
-the payload), solved and judged by the fault monitor. What comes out for a sample is an
+the recorder heard them): each joint state is placed in its segment
+(core/model/segments.py) and differentiated (core/model/joint_motion.py); each gauge
+sample is checked for stamp order, paired with the joint state of its instant
+(pairing.py), modelled (the links' loads, the payload), solved and judged by the fault
+monitor. What comes out for a sample is an
 Output: published, withheld by the monitor, dropped (and why), or held for the joint state
 of its own instant. The same inputs give the same numbers on every path.
 """

@@ -1,7 +1,7 @@
 """
 What a samples file says of the arm's motion: the joint motion for estimate, a check for fit.
 
-The file's rows are split into segments (core/segments.py) at time gaps and at position
+The file's rows are split into segments (core/model/segments.py) at time gaps and at position
 jumps no joint can make; the motion is differentiated within segments only, and a file
 whose every row is its own segment is a file of independent static poses. The line this
 returns says what was assumed, so a user sees it.

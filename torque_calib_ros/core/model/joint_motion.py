@@ -16,7 +16,7 @@ acceleration is the filter's derivative of them. With positions only, a first fi
 the velocity and a second one, on that velocity, the acceleration: twice the delay. The
 trade-off is in docs/dynamics.md.
 
-Nothing is differentiated across a split of the stream (core/segments.py: a time gap, or a
+Nothing is differentiated across a split of the stream (core/model/segments.py: a time gap, or a
 position jump no joint can make): each segment starts its filters again, and a segment of
 one joint state is still (its given velocities, no acceleration).
 """

@@ -1,14 +1,17 @@
 """
-LoadModel.evaluate over a whole recording at once: the same numbers, in array code.
+Fast form of LoadModel.evaluate (the reference, Pinocchio's RNEA) over N samples at once.
 
 Pinocchio is called per configuration, and reading its results back into Python costs
 more than the call itself (tens of microseconds a sample). So the recursive Newton-Euler
 algorithm is written out here over N samples at a time: a forward pass of the joints'
 placements, velocities and accelerations (gravity as a base acceleration, as Pinocchio's
-a_gf), a backward pass of the forces each joint transmits. Each joint's own transform
-comes from its motion subspace S, constant in its frame for the 1-dof joints a Robot has:
-a rotation about S's angular part (revolute, continuous) or a slide along its linear part.
-Spatial vectors are [linear; angular] as in Pinocchio.
+a_gf), a backward pass of the forces each joint transmits. Every constant (joint
+placements, motion subspaces, inertias, gravity) is read from the Pinocchio model the
+reference evaluates, never from the URDF again. Each joint's own transform comes from its
+motion subspace S, constant in its frame for the 1-dof joints a Robot has: a rotation
+about S's angular part (revolute, continuous) or a slide along its linear part. Spatial
+vectors are [linear; angular] as in Pinocchio. test_kinematics_many checks JointChain.rnea
+against pinocchio.rnea and BatchLoadModel against LoadModel to 1e-10 on random arms.
 """
 from dataclasses import dataclass, fields
 from typing import Optional
@@ -41,7 +44,7 @@ def _act_inverse(rot, pos, linear, angular):
 
 
 class JointChain:
-    """The joint tree of a Pinocchio model, read once for BatchLoadModel."""
+    """The joint tree of a Pinocchio model, read once for BatchLoadModel's fast RNEA."""
 
     def __init__(self, model):
         data = model.createData()
@@ -102,10 +105,11 @@ class JointChain:
 
     def rnea(self, q, v=None, a=None):
         """
-        World placements, velocities, accelerations (with -g at the base) and forces.
+        Fast form of pinocchio.rnea: placements, velocities, accelerations, forces.
 
-        Return lists indexed by joint id: (rot, pos) world placements, v, a_gf and f as
-        (linear, angular) pairs in each joint's frame, like Pinocchio's oMi, v, a_gf, f.
+        Return lists indexed by joint id: (rot, pos) world placements, v, a_gf (with -g at
+        the base) and f as (linear, angular) pairs in each joint's frame, like Pinocchio's
+        oMi, v, a_gf, f.
         v and a None: still, the weight alone (velocities zero, not returned: None).
         """
         n = len(q)
@@ -147,7 +151,7 @@ class JointChain:
 
 @dataclass
 class KinematicsMany:
-    """core.robot.Kinematics of N samples: every field with a leading sample axis."""
+    """Fast form of core.model.robot.Kinematics: every field with a leading sample axis."""
 
     sensor_rotation: np.ndarray          # (N, n, 3, 3)
     sensor_position: np.ndarray          # (N, n, 3)
@@ -173,7 +177,7 @@ class KinematicsMany:
             self.ee_acceleration[rows], *joints)
 
     def loads(self, wrench):
-        """L_i = X_i F + the links' own load (N, n, 6), for F (N, 6) at the ee in base axes."""
+        """Fast form of Kinematics' wrench_maps() @ F + link_load: L_i (N, n, 6), F (N, 6)."""
         rt = _transpose(self.sensor_rotation)
         force = wrench[:, None, :3] + self.link_world[..., :3]
         lever = self.ee_position[:, None, :] - self.sensor_position
@@ -182,7 +186,7 @@ class KinematicsMany:
         return np.concatenate([rotate_rows(rt, force), rotate_rows(rt, moment)], axis=-1)
 
     def point_mass_wrench(self, mass, com_ee, gravity):
-        """Kinematics.point_mass_wrench for each sample: mass (N,), com_ee (N, 3) or (3,)."""
+        """Fast form of Kinematics.point_mass_wrench: mass (N,), com_ee (N, 3) or (3,)."""
         arm = rotate_rows(self.ee_rotation, np.broadcast_to(com_ee, self.ee_position.shape))
         w = self.ee_angular_velocity
         accel = (self.ee_acceleration + cross_rows(self.ee_angular_acceleration, arm)
@@ -192,7 +196,7 @@ class KinematicsMany:
 
 
 class BatchLoadModel:
-    """A LoadModel's evaluate over N samples at once (see the module docstring)."""
+    """Fast form of a LoadModel's evaluate (the reference) over N samples at once."""
 
     def __init__(self, load_model):
         model = load_model.model
@@ -217,7 +221,7 @@ class BatchLoadModel:
         return joined(KinematicsMany, parts)
 
     def theoretical_loads(self, positions, mass, com_ee):
-        """LoadModel.theoretical_loads for N samples: (N, n, 6) under mass (N,) at com_ee."""
+        """Fast form of LoadModel.theoretical_loads: (N, n, 6) under mass (N,) at com_ee."""
         out = []
         for start in range(0, len(positions), BLOCK):
             block = slice(start, start + BLOCK)
@@ -228,7 +232,7 @@ class BatchLoadModel:
 
     def evaluate(self, positions, velocities=None, accelerations=None):
         """
-        LoadModel.evaluate for N samples: positions (N, joints) in joint_names order.
+        Fast form of LoadModel.evaluate: positions (N, joints) in joint_names order.
 
         velocities and accelerations (N, joints), None for still, as evaluate's v and a.
         """

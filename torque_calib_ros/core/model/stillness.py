@@ -2,7 +2,7 @@
 Is the arm still: the one detector of still periods (calibrate, ~/zero, ~/identify_payload).
 
 Still means every joint slower than `still_velocity` since the joints last moved; a new
-segment of the joint stream at another pose (core/segments.py: a jump) ends a still period
+segment of the joint stream at another pose (core/model/segments.py: a jump) ends a still period
 even when the velocities never move, as when a rig holds one pose and reports the next.
 """
 import numpy as np

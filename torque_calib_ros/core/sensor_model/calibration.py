@@ -105,7 +105,7 @@ class Calibration:
     def link_inertials(self):
         """Return the identified link masses and CoMs for the load model, or None (the URDF's)."""
         return None if self.link_inertia is None else self.link_inertia.identified_links
-    # Samples the fit left out (core/outliers.py): [{'row': line, 'reason': text}].
+    # Samples the fit left out (core/calibration/outliers.py): [{'row': line, 'reason': text}].
     excluded_samples: List[Dict] = field(default_factory=list)
 
     def check_robot(self, robot):

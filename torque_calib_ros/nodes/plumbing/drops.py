@@ -1,4 +1,6 @@
-"""Counting dropped messages by reason, with one throttled warning per reason."""
+"""Dropping bad input messages: counted by kind, one throttled warning per kind."""
+from torque_calib_ros.core.errors import MessageError
+from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, stamp_seconds
 
 # One warning per kind of dropped message per this many seconds; the count goes on.
 WARNING_PERIOD = 2.0
@@ -28,3 +30,39 @@ class DropCounter:
 
     def total(self):
         return sum(self.counts.values())
+
+
+class DropWarnings:
+    """
+    A node's reading of its input messages, dropping (counted, warned) what cannot be read.
+
+    The node sets `drops` (DropCounter) and, for `_read_joint_state`, `joints`
+    (JointStateReader).
+    """
+
+    def _drop(self, error, now, what):
+        kind = f'{what}: {error.kind}'
+        if self.drops.drop(kind, now):
+            self.get_logger().warning(f'dropped {what}: {error} '
+                                      f'({self.drops.counts[kind]} so far)')
+
+    def _read(self, reader, msg, now, what):
+        """Return reader.read(msg), or None when the message is dropped."""
+        try:
+            return reader.read(msg)
+        except MessageError as e:
+            self._drop(e, now, what)
+            return None
+
+    def _read_joint_state(self, msg):
+        """
+        Return (now, stamp, positions, velocities) of a joint state, or None when dropped.
+
+        now: its arrival on the node's clock; stamp: its header's, or now if it has none.
+        """
+        now = clock_seconds(self.get_clock())
+        read = self._read(self.joints, msg, now, 'joint state')
+        if read is None:
+            return None
+        stamp = stamp_seconds(msg.header.stamp)
+        return (now, now if stamp is None else stamp) + read

@@ -4,8 +4,9 @@ import os
 from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
 
 PACKAGE = 'torque_calib_ros'
-# nodes/ -> torque_calib_ros/ -> the source tree's root
-SOURCE_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+# nodes/plumbing/ -> nodes/ -> torque_calib_ros/ -> the source tree's root
+SOURCE_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
+    os.path.abspath(__file__)))))
 
 
 def bundled_file(*parts):

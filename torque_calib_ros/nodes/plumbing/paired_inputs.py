@@ -1,10 +1,9 @@
 """The joint-state side of pairing gauges with joint states (the calibrate node)."""
-from torque_calib_ros.core.errors import MessageError
 from torque_calib_ros.core.estimation.pairing import JointSample
-from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, stamp_seconds
+from torque_calib_ros.nodes.plumbing.drops import DropWarnings
 
 
-class PairedInputs:
+class PairedInputs(DropWarnings):
     """
     The joint-state side of gauge / joint-state pairing of the calibrate node.
 
@@ -16,12 +15,6 @@ class PairedInputs:
     here when it does.
     """
 
-    def _drop(self, error, now, what):
-        kind = f'{what}: {error.kind}'
-        if self.drops.drop(kind, now):
-            self.get_logger().warning(f'dropped {what}: {error} '
-                                      f'({self.drops.counts[kind]} so far)')
-
     def _joint_state_read(self, now, stamp, positions, velocities):
         """Override to see every valid joint state (the calibrate node's still detection)."""
 
@@ -30,14 +23,10 @@ class PairedInputs:
         return JointSample(stamp, arrival, positions)
 
     def _on_joint_state(self, msg):
-        now = clock_seconds(self.get_clock())
-        try:
-            positions, velocities = self.joints.read(msg)
-        except MessageError as e:
-            self._drop(e, now, 'joint state')
+        read = self._read_joint_state(msg)
+        if read is None:
             return
-        stamp = stamp_seconds(msg.header.stamp)
-        stamp = now if stamp is None else stamp
+        now, stamp, positions, velocities = read
         self._joint_state_read(now, stamp, positions, velocities)
         held = self.pairing.add(self._joint_sample(stamp, now, positions, velocities))
         if held is not None:
