@@ -39,6 +39,7 @@ setup(
         'console_scripts': [
             'fit = torque_calib_ros.tools.cli:fit_main',
             'estimate = torque_calib_ros.tools.cli:estimate_main',
+            'nominal = torque_calib_ros.tools.cli:nominal_main',
             'calibrate = torque_calib_ros.nodes.calibrate:main',
             'estimator = torque_calib_ros.nodes.estimator:main',
             'sim = torque_calib_ros.nodes.sim:main',

@@ -8,10 +8,12 @@ stream core) gives the batch path's numbers, and gauge faults on a jumping strea
 named within a second while the wrench stays that of the solve without the faulty sensor.
 """
 import io
+import re
 
 from conftest import ARM_URDF, MIXED_AXES_URDF, SENSORS, TILTED_GRAVITY
 import numpy as np
 import pytest
+from torque_calib_ros.core.calibration.fit import fit_calibration
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.files.calibration_file import write_calibration
 from torque_calib_ros.core.model.joint_motion import joint_motion, joint_motion_rows
@@ -22,8 +24,9 @@ from torque_calib_ros.core.model.segments import (IGNORED, segment_rows, Segment
 from torque_calib_ros.core.monitoring.payload import identify_payload, static_wrenches
 from torque_calib_ros.core.monitoring.still_periods import StillPeriods
 from torque_calib_ros.sim.faults import GaugeFault
-from torque_calib_ros.sim.truth import table1_sensors, TruthArm
-from torque_calib_ros.tools.cli import main
+from torque_calib_ros.sim.truth import (calibration_samples, random_positions, table1_sensors,
+                                        TruthArm)
+from torque_calib_ros.tools.cli import main, terminal_stages
 from torque_calib_ros.tools.replay import replay_samples, stream_of
 from user_inputs import force_rms, held_poses, independent_poses, joined_runs
 
@@ -208,3 +211,72 @@ def test_identify_payload_after_held_poses_reached_by_jumps(arm6):
     fit = identify_payload(*static_wrenches(estimator, found))
     assert fit.mass == pytest.approx(mass, abs=0.01)
     np.testing.assert_allclose(fit.com, com, atol=0.01)
+
+
+def test_stale_driver_rows_are_dropped_before_differentiation(arm6, tmp_path):
+    """Repeated states (same positions and velocities, a later stamp) as a driver's stale read."""
+    robot, layout, arm, cal = arm6
+    stream = joined_runs(arm, 2.0, RATE, np.random.default_rng(12))
+    rng = np.random.default_rng(13)
+    stale = np.sort(rng.choice(np.arange(10, len(stream.stamps)), 60, replace=False))
+    stale = stale[np.diff(stale, prepend=-2) > 1]        # no two in a row
+    rows = np.arange(len(stream.stamps))
+    source = rows.copy()
+    source[stale] = stale - 1                            # the state of the row before
+    stale_q, stale_v = stream.positions[source], stream.velocities[source]
+    rule = SegmentRule.of(robot)
+    segments = Segmenter(rule)
+    roles = [segments.update(t, q, v) for t, q, v in zip(stream.stamps, stale_q, stale_v)]
+    batch = segment_rows(rule, stream.stamps, stale_q, stale_v)
+    np.testing.assert_array_equal(batch.role, roles)
+    assert batch.stale == segments.stale == len(stale)
+    assert np.all(batch.role[stale] == IGNORED)
+    # Differentiated without them: the other rows' motion is that of the clean file's rows.
+    kept = np.setdiff1d(rows, stale)
+    v, a = joint_motion(stream.stamps, stale_q, stale_v, 40.0, False, rule)
+    v0, a0 = joint_motion(stream.stamps[kept], stream.positions[kept],
+                          stream.velocities[kept], 40.0, False, rule)
+    np.testing.assert_allclose(a[kept], a0, rtol=0, atol=1e-12)
+    stream.positions, stream.velocities = stale_q, stale_v
+    csv = stream.write(tmp_path / 'stale.csv', robot, layout.names)
+    text, _ = estimate(ARM_URDF, cal, csv, tmp_path / 'w.csv', '--causal')
+    assert f'{len(stale)} stale rows (the driver repeated its last state' in text
+
+
+def test_damped_rows_are_counted_and_most_damped_said_loudly(arm6, tmp_path, capsys):
+    robot, layout, arm, cal = arm6
+    stream = independent_poses(arm, 30, np.random.default_rng(14))
+    csv = stream.write(tmp_path / 'poses.csv', robot, layout.names)
+    code = main(['estimate', '--urdf', str(ARM_URDF), '--calibration', str(cal), '--samples',
+                 str(csv), '--out', str(tmp_path / 'w.csv'), '--max-condition', '1'])
+    out, err = capsys.readouterr()
+    assert code == 0
+    assert '30 of 30 rows near a singularity (condition over 1: damped' in out
+    assert err.count('\n') == 1 and 'warning: most rows (30 of 30) were damped' in err
+    main(['estimate', '--urdf', str(ARM_URDF), '--calibration', str(cal), '--samples',
+          str(csv), '--out', str(tmp_path / 'w.csv')])
+    out, err = capsys.readouterr()
+    assert 'near a singularity' not in out and err == ''
+
+
+def test_a_long_fit_says_its_stages_on_a_terminal_only():
+    """A fit says its stages on stderr, with the time, on a terminal; nothing otherwise."""
+    class Terminal(io.StringIO):
+
+        def isatty(self):
+            return True
+    assert terminal_stages('fit', io.StringIO()) is None
+    terminal = Terminal()
+    robot, layout, arm = truth_arm(ARM_URDF)
+    rng = np.random.default_rng(15)
+    samples = calibration_samples(arm, random_positions(robot, 40, rng),
+                                  [(0.0, (0, 0, 0)), (0.5, (0.1, 0, 0.03)),
+                                   (0.5, (0, 0.1, 0.03))], rng)
+    fit_calibration(robot, layout, samples, stage=terminal_stages('fit', terminal))
+    lines = terminal.getvalue().splitlines()
+    assert all(re.match(r'fit: +[0-9.]+ s  ', line) for line in lines)
+    assert [re.sub(r'^fit: +[0-9.]+ s  ', '', line).split(' (')[0] for line in lines] == [
+        "outliers, first search with the URDF's inertials",
+        "the links' inertials with the sensors", 'outliers, on the identified model',
+        "each sensor's compliance and actual frame, goodness of fit",
+        'held-out force error of each model']

@@ -51,6 +51,22 @@ def table1_sensors(noise_torque=0.005, rng=None):
             for c in TABLE1]
 
 
+def layout_sensors(count, seed=0):
+    """
+    Return (true sensors for a layout of `count` sensors, a line saying which).
+
+    Table 1's rows for a layout of 8 (the paper's, config/sensors.yaml); for any other
+    count, sensors with random actual frames (random_sensor, from a fixed seed, so every
+    file of one layout has the same sensors).
+    """
+    if count == len(TABLE1):
+        return table1_sensors(), "the paper's Table 1 sensors"
+    rng = np.random.default_rng(seed)
+    return ([random_sensor(rng) for _ in range(count)],
+            f'{count} sensors with random actual frames (seed {seed}): Table 1 has '
+            f'{len(TABLE1)} rows')
+
+
 def random_sensor(rng, tilt_deg=8.0, offset=0.03, axial=0.0, reversed_gauge=False,
                   noise_torque=0.005):
     """Draw a sensor with a random actual frame and optional axial sensitivity kappa [m]."""
@@ -72,7 +88,8 @@ class TruthArm:
         self.loads = LoadModel(robot, layout, link_gravity)
         self.sensors = list(sensors)
         if len(self.sensors) != len(self.loads.sensor_names):
-            raise ValueError('one truth sensor per layout sensor')
+            raise ValueError(f'one truth sensor per layout sensor: {len(self.sensors)} '
+                             f'for {len(self.loads.sensor_names)} (see layout_sensors)')
         self.compliance = np.stack([s.compliance for s in self.sensors])
         self.bias = np.array([s.bias for s in self.sensors])
         self.noise = np.array([s.noise for s in self.sensors])

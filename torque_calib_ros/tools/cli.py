@@ -3,6 +3,7 @@ Offline command line: fit a calibration, estimate wrenches, simulate samples.
 
     python -m torque_calib_ros fit --urdf U --sensors S --samples CSV --out calibration.yaml
     python -m torque_calib_ros estimate --urdf U --calibration C --samples CSV --out wrench.csv
+    python -m torque_calib_ros nominal --urdf U --sensors S --out calibration.yaml [--noise X]
     python -m torque_calib_ros simulate --urdf U --sensors S --kind calibration --out CSV
     python -m torque_calib_ros simulate --urdf U --sensors S --kind motion --peak-speed 1 --out CSV
     python -m torque_calib_ros plan --urdf U --sensors S --out poses.yaml [-n 40]
@@ -13,6 +14,7 @@ Exit codes: 0 done, 2 bad input (one line on stderr naming the problem).
 """
 import argparse
 import sys
+import time
 
 import numpy as np
 
@@ -31,6 +33,7 @@ from torque_calib_ros.core.model.joint_motion import (CAUSAL_BANDWIDTH, check_ba
 from torque_calib_ros.core.model.robot import Robot, STANDARD_GRAVITY
 from torque_calib_ros.core.model.segments import segment_rows, SegmentRule
 from torque_calib_ros.core.sensor_model.calibration import DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR
+from torque_calib_ros.core.sensor_model.nominal import DEFAULT_NOISE, nominal_calibration
 from torque_calib_ros.sim import motion, truth
 from torque_calib_ros.tools import plan as plan_tool
 from torque_calib_ros.tools import report as report_tool
@@ -105,6 +108,24 @@ def print_fit_table(cal, out):
                   f'estimate --force-only needs {FORCE_ONLY}\n')
 
 
+def terminal_stages(command, stream=None):
+    """
+    Return a callable that says on a terminal which stage a long command is at, else None.
+
+    Stage lines go to stderr with the time since the start, only when it is a terminal: a
+    script's or a pipe's output stays what it was.
+    """
+    stream = stream or sys.stderr
+    if not stream.isatty():
+        return None
+    start = time.monotonic()
+
+    def stage(text):
+        stream.write(f'{command}: {time.monotonic() - start:5.1f} s  {text}\n')
+        stream.flush()
+    return stage
+
+
 def run_fit(args, out):
     robot, layout = robot_and_layout(args.urdf, args.sensors, args.gravity)
     if args.bag:
@@ -116,7 +137,8 @@ def run_fit(args, out):
         refuse_moving(args.samples, samples, robot.joint_names)
     cal = fit_calibration(robot, layout, samples, link_gravity=not args.no_link_gravity,
                           model=args.model, link_inertia=args.link_inertia,
-                          mass_prior=args.mass_prior, com_prior=args.com_prior)
+                          mass_prior=args.mass_prior, com_prior=args.com_prior,
+                          stage=terminal_stages('fit'))
     write_calibration(args.out, cal)
     print_fit_table(cal, out)
     print_link_table(cal, out)
@@ -162,7 +184,7 @@ def run_estimate(args, out):
             replay = replay_samples(stream, samples)
             table = replay.table()
             segmentation = segment_rows(SegmentRule.of(robot), samples.stamp,
-                                        samples.positions)
+                                        samples.positions, samples.velocities)
             source = motion_source(samples, dynamics, estimator.loads.has_inertia,
                                    segmentation)
             notes = [motion_text(source, samples, bandwidth, zero_phase=False),
@@ -176,6 +198,7 @@ def run_estimate(args, out):
                                           accelerations=motion.accelerations)
             std = np.sqrt(np.clip(np.diagonal(est.covariance, axis1=1, axis2=2), 0.0, None))
             table = np.column_stack([samples.stamp, est.wrench, est.condition, std])
+    notes += singular_rows(table[:, 7], args.max_condition)
     for line in notes:
         out.write(line + '\n')
     head = ['stamp', *WRENCH_COLUMNS, 'cond', *(f'std_{c}' for c in WRENCH_COLUMNS)]
@@ -194,6 +217,40 @@ def run_estimate(args, out):
                   f'{float(np.sqrt(np.mean(error**2))):.4f} N\n')
 
 
+def singular_rows(conditions, max_condition):
+    """
+    Say how many rows were near a singularity (damped) and how bad the worst was.
+
+    Most rows damped is rarely the arm: more often a calibration whose nominal frames do
+    not match the URDF (a wrong frame makes every pose look singular).
+    """
+    conditions = np.asarray(conditions, dtype=float)
+    conditions = conditions[np.isfinite(conditions)]
+    damped = int(np.sum(conditions > max_condition))
+    if not damped:
+        return []
+    lines = [f'{damped} of {len(conditions)} rows near a singularity (condition over '
+             f'{max_condition:g}: damped, see the cond column), worst condition '
+             f'{conditions.max():.4g}']
+    if damped > len(conditions) / 2:
+        sys.stderr.write(f'warning: most rows ({damped} of {len(conditions)}) were damped: '
+                         "check that the calibration's nominal frames match the URDF's joint "
+                         'axes, and that the arm was not held near a singularity\n')
+    return lines
+
+
+def run_nominal(args, out):
+    """Write the nominal calibration: each gauge is sign times its nominal torque [N m]."""
+    robot, layout = robot_and_layout(args.urdf, args.sensors, args.gravity)
+    cal = nominal_calibration(robot, layout, noise=args.noise)
+    write_calibration(args.out, cal)
+    signs = [s.spec.name for s in cal.sensors if s.spec.sign < 0]
+    out.write(f'{len(cal.sensors)} sensors, each gauge = sign x the torque about its nominal '
+              f'axis [N m] (sign -1: {", ".join(signs) or "none"}); noise {args.noise:g} N m; '
+              "links' weight from the URDF\n")
+    out.write(f'wrote {args.out} (nominal calibration, model compliance, no fit)\n')
+
+
 def check_limits(path, samples, robot):
     """Name the first row and column with a joint far outside its limits."""
     lower, upper = robot.position_limits()
@@ -208,11 +265,14 @@ def check_limits(path, samples, robot):
 
 
 def run_simulate(args, out):
-    """Write samples of the truth model (Table 1 sensors), for examples and experiments."""
+    """Write samples of the truth model (Table 1's 8 sensors, else random), for experiments."""
     robot, layout = robot_and_layout(args.urdf, args.sensors, args.gravity)
     layout = robot.resolve_sensors(layout)
     # The sensors are the same in every file (fixed seed); poses and noise follow --seed.
-    arm = truth.TruthArm(robot, layout, truth.table1_sensors())
+    sensors, which = truth.layout_sensors(len(layout.sensors))
+    if len(layout.sensors) != len(truth.TABLE1):
+        out.write(f'sensors: {which}\n')
+    arm = truth.TruthArm(robot, layout, sensors)
     rng = np.random.default_rng(args.seed)
     if args.kind == 'motion':
         simulate_motion(args, robot, layout, arm, rng, out)
@@ -347,6 +407,19 @@ def _parser():
                      'its delay); by default a recording is filtered forward and backward, '
                      'with no delay')
     est.set_defaults(run=run_estimate)
+    nom = sub.add_parser('nominal', help='a calibration for joint torques already calibrated: '
+                         'each gauge = sign x the torque about its nominal axis, no fit')
+    nom.add_argument('--urdf', required=True, help='robot URDF file')
+    nom.add_argument('--sensors', required=True,
+                     help="sensor layout YAML (sign: -1 for drivers that report the joint's "
+                     "torque, e.g. Franka's tau_J)")
+    nom.add_argument('--out', required=True, help='calibration YAML to write')
+    nom.add_argument('--gravity', type=gravity_vector, default=STANDARD_GRAVITY,
+                     help='gravity in base coordinates, gx,gy,gz [m/s^2] (tilted mounts)')
+    nom.add_argument('--noise', type=positive, default=DEFAULT_NOISE,
+                     help='one sigma of each torque reading [N m], written as its '
+                     'residual_rms (default %(default)s)')
+    nom.set_defaults(run=run_nominal)
     sim = sub.add_parser('simulate', help='samples from the simulated crosstalking arm')
     sim.add_argument('--urdf', required=True)
     sim.add_argument('--sensors', required=True)
@@ -399,5 +472,6 @@ def _entry(command):
 
 fit_main = _entry('fit')
 estimate_main = _entry('estimate')
+nominal_main = _entry('nominal')
 plan_main = _entry('plan')
 report_main = _entry('report')

@@ -97,7 +97,8 @@ class AutoCapture:
         """One joint state, arrived at t (the clock of poll) with its header stamp."""
         if self.segments is None:
             self.segments = Segmenter(SegmentRule.default(len(positions)))
-        self.still.update(t, positions, velocities, self.segments.update(stamp, positions))
+        self.still.update(t, positions, velocities,
+                          self.segments.update(stamp, positions, velocities))
 
     def gauge(self, t, stamp, positions, readings):
         self.window.add(t, stamp, positions, readings, self.still.speed)

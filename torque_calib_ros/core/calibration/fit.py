@@ -199,14 +199,16 @@ def _kept(samples, excluded):
 
 def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
                     link_inertia='identify', mass_prior=DEFAULT_MASS_PRIOR,
-                    com_prior=DEFAULT_COM_PRIOR, exclude_outliers=True):
+                    com_prior=DEFAULT_COM_PRIOR, exclude_outliers=True, stage=None):
     """
     Run the whole calibration process of the paper (Fig. 7), generalised.
 
     link_inertia: 'identify' the links' mass and CoM jointly with the sensors when the
     samples can (prior widths mass_prior, relative, and com_prior [m]), else 'urdf'.
     exclude_outliers: leave out the samples no consistent model explains (core.outliers).
+    stage: called with a line as each stage begins (a long fit says how far it is).
     """
+    stage = stage or (lambda text: None)
     if model not in MODELS + ('auto',):
         raise InputError(f'model must be auto, actual_frame or compliance, got {model!r}')
     if len(samples) < MIN_SAMPLES:
@@ -227,8 +229,11 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
     if exclude_outliers:
         # A first search with the URDF's inertials keeps bad samples from pulling on the
         # identified links; the search that counts runs on the identified model.
+        stage(f"outliers, first search with the URDF's inertials ({len(samples)} samples)")
         first, _, urdf = _outliers(LoadModel(robot, layout, link_gravity), samples, layout)
+        stage("the links' inertials with the sensors")
         load_model, inertia = identify(first, urdf[0])
+        stage('outliers, on the identified model')
         # Links not identified: the load model is the URDF's, and so are its loads.
         excluded, too_many, known = _outliers(
             load_model, samples, layout, None if inertia.identified_links else urdf)
@@ -242,6 +247,7 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
     else:
         load_model, inertia = identify()
     kin, loads = kinematics_and_loads(load_model, samples) if known is None else known
+    stage("each sensor's compliance and actual frame, goodness of fit")
     cal = _calibration(robot, load_model, loads, samples, link_gravity, MODELS[0], inertia)
     cal.excluded_samples = [{'row': e.row, 'reason': e.reason} for e in excluded]
     fitness = goodness_of_fit(load_model, loads, samples, cal, inertia)
@@ -256,6 +262,7 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
         raise InputError(f'{too_many}' + (f'; {fitness.text()}' if fitness.mismatch else ''))
     blame_mismatch(cal, fitness)
     cal.goodness_of_fit = fitness.document()
+    stage('held-out force error of each model (5 folds)')
     cal.held_out_force_rms = held_out_force_rms(robot, load_model, loads, samples, link_gravity,
                                                 inertia, kin=kin)
     cal.model = choose_model(cal.held_out_force_rms) if model == 'auto' else model

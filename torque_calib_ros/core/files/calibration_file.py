@@ -10,7 +10,7 @@ import numpy as np
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.files.atomic import write_atomic
 from torque_calib_ros.core.files.link_inertia_file import link_inertia_document, read_link_inertia
-from torque_calib_ros.core.model.layout import load_yaml, SensorSpec
+from torque_calib_ros.core.model.layout import load_yaml, parse_sign, SensorSpec
 from torque_calib_ros.core.sensor_model.actual_frame import ActualFrame
 from torque_calib_ros.core.sensor_model.calibration import Calibration, SensorCalibration
 import yaml
@@ -31,6 +31,7 @@ def _sensor_document(s):
         doc['joint'] = spec.joint
     doc['nominal_frame'] = {'parent': spec.link, 'xyz': _floats(spec.xyz),
                             'rpy': _floats(spec.rpy)}
+    doc['sign'] = int(spec.sign)
     doc['identifiable'] = bool(s.identifiable)
     doc['reason'] = s.reason
     doc['note'] = s.note
@@ -147,7 +148,9 @@ def _read_sensor(doc, where):
     frame_doc = _Reader(r.get('nominal_frame', dict), f'{r.where}: nominal_frame')
     spec = SensorSpec(name=name, link=frame_doc.get('parent', str),
                       xyz=tuple(frame_doc.vector_n('xyz', 3)),
-                      rpy=tuple(frame_doc.vector_n('rpy', 3)), joint=joint)
+                      rpy=tuple(frame_doc.vector_n('rpy', 3)), joint=joint,
+                      # Optional: calibrations written before the sign are all +1.
+                      sign=parse_sign(doc, name, where))
     identifiable = r.get('identifiable', bool)
     s = SensorCalibration(spec=spec, identifiable=identifiable,
                           reason=r.get('reason', str, optional=True),

@@ -86,7 +86,7 @@ def joint_motion_of(samples, dynamics, bandwidth, rule, has_inertia=True, zero_p
     within each segment (zero-phase, or the node's causal filters). A file of single-row
     segments is read as independent static poses. rule: the robot's SegmentRule.
     """
-    segmentation = segment_rows(rule, samples.stamp, samples.positions)
+    segmentation = segment_rows(rule, samples.stamp, samples.positions, samples.velocities)
     source = motion_source(samples, dynamics, has_inertia, segmentation)
     text = motion_text(source, samples, bandwidth, zero_phase)
     if source in (STATIC, NO_INERTIA):

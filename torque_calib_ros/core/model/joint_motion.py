@@ -122,7 +122,7 @@ class JointMotion:
         positions = np.asarray(positions, dtype=float)
         if self.segments is None:
             self.segments = Segmenter(self._rule or SegmentRule.default(len(positions)))
-        role = self.segments.update(stamp, positions)
+        role = self.segments.update(stamp, positions, velocities)
         if role == IGNORED:
             return self.velocities, self.accelerations
         if role == START:
@@ -170,7 +170,7 @@ def joint_motion(stamps, positions, velocities=None, bandwidth=None, zero_phase=
         return joint_motion_rows(stamps, positions, velocities, bandwidth, zero_phase, rule)
     if segmentation is None:
         segmentation = segment_rows(rule or SegmentRule.default(positions.shape[1]), stamps,
-                                    positions)
+                                    positions, velocities)
     kept, row, dt, restart = _advancing(stamps, segmentation)
     if velocities is None:
         # The velocity stage starts on the slope of the first two positions after each

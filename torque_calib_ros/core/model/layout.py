@@ -4,6 +4,10 @@ Sensor layout: which torque sensors exist and where their nominal frames are.
 Two forms per sensor, as in config/sensors.yaml:
   {name, joint}            nominal frame = the joint frame, z along the (signed) joint axis
   {name, link, xyz, rpy}   nominal frame fixed in a link; z is the sensing axis
+Either takes `sign: -1` (default +1) for a driver that reports the torque the joint applies
+to the distal side (Franka's tau_J) rather than the load the distal side exerts on the
+sensor, which is what this package's gauge model reads: the nominal gauge is sign times
+the torque about the nominal z axis (core.sensor_model.nominal).
 The robot model resolves joint sensors to the link form (robot.Robot.resolve_sensors), and
 the calibration file stores only the resolved, explicit form.
 
@@ -25,6 +29,7 @@ class SensorSpec:
     xyz: Tuple[float, float, float] = (0.0, 0.0, 0.0)
     rpy: Tuple[float, float, float] = (0.0, 0.0, 0.0)
     joint: Optional[str] = None         # set for joint sensors
+    sign: int = 1                       # -1: the driver reports the joint's torque (module)
 
 
 @dataclass(frozen=True)
@@ -57,7 +62,7 @@ def parse_sensor(entry, where):
     name = entry.get('name')
     if not isinstance(name, str) or not name.strip():
         raise InputError(f'{where}: sensor without a name')
-    unknown = set(entry) - {'name', 'joint', 'link', 'xyz', 'rpy'}
+    unknown = set(entry) - {'name', 'joint', 'link', 'xyz', 'rpy', 'sign'}
     if unknown:
         raise InputError(f'{where}: sensor {name!r} has unknown keys {sorted(unknown)}')
     if ('joint' in entry) == ('link' in entry):
@@ -69,13 +74,23 @@ def parse_sensor(entry, where):
         joint = entry['joint']
         if not isinstance(joint, str):
             raise InputError(f'{where}: sensor {name!r}: joint must be a name')
-        return SensorSpec(name=name, joint=joint)
+        return SensorSpec(name=name, joint=joint, sign=parse_sign(entry, name, where))
     link = entry['link']
     if not isinstance(link, str):
         raise InputError(f'{where}: sensor {name!r}: link must be a name')
     return SensorSpec(name=name, link=link,
                       xyz=_vector3(entry.get('xyz', [0, 0, 0]), f'{where}: sensor {name!r} xyz'),
-                      rpy=_vector3(entry.get('rpy', [0, 0, 0]), f'{where}: sensor {name!r} rpy'))
+                      rpy=_vector3(entry.get('rpy', [0, 0, 0]), f'{where}: sensor {name!r} rpy'),
+                      sign=parse_sign(entry, name, where))
+
+
+def parse_sign(entry, name, where):
+    """Return a sensor entry's `sign` (+1 when absent); anything but +1 or -1 is refused."""
+    sign = entry.get('sign', 1)
+    if isinstance(sign, bool) or not isinstance(sign, (int, float)) or sign not in (1, -1):
+        raise InputError(f'{where}: sensor {name!r}: sign must be 1 or -1 (-1: the driver '
+                         f'reports the torque the joint applies), got {sign!r}')
+    return int(sign)
 
 
 def parse_layout(data, where):

@@ -258,7 +258,7 @@ class Robot:
             raise InputError(f'sensor {spec.name!r}: joint {spec.joint!r} has no child link')
         rpy = pin.rpy.matrixToRpy(rotation_z_to(axis))
         return SensorSpec(name=spec.name, link=child[0].name, xyz=(0.0, 0.0, 0.0),
-                          rpy=tuple(float(a) for a in rpy), joint=spec.joint)
+                          rpy=tuple(float(a) for a in rpy), joint=spec.joint, sign=spec.sign)
 
     def resolve_sensors(self, layout):
         return SensorLayout(ee_frame=layout.ee_frame,

@@ -17,6 +17,9 @@ Between consecutive joint states (the previous one: the last whose stamp did not
 - some joint moved more than SPEED_MARGIN x its speed limit x dt + STEP_TOLERANCE (with
   dt = 0 any step beyond the tolerance): a jump, a new segment;
 - the same stamp and no jump: a duplicate, ignored;
+- the same positions and the same non-zero velocities at a later stamp: a driver's stale
+  read (a real Panda log at 1 kHz has about 6 % of them), ignored and counted; the state it
+  repeats stays the one the next is compared with;
 - otherwise the same segment.
 """
 from dataclasses import dataclass
@@ -81,6 +84,13 @@ def _classify(rule, dt, steps):
 _ROLE = np.array([SAME, START, START, IGNORED], dtype=np.int8)
 
 
+def _stale(dt, positions, previous_positions, velocities, previous_velocities):
+    """Bool (K,): a later stamp repeating the positions and non-zero velocities exactly."""
+    same = (np.all(positions == previous_positions, axis=1)
+            & np.all(velocities == previous_velocities, axis=1))
+    return (dt > 0.0) & same & np.any(velocities != 0.0, axis=1)
+
+
 class Segmenter:
     """The segment of each joint state of a stream, as it comes (see the module)."""
 
@@ -88,26 +98,34 @@ class Segmenter:
         self.rule = rule
         self._stamp = None
         self._positions = None
+        self._velocities = None
         self.segment = -1          # the current segment's number, from 0
-        self.jumps = self.gaps = 0
+        self.jumps = self.gaps = self.stale = 0
         self.last_role = None      # what the last joint state was to its segment
 
-    def update(self, stamp, positions):
-        """-> START (a new segment begins here), SAME, or IGNORED (stamp back, duplicate)."""
-        self.last_role = role = self._role(stamp, np.asarray(positions, dtype=float))
+    def update(self, stamp, positions, velocities=None):
+        """-> START (a new segment begins here), SAME, or IGNORED (back, duplicate, stale)."""
+        self.last_role = role = self._role(stamp, np.asarray(positions, dtype=float),
+                                           None if velocities is None
+                                           else np.asarray(velocities, dtype=float))
         if role == START:
             self.segment += 1
         return role
 
-    def _role(self, stamp, positions):
+    def _role(self, stamp, positions, velocities):
         if self._stamp is None:
-            self._stamp, self._positions = stamp, positions
+            self._stamp, self._positions, self._velocities = stamp, positions, velocities
             return START
         dt = stamp - self._stamp
         if dt < 0.0:
             return IGNORED
+        if velocities is not None and self._velocities is not None and _stale(
+                np.array([dt]), positions[None], self._positions[None], velocities[None],
+                self._velocities[None])[0]:
+            self.stale += 1
+            return IGNORED
         kind = int(_classify(self.rule, np.array([dt]), (positions - self._positions)[None])[0])
-        self._stamp, self._positions = stamp, positions
+        self._stamp, self._positions, self._velocities = stamp, positions, velocities
         self.gaps += kind == _GAP
         self.jumps += kind == _JUMP
         return int(_ROLE[kind])
@@ -121,6 +139,7 @@ class Segmentation:
     segment: np.ndarray   # (N,) the segment of each row (an ignored row: the current one)
     jumps: int
     gaps: int
+    stale: int = 0        # ignored rows that repeat the driver's last state (of `ignored`)
 
     @property
     def count(self):
@@ -140,14 +159,17 @@ class Segmentation:
         if self.gaps:
             parts.append(f'{self.gaps} time gap{"s" if self.gaps != 1 else ""} over '
                          f'{MAX_GAP:g} s')
-        ignored = int(np.sum(self.role == IGNORED))
+        if self.stale:
+            parts.append(f'{self.stale} stale row{"s" if self.stale != 1 else ""} (the '
+                         'driver repeated its last state with a later stamp) dropped')
+        ignored = int(np.sum(self.role == IGNORED)) - self.stale
         if ignored:
             parts.append(f'{ignored} row{"s" if ignored != 1 else ""} repeating or going back '
                          'in time')
         return ', '.join(parts)
 
 
-def segment_rows(rule, stamps, positions):
+def segment_rows(rule, stamps, positions, velocities=None):
     """Segmenter.update over the rows of a recording, in array code: a Segmentation."""
     stamps = np.asarray(stamps, dtype=float)
     positions = np.asarray(positions, dtype=float)
@@ -160,8 +182,18 @@ def segment_rows(rule, stamps, positions):
     considered = np.ones(n, dtype=bool)
     considered[1:] = stamps[1:] >= np.maximum.accumulate(stamps)[:-1]
     rows = np.flatnonzero(considered)
+    stale = 0
+    if velocities is not None:
+        # A stale row repeats the row before it, so comparing neighbours finds each one;
+        # dropped, they leave the chain the stream compares along.
+        v = np.asarray(velocities, dtype=float)[rows]
+        p = positions[rows]
+        repeats = _stale(np.diff(stamps[rows]), p[1:], p[:-1], v[1:], v[:-1])
+        stale = int(repeats.sum())
+        rows = rows[np.concatenate([[True], ~repeats])]
     kind = _classify(rule, np.diff(stamps[rows]), np.diff(positions[rows], axis=0))
     role[rows[0]] = START
     role[rows[1:]] = _ROLE[kind]
     segment = np.cumsum(role == START) - 1
-    return Segmentation(role, segment, int(np.sum(kind == _JUMP)), int(np.sum(kind == _GAP)))
+    return Segmentation(role, segment, int(np.sum(kind == _JUMP)), int(np.sum(kind == _GAP)),
+                        stale)

@@ -10,6 +10,7 @@ import datetime
 from typing import Dict, List, Optional
 
 import numpy as np
+import pinocchio as pin
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.model.layout import SensorLayout, SensorSpec
@@ -17,6 +18,9 @@ from torque_calib_ros.core.sensor_model.actual_frame import ActualFrame
 
 DEFAULT_MASS_PRIOR = 0.20   # one sigma, relative to the URDF mass
 DEFAULT_COM_PRIOR = 0.020   # one sigma [m], per axis
+# A joint sensor's nominal z may differ from its joint's axis by this much (unit vectors):
+# the file's rpy are written to 17 digits, an edit moves them by far more.
+AXIS_TOLERANCE = 1e-6
 
 
 @dataclass
@@ -109,10 +113,20 @@ class Calibration:
     excluded_samples: List[Dict] = field(default_factory=list)
 
     def check_robot(self, robot):
+        """
+        Refuse a calibration that cannot be right for `robot` (a core.model.robot.Robot).
+
+        It must be for this URDF (urdf_sha256), and each joint sensor's nominal frame z
+        must be its joint's axis as the layout resolves it (a hand-edited or mismatched
+        nominal_frame would make every estimate wrong without a word).
+        """
         if robot.fingerprint != self.robot_fingerprint:
             raise InputError('calibration is for another robot: its urdf_sha256 '
                              f'{self.robot_fingerprint[:12]}... does not match this URDF '
                              f'({robot.fingerprint[:12]}...)')
+        for s in self.sensors:
+            if s.spec.joint is not None and s.spec.link is not None:
+                check_joint_frame(robot, s.spec)
 
     def layout_of(self, sensors=None):
         sensors = self.sensors if sensors is None else sensors
@@ -121,3 +135,32 @@ class Calibration:
     @property
     def sensor_names(self):
         return [s.spec.name for s in self.sensors]
+
+
+def _text(vector):
+    return '(' + ', '.join(f'{v + 0.0:.4g}' for v in np.round(vector, 6)) + ')'
+
+
+def check_joint_frame(robot, spec):
+    """
+    Raise InputError unless a resolved joint sensor's nominal z is its joint's URDF axis.
+
+    Both in the joint frame: the axis as robot.resolve_sensors resolves {name, joint}, the
+    calibration's z through its parent link's placement on that joint.
+    """
+    robot.resolve_sensor(spec)          # the parent link and the joint exist
+    model = robot.model
+    jid = model.getJointId(spec.joint)
+    body = model.frames[model.getFrameId(spec.link, pin.FrameType.BODY)]
+    if body.parentJoint != jid:
+        raise InputError(f'sensor {spec.name}: nominal frame parent {spec.link} is not moved '
+                         f'by joint {spec.joint} in the URDF: the calibration was edited or '
+                         'written by another tool; fit again')
+    expected = robot.resolve_sensor(SensorSpec(name=spec.name, joint=spec.joint))
+    axis = pin.rpy.rpyToMatrix(*expected.rpy)[:, 2]
+    z = body.placement.rotation @ pin.rpy.rpyToMatrix(*np.asarray(spec.rpy, dtype=float))[:, 2]
+    if np.linalg.norm(z - axis) > AXIS_TOLERANCE:
+        raise InputError(f'sensor {spec.name}: nominal frame z {_text(z)} is not joint '
+                         f"{spec.joint}'s axis {_text(axis)} in the URDF: the calibration's "
+                         'nominal_frame was edited or written by another tool; fit again (or '
+                         'write one with the nominal command)')

@@ -6,6 +6,7 @@ keeps the counts of the current period and turns them into one DiagnosticStatus,
 the node takes the arm's motion into account (dynamics mode, velocity source, filter delay).
 """
 import statistics
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -16,6 +17,9 @@ DIAGNOSTICS_QOS_DEPTH = 10
 SECONDS_TO_MS = 1e3
 # Guards the rate against a zero-length period (two timer ticks at the same clock value).
 MIN_PERIOD = 1e-9   # s
+# Past this share of the gauge sample period in CPU the node is close to falling behind:
+# the executor, DDS and the robot PC's other processes need the rest.
+CPU_WARNING = 0.8
 
 
 def diagnostic_array(statuses, now):
@@ -29,16 +33,24 @@ def age_text(age):
 
 
 class EstimatorHealth:
-    """Counts of one diagnostics period (rates, worst condition, damped solves, timing)."""
+    """
+    Counts of one diagnostics period (rates, worst condition, damped solves, timing, CPU).
 
-    def __init__(self, now):
+    The CPU is the process's (every thread: the executor, DDS) over the period, per gauge
+    sample received: what the node costs the robot PC, beside the share of the sample
+    period it takes (a warning past CPU_WARNING, when the node falls behind its inputs).
+    """
+
+    def __init__(self, now, cpu=time.process_time):
         self.published = 0
         self.received = 0
         self.last_gauge = None
+        self._cpu = cpu
         self._start_period(now)
 
     def _start_period(self, now):
         self._start = now
+        self._cpu_start = self._cpu()
         self._published_before = self.published
         self._received_before = self.received
         self._condition = 0.0
@@ -76,6 +88,13 @@ class EstimatorHealth:
             message = 'stale inputs: ' + ', '.join(stale)
         elif self._damped:
             level, message = DiagnosticStatus.WARN, 'near a singularity (damped estimate)'
+        received = self.received - self._received_before
+        cpu = (self._cpu() - self._cpu_start) / received if received else None
+        share = None if cpu is None else cpu * gauge_rate
+        if started and share is not None and share > CPU_WARNING and level == DiagnosticStatus.OK:
+            level = DiagnosticStatus.WARN
+            message = (f'{rate:.0f} wrenches/s; the node uses {100 * share:.0f} % of the gauge '
+                       'sample period in CPU: it may fall behind its inputs')
         durations = self._durations
         values = {
             'rate_hz': f'{rate:.1f}', 'gauge_rate_hz': f'{gauge_rate:.1f}',
@@ -87,6 +106,8 @@ class EstimatorHealth:
                                   if durations else 'n/a'),
             'processing_max_ms': (f'{max(durations) * SECONDS_TO_MS:.3f}'
                                   if durations else 'n/a'),
+            'cpu_per_sample_us': 'n/a' if cpu is None else f'{cpu * 1e6:.0f}',
+            'cpu_share_of_period': 'n/a' if share is None else f'{share:.2f}',
         }
         values.update(dynamics or {})
         values.update({f'dropped: {kind}': n for kind, n in sorted(drops.counts.items())})
