@@ -12,8 +12,8 @@ from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.model.joint_motion import JointMotion
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
-from torque_calib_ros.core.monitoring.fault_monitor import (chi2_threshold, FaultMonitor,
-                                                            MonitorSettings)
+from torque_calib_ros.core.monitoring.fault_monitor import FaultMonitor, MonitorSettings
+from torque_calib_ros.core.monitoring.residual_test import chi2_threshold
 from torque_calib_ros.sim import motion, routine, truth
 from torque_calib_ros.sim.faults import GaugeFault
 

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
 from torque_calib_ros.core.files.samples import read_samples, Samples, write_samples
 from torque_calib_ros.core.model.layout import load_layout, load_yaml, parse_layout
@@ -236,3 +237,29 @@ def test_layout_sensors_are_the_same_for_one_layout():
     table, text = truth.layout_sensors(8)
     assert 'Table 1' in text
     np.testing.assert_array_equal([s.compliance for s in table], truth.TABLE1)
+
+
+def test_the_simulated_driver_reports_with_the_layouts_sign(tmp_path):
+    """A sign: -1 sensor's simulated reading is the sign +1 one negated, noise and all."""
+    flipped = tmp_path / 'flipped.yaml'
+    text = SENSORS.read_text()
+    flipped.write_text(text.replace('joint: shoulder_lift_joint',
+                                    'joint: shoulder_lift_joint\n    sign: -1', 1))
+    robot = Robot.from_file(ARM_URDF)
+    sensors = truth.table1_sensors(0.01, np.random.default_rng(3))
+    plain = truth.TruthArm(robot, load_layout(SENSORS), sensors)
+    signed = truth.TruthArm(robot, load_layout(flipped), sensors)
+    assert signed.loads.layout.sensors[1].sign == -1
+    q = np.array([0.3, -1.2, 1.4, -0.9, 1.1, 0.4])
+    push = np.array([1.0, -2.0, 3.0, 0.1, 0.0, -0.2])
+    a = plain.readings(q, wrench_ee=push, rng=np.random.default_rng(1))
+    b = signed.readings(q, wrench_ee=push, rng=np.random.default_rng(1))
+    np.testing.assert_allclose(np.delete(b, 1), np.delete(a, 1), rtol=0, atol=1e-12)
+    clean_a = plain.readings(q, wrench_ee=push)
+    clean_b = signed.readings(q, wrench_ee=push)
+    assert clean_b[1] == pytest.approx(-clean_a[1], abs=1e-12)
+    # Its oracle calibration reads the negated gauge: the same wrench from either.
+    w_a = WrenchEstimator(robot, plain.oracle_calibration()).estimate(q, clean_a).wrench
+    w_b = WrenchEstimator(robot, signed.oracle_calibration()).estimate(q, clean_b).wrench
+    np.testing.assert_allclose(w_b, w_a, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(w_a, push, rtol=0, atol=1e-6)

@@ -6,7 +6,7 @@ import numpy as np
 from torque_calib_ros.core.calibration.fit import MIN_SAMPLES
 from torque_calib_ros.core.calibration.link_inertia import MODES
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.estimation.estimation import MODELS
+from torque_calib_ros.core.estimation.sample_checks import MODELS
 from torque_calib_ros.core.model.robot import STANDARD_GRAVITY
 from torque_calib_ros.core.sensor_model.calibration import DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR
 from torque_calib_ros.nodes.plumbing.parameters import (ParameterSpec, ROBOT_SOURCE_PARAMETERS,

@@ -6,7 +6,7 @@ derivative of the positions over the header stamps; accelerations are always a f
 derivative (core.joint_motion), run on every joint state as it arrives (core.stream).
 """
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.estimation.estimation import DYNAMICS
+from torque_calib_ros.core.estimation.sample_checks import DYNAMICS
 from torque_calib_ros.core.model.joint_motion import CAUSAL_BANDWIDTH
 from torque_calib_ros.nodes.plumbing.diagnostics import SECONDS_TO_MS
 from torque_calib_ros.nodes.plumbing.parameters import ParameterSpec

@@ -19,8 +19,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.estimation.estimation import FRAMES, MODELS, NOMINAL, WrenchEstimator
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.estimation.pairing import PairingBuffer
+from torque_calib_ros.core.estimation.sample_checks import FRAMES, MODELS, NOMINAL
 from torque_calib_ros.core.estimation.stream import HELD, PUBLISHED, StreamEstimate
 from torque_calib_ros.core.files.calibration_file import read_calibration
 from torque_calib_ros.core.model.robot import Robot

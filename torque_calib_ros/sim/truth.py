@@ -90,8 +90,11 @@ class TruthArm:
         if len(self.sensors) != len(self.loads.sensor_names):
             raise ValueError(f'one truth sensor per layout sensor: {len(self.sensors)} '
                              f'for {len(self.loads.sensor_names)} (see layout_sensors)')
-        self.compliance = np.stack([s.compliance for s in self.sensors])
-        self.bias = np.array([s.bias for s in self.sensors])
+        # A driver that reports the torque the joint applies (sign: -1 in the layout)
+        # reports the gauge negated: the compliance and bias of what it reports.
+        sign = np.array([float(spec.sign) for spec in self.loads.layout.sensors])
+        self.compliance = np.stack([s.compliance for s in self.sensors]) * sign[:, None]
+        self.bias = np.array([s.bias for s in self.sensors]) * sign
         self.noise = np.array([s.noise for s in self.sensors])
 
     def readings(self, positions, wrench_ee=None, load_kg=0.0, load_com=(0.0, 0.0, 0.0),
@@ -123,13 +126,13 @@ class TruthArm:
     def oracle_calibration(self):
         """Return a Calibration holding the true sensor model: what a perfect fit would give."""
         sensors = []
-        for spec, s in zip(self.loads.layout.sensors, self.sensors):
-            frame = actual_frame_from_compliance(s.compliance)
+        for spec, c, b, noise in zip(self.loads.layout.sensors, self.compliance, self.bias,
+                                     self.noise):
             sensors.append(SensorCalibration(
-                spec=spec, identifiable=True, reason=None, residual_rms=s.noise, rank=7,
-                compliance=s.compliance.copy(), bias=s.bias,
-                crosstalk_percent=crosstalk_percent(s.compliance), frame=frame,
-                bias_actual_frame=s.bias, residual_rms_actual_frame=s.noise))
+                spec=spec, identifiable=True, reason=None, residual_rms=float(noise), rank=7,
+                compliance=c.copy(), bias=float(b), crosstalk_percent=crosstalk_percent(c),
+                frame=actual_frame_from_compliance(c), bias_actual_frame=float(b),
+                residual_rms_actual_frame=float(noise)))
         return Calibration(model='compliance', robot_fingerprint=self.robot.fingerprint,
                            base_frame=self.robot.base_frame,
                            ee_frame=self.loads.layout.ee_frame, gravity=self.robot.gravity,

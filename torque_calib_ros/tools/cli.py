@@ -21,8 +21,9 @@ import numpy as np
 from torque_calib_ros.core.calibration.fit import fit_calibration
 from torque_calib_ros.core.calibration.link_inertia import MODES
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.estimation.estimation import (DEFAULT_MAX_CONDITION, FRAMES, MODELS,
-                                                         NOMINAL, WrenchEstimator)
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.estimation.sample_checks import FRAMES, MODELS, NOMINAL
+from torque_calib_ros.core.estimation.weighted_solve import DEFAULT_MAX_CONDITION
 from torque_calib_ros.core.files.atomic import write_atomic
 from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
 from torque_calib_ros.core.files.samples import format_table, read_samples, Samples, write_samples

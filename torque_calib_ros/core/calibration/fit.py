@@ -8,8 +8,9 @@ from torque_calib_ros.core.calibration.identifiability import (rank_deficiency_r
 from torque_calib_ros.core.calibration.link_inertia import identify_link_inertia
 from torque_calib_ros.core.calibration.outliers import find_outliers
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.estimation.estimation import MODELS, WrenchEstimator
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.estimation.estimation_many import estimate_still
+from torque_calib_ros.core.estimation.sample_checks import MODELS
 from torque_calib_ros.core.model.kinematics_many import BatchLoadModel
 from torque_calib_ros.core.model.robot import LoadModel
 from torque_calib_ros.core.sensor_model.actual_frame import (actual_frame_covariance,

@@ -13,18 +13,12 @@ import numpy as np
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.estimation_many import estimate_many
-from torque_calib_ros.core.estimation.sample_checks import (check_options, DYNAMICS, FRAMES,
-                                                            MODELS, NOMINAL, SampleChecks)
+from torque_calib_ros.core.estimation.sample_checks import check_options, SampleChecks
 from torque_calib_ros.core.estimation.sensor_rows import gauge_part, SensorRows
 from torque_calib_ros.core.estimation.solution_frame import SolutionFrame
-from torque_calib_ros.core.estimation.weighted_solve import (column_scale,
-                                                             DEFAULT_MAX_CONDITION,
+from torque_calib_ros.core.estimation.weighted_solve import (column_scale, DEFAULT_MAX_CONDITION,
                                                              WeightedSolve)
 from torque_calib_ros.core.model.robot import cross_rows, LoadModel
-
-# Importable from here as before: the estimator's options and defaults.
-__all__ = ['DEFAULT_MAX_CONDITION', 'DYNAMICS', 'FRAMES', 'MODELS', 'NOMINAL', 'LinearSystem',
-           'WeightedSolve', 'WrenchEstimate', 'WrenchEstimator', 'actual_frame_jacobian']
 
 
 @dataclass

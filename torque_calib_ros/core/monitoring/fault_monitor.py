@@ -22,30 +22,18 @@ accelerations: the residual and jump checks weigh their rows by the live gauge n
 allow for both (live_noise.py), so motion is not taken for a fault; a fault is then seen
 once it stands out of that allowance.
 
-This module composes the parts and keeps their names importable from here.
+This module composes the parts.
 """
 from dataclasses import dataclass
 
 import numpy as np
 
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.monitoring.exclusion import DETERMINED_CONDITION, Exclusion
-from torque_calib_ros.core.monitoring.live_noise import (
-    LAG_ENVELOPE_TIME, LAG_FACTOR, LiveNoise, LiveWeights, NOISE_CLIP, NOISE_SAMPLES,
-    NOISE_WARMUP, SAME_TEST_SOLVE, STUCK_FRACTION)
-from torque_calib_ros.core.monitoring.monitor_result import (monitor_result, MonitorResult,
-                                                             TOO_FEW)
-from torque_calib_ros.core.monitoring.residual_test import (
-    chi2_threshold, FALSE_ALARM, MODEL_FIT_RATIO, residual_test_off, ResidualWindow)
-from torque_calib_ros.core.monitoring.sensor_checks import (
-    NO_RANGE_SIGMA, OverflowGuard, reading_range, SensorChecks, SHARED_JUMP_SIGMA,
-    STUCK_WITNESSES)
-
-__all__ = ['chi2_threshold', 'DETERMINED_CONDITION', 'FALSE_ALARM', 'FaultMonitor',
-           'LAG_ENVELOPE_TIME', 'LAG_FACTOR', 'MODEL_FIT_RATIO', 'MonitorResult',
-           'MonitorSettings', 'NO_RANGE_SIGMA', 'NOISE_CLIP', 'NOISE_SAMPLES', 'NOISE_WARMUP',
-           'reading_range', 'residual_test_off', 'SAME_TEST_SOLVE', 'SHARED_JUMP_SIGMA',
-           'STUCK_FRACTION', 'STUCK_WITNESSES', 'TOO_FEW']
+from torque_calib_ros.core.monitoring.exclusion import Exclusion
+from torque_calib_ros.core.monitoring.live_noise import LiveNoise, LiveWeights
+from torque_calib_ros.core.monitoring.monitor_result import monitor_result, TOO_FEW
+from torque_calib_ros.core.monitoring.residual_test import residual_test_off, ResidualWindow
+from torque_calib_ros.core.monitoring.sensor_checks import OverflowGuard, SensorChecks
 
 
 @dataclass

@@ -14,7 +14,7 @@ from statistics import NormalDist
 
 import numpy as np
 
-from torque_calib_ros.core.estimation.estimation import NOMINAL
+from torque_calib_ros.core.estimation.sample_checks import NOMINAL
 
 # False-alarm probability of one windowed test. Tested at every sample (500-1000 per
 # second, strongly correlated windows): 1e-9 keeps a clean hour free of alarms.
