@@ -45,6 +45,7 @@ setup(
             'sim = torque_calib_ros.nodes.sim:main',
             'demo = torque_calib_ros.tools.demo:main',
             'plan = torque_calib_ros.tools.cli:plan_main',
+            'identify = torque_calib_ros.tools.cli:identify_main',
             'report = torque_calib_ros.tools.cli:report_main',
         ],
     },

@@ -58,6 +58,14 @@
     average_window: 0.3
     # ~/compute refuses with fewer samples. (range 12..1000000000, read only)
     min_samples: 12
+    # where ~/record_excitation records a run of the arm moving (samples CSV with v: columns,
+    # flushed every 0.5 s); empty = beside output_file (<output>.excitation.csv). (read only)
+    excitation_file: ''
+    # where ~/identify_dynamics writes output_file's calibration with the dynamics identified from
+    # the run; empty = beside output_file (<output>.dynamics.yaml). (read only)
+    dynamics_output_file: ''
+    # ~/record_excitation stops by itself after this long [s]. (range 1.0..3600.0, read only)
+    max_excitation_time: 300.0
     # ~/compute also writes a report PNG beside output_file (<output>.report.png: residuals,
     # crosstalk, predicted vs measured). (changeable at run time)
     write_report: true

@@ -133,6 +133,8 @@ class CalibrateNode(CalibrateServices, PairedInputs, Node):
             return
         self.capture.gauge(arrival, arrival if stamp is None else stamp, joint.positions,
                            readings)
+        if self.recording_since is not None:
+            self._record_moving(joint, readings, stamp, arrival)
 
     def _poll(self):
         if self.p['auto_capture']:

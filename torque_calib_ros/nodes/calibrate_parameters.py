@@ -55,6 +55,14 @@ def parameters():
                       'many seconds of the still period [s].', limits=(0.001, 600.0)),
         ParameterSpec('min_samples', MIN_SAMPLES, '~/compute refuses with fewer samples.',
                       limits=(MIN_SAMPLES, 10**9)),
+        ParameterSpec('excitation_file', '', 'where ~/record_excitation records a run of '
+                      'the arm moving (samples CSV with v: columns, flushed every 0.5 s); '
+                      'empty = beside output_file (<output>.excitation.csv).'),
+        ParameterSpec('dynamics_output_file', '', 'where ~/identify_dynamics writes '
+                      "output_file's calibration with the dynamics identified from the run; "
+                      'empty = beside output_file (<output>.dynamics.yaml).'),
+        ParameterSpec('max_excitation_time', 300.0, '~/record_excitation stops by itself '
+                      'after this long [s].', limits=(1.0, 3600.0)),
         ParameterSpec('write_report', True, '~/compute also writes a report PNG beside '
                       'output_file (<output>.report.png: residuals, crosstalk, predicted vs '
                       'measured).', read_only=False),

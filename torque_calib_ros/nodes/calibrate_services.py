@@ -1,12 +1,25 @@
-"""The calibrate node's services ~/capture, ~/compute, ~/reset, ~/drop_last (Trigger)."""
+"""
+The calibrate node's services (std_srvs/Trigger), the static fit's and the dynamics'.
+
+~/capture, ~/compute, ~/reset and ~/drop_last for the static samples; ~/record_excitation
+and ~/identify_dynamics for the arm's dynamics from a run of it moving.
+"""
+import os
+
 from std_srvs.srv import Trigger
 
 from torque_calib_ros.core.calibration.fit import fit_calibration
 from torque_calib_ros.core.calibration.progress import summary
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.files.calibration_file import write_calibration
+from torque_calib_ros.core.estimation.pairing import JointSample
+from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
 from torque_calib_ros.core.files.journal import DROPPED_SUFFIX
 from torque_calib_ros.core.files.report import report_path, write_report
+from torque_calib_ros.core.files.run_recording import default_run_path, run_data, RunRecorder
+from torque_calib_ros.core.files.samples import read_samples
+from torque_calib_ros.core.identification.model_terms import identify_dynamics
+from torque_calib_ros.core.identification.recorded_run import run_of
+from torque_calib_ros.core.model.joint_motion import DEFAULT_BANDWIDTH
 from torque_calib_ros.nodes.plumbing.stamps import clock_seconds
 
 
@@ -19,11 +32,83 @@ class CalibrateServices:
     `layout`, and defines `_record(sample)`, which journals one sample and returns its line.
     """
 
+    recorder = None         # RunRecorder while ~/record_excitation records
+    recording_since = None
+
     def _create_services(self):
         for name, callback in (('~/capture', self._on_capture), ('~/compute', self._on_compute),
                                ('~/reset', self._on_reset),
-                               ('~/drop_last', self._on_drop_last)):
+                               ('~/drop_last', self._on_drop_last),
+                               ('~/record_excitation', self._on_record_excitation),
+                               ('~/identify_dynamics', self._on_identify_dynamics)):
             self.create_service(Trigger, name, callback)
+
+    def _joint_sample(self, stamp, arrival, positions, velocities):
+        # With the velocities: a recorded run keeps what the driver measured.
+        return JointSample(stamp, arrival, positions, velocities)
+
+    def _record_moving(self, joint, readings, stamp, arrival):
+        """Add one paired gauge sample to the run being recorded (its instant's joints)."""
+        if arrival - self.recording_since > self.p['max_excitation_time']:
+            self.get_logger().warning(f'~/record_excitation: stopped after '
+                                      f'{self.p["max_excitation_time"]:g} s '
+                                      f'(max_excitation_time): {self.recorder.rows} rows in '
+                                      f'{self.recorder.path}')
+            self.recorder.close()
+            self.recording_since = None
+            return
+        joint, _ = self.pairing.joint_at(stamp, joint)
+        self.recorder.add(joint.stamp if stamp is None else stamp, joint.positions,
+                          joint.velocities, readings)
+
+    def _on_record_excitation(self, request, response):
+        if self.journal is None:
+            return self._not_started(response)
+        if self.recorder is not None:
+            self.recorder.close()
+        path = self.p['excitation_file'] or default_run_path(self.p['output_file'])
+        self.recorder = RunRecorder(path, self.robot.joint_names, self.layout.names)
+        self.recording_since = clock_seconds(self.get_clock())
+        response.success = True
+        response.message = (f'recording the arm moving into {path}: play the excitation '
+                            '(plan --excitation) with nothing touching the tool, then call '
+                            '~/identify_dynamics')
+        self.get_logger().info(response.message)
+        return response
+
+    def _on_identify_dynamics(self, request, response):
+        if self.journal is None:
+            return self._not_started(response)
+        recorder, self.recorder, self.recording_since = self.recorder, None, None
+        if recorder is None or not recorder.rows:
+            response.success = False
+            response.message = ('nothing recorded: call ~/record_excitation, move the arm, '
+                                'then call ~/identify_dynamics')
+            return response
+        recorder.close()
+        out = self.p['dynamics_output_file'] or (
+            os.path.splitext(self.p['output_file'])[0] + '.dynamics.yaml')
+        try:
+            cal = read_calibration(self.p['output_file'])
+            cal.check_robot(self.robot)
+            samples = read_samples(recorder.path, self.robot.joint_names, cal.sensor_names,
+                                   loads=False)
+            moving, motion = run_of(samples, self.robot, DEFAULT_BANDWIDTH, recorder.path)
+            result = identify_dynamics(self.robot, cal, moving,
+                                       data=run_data(recorder.path, samples.stamp, motion.text))
+            write_calibration(out, result.calibration)
+        except InputError as e:
+            response.success = False
+            response.message = f'refused: {e}'
+        except OSError as e:
+            response.success = False
+            response.message = f'cannot read or write: {e.filename}: {e.strerror}'
+        else:
+            response.success = True
+            response.message = '\n'.join([f'{recorder.rows} rows from {recorder.path}']
+                                         + result.lines + [f'wrote {out}'])
+        self.get_logger().info(response.message)
+        return response
 
     def _not_started(self, response):
         response.success = False

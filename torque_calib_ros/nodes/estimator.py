@@ -143,9 +143,8 @@ class EstimatorNode(EstimatorDiagnostics, DropWarnings, Node):
                                       'so there are no inertial loads to model')
         for name, reason in self.estimator.dropped.items():
             self.get_logger().warning(f'sensor {name} is not used: {reason}')
-        if cal.link_inertials:
-            self.get_logger().info(f"links' weight: the calibration's identified inertials "
-                                   f'({len(cal.link_inertials)} links)')
+        if cal.inertials_text():
+            self.get_logger().info(cal.inertials_text())
         self.gauges.required = self.estimator.usable
         self.joints = JointStateReader(robot.joint_names, robot)
         self.out.header.frame_id = cal.ee_frame if p['frame'] == 'ee' else robot.base_frame

@@ -34,6 +34,8 @@ TABLE1_CROSSTALK_PERCENT = np.array([14, 178, 4, 12, 3, 273, 25, 7], dtype=float
 # on the tool (ee frame, m). Off the tool axis in two directions, so that with the unloaded
 # samples the last wrist sensor sees three centres of mass that are not in line.
 CALIBRATION_BAR = ((0.1, 0.0, 0.03), (0.0, 0.1, 0.03))
+# The simulated joints' Coulomb friction turns over within this speed [rad/s].
+TRUE_FRICTION_VELOCITY = 0.01
 
 
 @dataclass
@@ -96,6 +98,27 @@ class TruthArm:
         self.compliance = np.stack([s.compliance for s in self.sensors]) * sign[:, None]
         self.bias = np.array([s.bias for s in self.sensors]) * sign
         self.noise = np.array([s.noise for s in self.sensors])
+        # What the URDF's rigid bodies do not give (none unless set, see joint_terms): a
+        # constant offset per sensor and its joint's friction, gauge units.
+        names = robot.joint_names
+        self.friction_joint = np.array([names.index(s.joint) if s.joint in names else -1
+                                        for s in self.loads.layout.sensors])
+        self.offset, self.viscous, self.coulomb = (np.zeros(len(self.sensors)) for _ in range(3))
+
+    def joint_terms(self, offset_nm, viscous_nm, coulomb_nm, rng):
+        """
+        Give every sensor an offset and each joint sensor its joint's friction.
+
+        In N m about its sensing axis (converted with the sensor's gain): offset_nm with a
+        random sign per sensor, viscous_nm per rad/s and coulomb_nm opposing the motion, as a
+        real joint's friction reads on its sensor (the Coulomb term steps within
+        TRUE_FRICTION_VELOCITY, sharper than the identification's model).
+        """
+        gain = np.linalg.norm(self.compliance[:, 3:], axis=1) * np.sign(self.compliance[:, 5])
+        self.offset = offset_nm * gain * rng.choice([-1.0, 1.0], len(gain))
+        moved = self.friction_joint >= 0
+        self.viscous = viscous_nm * gain * moved
+        self.coulomb = coulomb_nm * gain * moved
 
     def readings(self, positions, wrench_ee=None, load_kg=0.0, load_com=(0.0, 0.0, 0.0),
                  rng=None, velocities=None, accelerations=None):
@@ -118,7 +141,10 @@ class TruthArm:
         if wrench_ee is not None:
             wrench = wrench + kin.base_from_ee(np.asarray(wrench_ee, dtype=float))
         loads = kin.wrench_maps() @ wrench + kin.link_load
-        z = np.einsum('ij,ij->i', self.compliance, loads) + self.bias
+        z = np.einsum('ij,ij->i', self.compliance, loads) + self.bias + self.offset
+        if velocities is not None:
+            w = np.asarray(velocities, dtype=float)[np.maximum(self.friction_joint, 0)]
+            z = z + self.viscous * w + self.coulomb * np.tanh(w / TRUE_FRICTION_VELOCITY)
         if rng is not None:
             z = z + rng.normal(0.0, self.noise)
         return z, kin.ee_from_base(wrench)

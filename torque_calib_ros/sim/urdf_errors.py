@@ -9,12 +9,14 @@ import xml.etree.ElementTree as ElementTree
 import numpy as np
 
 
-def perturb_inertials(urdf_xml, rng, mass_error=(0.05, 0.20), com_error=(0.005, 0.020)):
+def perturb_inertials(urdf_xml, rng, mass_error=(0.05, 0.20), com_error=(0.005, 0.020),
+                      inertia_error=None):
     """
     Scale every link mass by 1 +- U(mass_error) and move its CoM by U(com_error) [m].
 
-    The sign of each mass error and the direction of each CoM shift are random; links
-    without an <inertial> stay as they are. Returns the URDF text.
+    With inertia_error (lo, hi) each rotational inertia is scaled by 1 +- U(inertia_error)
+    as a whole (so it stays a valid inertia). The signs and the directions of the CoM shifts
+    are random; links without an <inertial> stay as they are. Returns the URDF text.
     """
     root = ElementTree.fromstring(urdf_xml)
     for inertial in root.iter('inertial'):
@@ -22,6 +24,11 @@ def perturb_inertials(urdf_xml, rng, mass_error=(0.05, 0.20), com_error=(0.005, 
         if mass is not None:
             factor = 1.0 + rng.choice([-1.0, 1.0]) * rng.uniform(*mass_error)
             mass.set('value', repr(float(mass.get('value')) * float(factor)))
+        inertia = inertial.find('inertia')
+        if inertia_error is not None and inertia is not None:
+            factor = 1.0 + rng.choice([-1.0, 1.0]) * rng.uniform(*inertia_error)
+            for key, value in inertia.attrib.items():
+                inertia.set(key, repr(float(value) * float(factor)))
         origin = inertial.find('origin')
         if origin is None:
             origin = ElementTree.SubElement(inertial, 'origin', xyz='0 0 0', rpy='0 0 0')

@@ -9,6 +9,7 @@ Offline command line: fit a calibration, estimate wrenches, simulate samples.
     python -m torque_calib_ros plan --urdf U --sensors S --out poses.yaml [-n 40]
     python -m torque_calib_ros report --urdf U --calibration C --samples CSV --out report.png
     python -m torque_calib_ros fit --urdf U --sensors S --bag PATH --out calibration.yaml
+    python -m torque_calib_ros identify --urdf U --calibration C --samples RUN.csv --out C_DYN.yaml
 
 Exit codes: 0 done, 2 bad input (one line on stderr naming the problem).
 """
@@ -36,6 +37,7 @@ from torque_calib_ros.core.model.segments import segment_rows, SegmentRule
 from torque_calib_ros.core.sensor_model.calibration import DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR
 from torque_calib_ros.core.sensor_model.nominal import DEFAULT_NOISE, nominal_calibration
 from torque_calib_ros.sim import motion, truth
+from torque_calib_ros.tools import identify as identify_tool
 from torque_calib_ros.tools import plan as plan_tool
 from torque_calib_ros.tools import report as report_tool
 from torque_calib_ros.tools.arguments import finite_triple, robot_and_layout
@@ -63,6 +65,7 @@ URDF velocity limit, or 10 rad/s without one): nothing is differentiated across 
 with its default parameters; a withheld or dropped sample gives a row of NaN.
 """
 FULL_WRENCH, FORCE_ONLY = 6, 3
+JOINT_TERMS_SEED = 0
 
 
 def gravity_vector(text):
@@ -158,9 +161,8 @@ def run_estimate(args, out):
                                 moment_about='frame' if args.bag else 'ee')
     for name, reason in estimator.dropped.items():
         sys.stderr.write(f'warning: sensor {name} not used: {reason}\n')
-    if cal.link_inertials:
-        out.write(f"links' weight: the calibration's identified inertials "
-                  f'({len(cal.link_inertials)} links)\n')
+    if cal.inertials_text():
+        out.write(cal.inertials_text() + '\n')
     causal = args.causal or bool(args.bag)
     bandwidth = args.differentiation_bandwidth or (CAUSAL_BANDWIDTH if causal
                                                    else DEFAULT_BANDWIDTH)
@@ -297,21 +299,41 @@ def run_simulate(args, out):
 
 def simulate_motion(args, robot, layout, arm, rng, out):
     """Write a time series of the arm swinging and pushed: --poses ticks at --rate."""
-    stamps = np.arange(args.poses) / args.rate
-    positions, velocities, accelerations = motion.sinusoids(robot, stamps, args.peak_speed, rng)
+    if args.trajectory:
+        # A planned trajectory (plan --excitation) played as it was written.
+        played = read_samples(args.trajectory, robot.joint_names, [], loads=False)
+        if played.velocities is None or played.accelerations is None:
+            raise InputError(f'{args.trajectory}: a trajectory needs v: and a: columns for '
+                             'every joint (plan --excitation writes them)')
+        stamps, positions = played.stamp, played.positions
+        velocities, accelerations = played.velocities, played.accelerations
+        what = f'{args.trajectory} played'
+    else:
+        stamps = np.arange(args.poses) / args.rate
+        positions, velocities, accelerations = motion.sinusoids(robot, stamps,
+                                                                args.peak_speed, rng)
+        what = (f'{motion.MOTION_FREQUENCY} Hz sinusoids at {args.peak_speed:g} rad/s peak, '
+                f'{args.rate:g} Hz')
+    count = len(stamps)
+    # The arm's own: the same offsets in every file (a fixed seed, as the sensors).
+    arm.joint_terms(args.offset_nm, args.viscous_nm, args.coulomb_nm,
+                    np.random.default_rng(JOINT_TERMS_SEED))
     wrenches = motion.pushes(stamps, rng, args.max_force)
     readings = np.array([arm.readings(q, wrench_ee=w, rng=rng, velocities=v, accelerations=a)
                          for q, w, v, a in zip(positions, wrenches, velocities, accelerations)])
     columns = not args.no_motion_columns
-    samples = Samples(stamps, np.zeros(args.poses), np.zeros((args.poses, 3)),
+    samples = Samples(stamps, np.zeros(count), np.zeros((count, 3)),
                       motion.encoder(positions, rng, args.encoder_step, args.encoder_noise),
                       readings, velocities=velocities if columns else None,
                       accelerations=accelerations if columns else None)
     write_samples(args.out, samples, robot.joint_names, layout.names,
                   extra={c: wrenches[:, k] for k, c in enumerate(TRUTH_COLUMNS)})
-    out.write(f'wrote {args.out}: {args.poses} ticks at {args.rate:g} Hz, '
-              f'{motion.MOTION_FREQUENCY} Hz sinusoids at {args.peak_speed:g} rad/s peak, '
-              f'{"with" if columns else "without"} v: and a: columns, true_* wrench columns\n')
+    terms = (f', offsets {args.offset_nm:g} N m, friction {args.viscous_nm:g} N m s/rad + '
+             f'{args.coulomb_nm:g} N m' if args.offset_nm or args.viscous_nm
+             or args.coulomb_nm else '')
+    out.write(f'wrote {args.out}: {count} ticks, {what}, '
+              f'{"with" if columns else "without"} v: and a: columns, true_* wrench '
+              f'columns{terms}\n')
 
 
 def positive(text):
@@ -441,6 +463,14 @@ def _parser():
                      help='motion: quantise the written positions to this step [rad]')
     sim.add_argument('--encoder-noise', type=not_negative, default=0.0,
                      help='motion: white noise on the written positions, one sigma [rad]')
+    sim.add_argument('--trajectory', help='motion: play this trajectory CSV (stamp, q:, v:, '
+                     'a: columns, as plan --excitation writes) instead of sinusoids')
+    sim.add_argument('--offset-nm', type=not_negative, default=0.0,
+                     help='motion: a constant offset on every sensor [N m], random signs')
+    sim.add_argument('--viscous-nm', type=not_negative, default=0.0,
+                     help="motion: each joint's viscous friction on its sensor [N m s/rad]")
+    sim.add_argument('--coulomb-nm', type=not_negative, default=0.0,
+                     help="motion: each joint's Coulomb friction on its sensor [N m]")
     sim.add_argument('--load-kg', type=float, default=0.5)
     sim.add_argument('--gravity', type=gravity_vector, default=STANDARD_GRAVITY)
     sim.add_argument('--seed', type=int, default=1)
@@ -448,6 +478,11 @@ def _parser():
     plan = sub.add_parser('plan', help='choose static calibration poses before taking data')
     plan_tool.add_arguments(plan, gravity_vector, STANDARD_GRAVITY)
     plan.set_defaults(run=plan_tool.run)
+    ident = sub.add_parser('identify', help="the arm's dynamics (inertials, offsets, friction) "
+                           'from a run of it moving, into a calibration')
+    identify_tool.add_arguments(ident, bandwidth)
+    ident.set_defaults(run=lambda args, out: identify_tool.run(args, out,
+                                                               terminal_stages('identify')))
     report = sub.add_parser('report', help='a PNG that shows how good a calibration is')
     report_tool.add_arguments(report)
     report.set_defaults(run=report_tool.run)
@@ -475,4 +510,5 @@ fit_main = _entry('fit')
 estimate_main = _entry('estimate')
 nominal_main = _entry('nominal')
 plan_main = _entry('plan')
+identify_main = _entry('identify')
 report_main = _entry('report')

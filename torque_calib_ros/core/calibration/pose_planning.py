@@ -86,18 +86,7 @@ def joint_ranges(robot, limits=None):
     lower, upper = robot.position_limits()
     lower = np.maximum(lower + LIMIT_MARGIN, -HALF_TURN)
     upper = np.minimum(upper - LIMIT_MARGIN, HALF_TURN)
-    urdf_lower, urdf_upper = robot.position_limits()
-    for name, (lo, hi) in (limits or {}).items():
-        if name not in robot.joint_names:
-            raise InputError(f'--limits: unknown joint {name!r} '
-                             f'(the URDF has {", ".join(robot.joint_names)})')
-        k = robot.joint_names.index(name)
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise InputError(f'--limits {name}: need lo < hi, got {lo:g},{hi:g}')
-        if lo < urdf_lower[k] + LIMIT_MARGIN - 1e-9 or hi > urdf_upper[k] - LIMIT_MARGIN + 1e-9:
-            raise InputError(f'--limits {name}={lo:g},{hi:g} reaches outside its URDF limits '
-                             f'[{urdf_lower[k] + LIMIT_MARGIN:g}, '
-                             f'{urdf_upper[k] - LIMIT_MARGIN:g}]')
+    for k, (lo, hi) in robot.keep_outs(limits).items():
         lower[k], upper[k] = lo, hi
     return lower, upper
 

@@ -19,6 +19,7 @@ from torque_calib_ros.core.estimation.solution_frame import SolutionFrame
 from torque_calib_ros.core.estimation.weighted_solve import (column_scale, DEFAULT_MAX_CONDITION,
                                                              WeightedSolve)
 from torque_calib_ros.core.model.robot import cross_rows, LoadModel
+from torque_calib_ros.core.sensor_model.dynamics_model import ReadingTerms
 
 
 @dataclass
@@ -77,8 +78,11 @@ class WrenchEstimator:
         rows = SensorRows.of(model, used)
         if rows.gamma is not None:
             self.gamma = rows.gamma
+        # An identification's offsets and friction (none without one): the offsets join the
+        # bias, the friction is taken out of each moving sample's readings.
+        self.terms = ReadingTerms(calibration.dynamics, used, robot.joint_names)
         # bias is read per sample: core.monitoring.tare re-zeroes it in place of the fit's.
-        self.rows, self.bias, self._scale = rows.rows, rows.bias, rows.scale
+        self.rows, self.bias, self._scale = rows.rows, rows.bias + self.terms.offsets, rows.scale
         self.sigma, self.gauge_noise = rows.sigma, rows.gauge_noise
         self._w = self.loads.sensor_rows(self.rows)
         # Readings -> the usable ones; a slice (a view) when every sensor is usable.
@@ -90,13 +94,17 @@ class WrenchEstimator:
         kin = self.loads.evaluate(robot.configuration(np.zeros(len(robot.joint_names))))
         self._solve = WeightedSolve(column_scale(kin, force_only), max_condition)
 
-    def system(self, kin, readings):
-        """Build (A, y) of A F = y for one configuration; F at the ee in base axes."""
+    def system(self, kin, readings, velocities=None):
+        """
+        Build (A, y) of A F = y for one configuration; F at the ee in base axes.
+
+        velocities (joint_names order; None: still) take the joints' friction out.
+        """
         # Row i is e_i X_i F (e_i: the sensor's row, C_i or the actual-frame row C_i / gamma)
         # and y_i the scaled gauge less e_i L_i of the links, both in one product each.
         a = kin.ee_jacobian.dot(self._w).T
-        y = gauge_part(readings, self.usable_index, self.bias, self._scale) + (
-            kin.joint_wrench.dot(self._w))
+        y = gauge_part(readings, self.usable_index, self.bias, self._scale,
+                       self.terms.friction(velocities)) + kin.joint_wrench.dot(self._w)
         return a, y
 
     def check_motion(self, values, what):
@@ -123,8 +131,8 @@ class WrenchEstimator:
         if self.dynamics == 'full':
             kin = self.loads.evaluate(q, velocities, accelerations, ee_motion=weighed)
         else:
-            kin = self.loads.evaluate(q)
-        a, y = self.system(kin, readings)
+            kin, velocities = self.loads.evaluate(q), None
+        a, y = self.system(kin, readings, velocities)
         if weighed:
             # What the payload's weight makes the gauges read is taken out before the solve.
             y = y - a @ kin.point_mass_wrench(payload.mass, payload.com, self.robot.gravity)

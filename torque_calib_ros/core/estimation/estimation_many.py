@@ -35,7 +35,7 @@ def check_many(estimator, positions, readings, velocities, accelerations):
             checks.motion(accelerations, 'accelerations', n))
 
 
-def systems(estimator, kin, readings):
+def systems(estimator, kin, readings, velocities=None):
     """
     Build (A, y) of every sample of a block: the fast form of estimator.system.
 
@@ -43,7 +43,7 @@ def systems(estimator, kin, readings):
     reading is scaled by 1 / gamma), written out in base axes; y_i less e_i . L_i,links.
     """
     e = estimator
-    z = gauge_part(readings, e.usable_index, e.bias, e._scale)
+    z = gauge_part(readings, e.usable_index, e.bias, e._scale, e.terms.friction(velocities))
     rot = kin.sensor_rotation
     weight, moment = kin.link_world[..., :3], kin.link_world[..., 3:]
     force_row = rotate_rows(rot, e.rows[:, :3])
@@ -81,7 +81,8 @@ def estimate_many(estimator, positions, readings, payload=None, velocities=None,
         kin = batch.evaluate(positions[block],
                              None if velocities is None else velocities[block],
                              None if accelerations is None else accelerations[block])
-        a, y = systems(e, kin, readings[block])
+        a, y = systems(e, kin, readings[block],
+                       None if velocities is None else velocities[block])
         if payload is not None and payload.mass:
             # What the payload's weight makes the gauges read is taken out before the solve.
             load = kin.point_mass_wrench(payload.mass, payload.com, e.robot.gravity)

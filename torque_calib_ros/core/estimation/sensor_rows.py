@@ -47,6 +47,11 @@ class SensorRows:
         return rows
 
 
-def gauge_part(readings, usable_index, bias, scale):
-    """Return the readings (..., sensors) of the usable sensors in their rows' units."""
-    return (readings[..., usable_index] - bias) * scale
+def gauge_part(readings, usable_index, bias, scale, friction=None):
+    """
+    Return the readings (..., sensors) of the usable sensors in their rows' units.
+
+    friction (..., m) [gauge units], an identification's joint friction, is taken out too.
+    """
+    z = readings[..., usable_index] - bias
+    return (z if friction is None else z - friction) * scale

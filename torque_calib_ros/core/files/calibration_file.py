@@ -9,6 +9,7 @@ import numpy as np
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.files.atomic import write_atomic
+from torque_calib_ros.core.files.dynamics_file import dynamics_document, read_dynamics
 from torque_calib_ros.core.files.link_inertia_file import link_inertia_document, read_link_inertia
 from torque_calib_ros.core.model.layout import load_yaml, parse_sign, SensorSpec
 from torque_calib_ros.core.sensor_model.actual_frame import ActualFrame
@@ -70,6 +71,7 @@ def calibration_document(cal):
         'held_out_force_rms': {k: float(v) for k, v in cal.held_out_force_rms.items()},
         'goodness_of_fit': cal.goodness_of_fit,
         **link_inertia_document(cal.link_inertia),
+        **dynamics_document(cal.dynamics),
         'sensors': [_sensor_document(s) for s in cal.sensors],
         'excluded_samples': [{'row': int(e['row']), 'reason': str(e['reason'])}
                              for e in cal.excluded_samples],
@@ -208,6 +210,7 @@ def read_calibration(path):
         created=str(r.get('created', str, optional=True) or ''),
         held_out_force_rms={str(k): held_out.get(k, 'number') for k in held_out.doc},
         link_inertia=read_link_inertia(r.doc, where),
+        dynamics=read_dynamics(r.doc, where),
         goodness_of_fit=r.get('goodness_of_fit', dict, optional=True),
         locked_joints=_locked_joints(robot),
         excluded_samples=_excluded_samples(r))

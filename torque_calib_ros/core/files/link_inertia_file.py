@@ -39,13 +39,13 @@ def link_inertia_document(inertia):
     }
 
 
-def _mapping(value, where):
+def expect_mapping(value, where):
     if not isinstance(value, dict):
         raise InputError(f'{where}: expected a mapping, got {value!r}')
     return value
 
 
-def _number(doc, key, where):
+def finite_number(doc, key, where):
     value = doc.get(key)
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise InputError(f'{where}: {key} must be a finite number, got {value!r}')
@@ -62,21 +62,22 @@ def _vector3(doc, key, where):
 
 
 def _read_link(doc, where):
-    doc = _mapping(doc, where)
+    doc = expect_mapping(doc, where)
     for key in ('link', 'joint'):
         if not isinstance(doc.get(key), str):
             raise InputError(f'{where}: {key} must be a name, got {doc.get(key)!r}')
     where = f'{where} ({doc["link"]})'
-    parts = {k: _mapping(doc.get(k), f'{where}: {k}') for k in ('urdf', 'identified', 'std')}
-    mass = _number(parts['identified'], 'mass', f'{where}: identified')
+    parts = {k: expect_mapping(doc.get(k), f'{where}: {k}')
+             for k in ('urdf', 'identified', 'std')}
+    mass = finite_number(parts['identified'], 'mass', f'{where}: identified')
     if mass <= 0:
         raise InputError(f'{where}: identified mass must be positive, got {mass}')
     return LinkInertial(
         link=doc['link'], joint=doc['joint'],
-        urdf_mass=_number(parts['urdf'], 'mass', f'{where}: urdf'),
+        urdf_mass=finite_number(parts['urdf'], 'mass', f'{where}: urdf'),
         urdf_com=_vector3(parts['urdf'], 'com', f'{where}: urdf'), mass=mass,
         com=_vector3(parts['identified'], 'com', f'{where}: identified'),
-        mass_std=_number(parts['std'], 'mass', f'{where}: std'),
+        mass_std=finite_number(parts['std'], 'mass', f'{where}: std'),
         com_std=_vector3(parts['std'], 'com', f'{where}: std'))
 
 
@@ -84,12 +85,12 @@ def read_link_inertia(doc, where):
     """Read the link sections of a calibration document; None when it has none."""
     if 'link_inertia' not in doc:
         return None
-    section = _mapping(doc['link_inertia'], f'{where}: link_inertia')
+    section = expect_mapping(doc['link_inertia'], f'{where}: link_inertia')
     source = section.get('source')
     if source not in ('identified', 'urdf'):
         raise InputError(f'{where}: link_inertia source must be identified or urdf, '
                          f'got {source!r}')
-    prior = _mapping(section.get('prior'), f'{where}: link_inertia: prior')
+    prior = expect_mapping(section.get('prior'), f'{where}: link_inertia: prior')
     links = doc.get('link_inertials') or []
     if not isinstance(links, list):
         raise InputError(f'{where}: link_inertials must be a list')
@@ -101,7 +102,7 @@ def read_link_inertia(doc, where):
             for w in section.get('undetermined') or [] if isinstance(w, dict)]
     return LinkInertia(
         source=source, note=section.get('note'),
-        mass_prior=_number(prior, 'mass_relative', f'{where}: link_inertia: prior'),
-        com_prior=_number(prior, 'com', f'{where}: link_inertia: prior'),
+        mass_prior=finite_number(prior, 'mass_relative', f'{where}: link_inertia: prior'),
+        com_prior=finite_number(prior, 'com', f'{where}: link_inertia: prior'),
         links=[_read_link(d, f'{where}: link_inertials[{k}]') for k, d in enumerate(links)],
         weak=weak)

@@ -184,6 +184,27 @@ class Robot:
                          if bounded else np.inf)
         return np.array(lower), np.array(upper)
 
+    def keep_outs(self, ranges):
+        """
+        Check a user's keep-out ranges {joint: (lo, hi)} [rad or m]: -> {joint index: (lo, hi)}.
+
+        Each must name a joint and lie within its URDF limits (InputError says which not).
+        """
+        lower, upper = (v + s * LIMIT_MARGIN for v, s in zip(self.position_limits(), (1, -1)))
+        out = {}
+        for name, (lo, hi) in (ranges or {}).items():
+            if name not in self.joint_names:
+                raise InputError(f'--limits: unknown joint {name!r} '
+                                 f'(the URDF has {", ".join(self.joint_names)})')
+            k = self.joint_names.index(name)
+            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+                raise InputError(f'--limits {name}: need lo < hi, got {lo:g},{hi:g}')
+            if lo < lower[k] - 1e-9 or hi > upper[k] + 1e-9:
+                raise InputError(f'--limits {name}={lo:g},{hi:g} reaches outside its URDF '
+                                 f'limits [{lower[k]:g}, {upper[k]:g}]')
+            out[k] = (lo, hi)
+        return out
+
     def speed_limits(self, default):
         """Return the URDF's velocity limit per joint [rad/s or m/s]; `default` where none."""
         limits = np.array([self.model.velocityLimit[self.model.joints[j].idx_v]
@@ -382,17 +403,18 @@ class Kinematics:
 
 def with_link_inertials(model, links):
     """
-    Copy of a Pinocchio model with identified masses and CoMs (rotational inertia kept).
+    Copy of a Pinocchio model with identified inertials in place of the URDF's.
 
-    `links`: objects with .joint (the joint whose body it is), .mass and .com (link frame).
+    `links`: objects with .joint (the joint whose body it is) and .inertia_for(urdf inertia)
+    -> pinocchio.Inertia (a static fit's masses and CoMs, or a dynamic identification's
+    bodies: core/sensor_model).
     """
     model = pin.Model(model)
     for link in links:
         jid = model.getJointId(link.joint)
         if jid >= model.njoints:
             raise InputError(f'link_inertials: unknown joint {link.joint!r}')
-        model.inertias[jid] = pin.Inertia(float(link.mass), np.asarray(link.com, dtype=float),
-                                          model.inertias[jid].inertia)
+        model.inertias[jid] = link.inertia_for(model.inertias[jid])
     return model
 
 
@@ -440,8 +462,8 @@ class LoadModel:
     A sensor on link k carries everything distal to joint k, all of link k included, plus
     the external load. The links' own load is what joint k's subtree exerts through it by
     the full rigid-body dynamics (Pinocchio's RNEA): its weight when still, plus its
-    inertial and Coriolis loads when the arm moves. `link_inertials` (identified masses and
-    CoMs, core.link_inertia) replace the URDF's for those links.
+    inertial and Coriolis loads when the arm moves. `link_inertials` (a static fit's masses
+    and CoMs, or a dynamic identification's bodies) replace the URDF's for those links.
     """
 
     def __init__(self, robot, layout, link_gravity=True, link_inertials=None):

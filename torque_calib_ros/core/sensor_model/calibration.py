@@ -15,6 +15,7 @@ import pinocchio as pin
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.model.layout import SensorLayout, SensorSpec
 from torque_calib_ros.core.sensor_model.actual_frame import ActualFrame
+from torque_calib_ros.core.sensor_model.dynamics_model import DynamicsModel
 
 DEFAULT_MASS_PRIOR = 0.20   # one sigma, relative to the URDF mass
 DEFAULT_COM_PRIOR = 0.020   # one sigma [m], per axis
@@ -33,6 +34,11 @@ class LinkInertial:
     com: np.ndarray
     mass_std: float
     com_std: np.ndarray
+
+    def inertia_for(self, urdf_inertia):
+        """Return the pinocchio.Inertia with this mass and CoM, the URDF's rotational inertia."""
+        return pin.Inertia(float(self.mass), np.asarray(self.com, dtype=float),
+                           urdf_inertia.inertia)
 
 
 @dataclass
@@ -104,13 +110,41 @@ class Calibration:
     link_inertia: Optional[LinkInertia] = None   # what the links' weight came from
     goodness_of_fit: Optional[dict] = None       # core.goodness_of_fit, as written
     locked_joints: Dict[str, float] = field(default_factory=dict)
+    # The arm's dynamics identified from a run of it moving (core/identification), or None.
+    dynamics: Optional[DynamicsModel] = None
 
     @property
     def link_inertials(self):
-        """Return the identified link masses and CoMs for the load model, or None (the URDF's)."""
+        """
+        Return what replaces the URDF's inertials in the load model, or None (the URDF's).
+
+        A dynamic identification's bodies (all 10 parameters) when there is one, else the
+        static fit's masses and CoMs: the identification starts from the latter as its prior.
+        """
+        if self.dynamics is not None and self.dynamics.bodies:
+            return self.dynamics.bodies
         return None if self.link_inertia is None else self.link_inertia.identified_links
     # Samples the fit left out (core/calibration/outliers.py): [{'row': line, 'reason': text}].
     excluded_samples: List[Dict] = field(default_factory=list)
+
+    def inertials_text(self):
+        """Say in one line what the links' loads come from when not the URDF alone, or None."""
+        d = self.dynamics
+        if d is not None and d.bodies:
+            held = d.held_out_force_rms
+            chosen, urdf = held.get(d.name), held.get('urdf')
+            figures = ('' if chosen is None or urdf is None else
+                       f'; held-out phantom {chosen:.3g} N, the URDF {urdf:.3g} N')
+            offsets = ', offsets' if 'offsets' in d.terms else ''
+            friction = ', friction' if 'friction' in d.terms else ''
+            return (f"dynamics: identified from {d.data.get('file', 'a run')} ({len(d.bodies)} "
+                    f'bodies{offsets}{friction}{figures})')
+        if d is not None and d.note:
+            return f'dynamics: {d.note}'
+        if self.link_inertials:
+            return (f"links' weight: the calibration's identified inertials "
+                    f'({len(self.link_inertials)} links)')
+        return None
 
     def check_robot(self, robot):
         """

@@ -1,0 +1,266 @@
+"""
+Dynamic identification (issue 20): the arm's inertials, offsets and friction from a run.
+
+The simulated arm is the truth: its URDF, offsets of 2 N m on every sensor and friction on
+every joint. The identification gets a URDF whose masses, CoMs and inertias are 20 % off,
+and is judged on another run, against what the true model gives on it.
+"""
+from dataclasses import replace
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
+from torque_calib_ros.core.identification.dynamics_fit import log_cholesky, parameters_of
+from torque_calib_ros.core.identification.model_terms import identify_dynamics, Run
+from torque_calib_ros.core.identification.regressor import ReadingRegressor
+from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.core.sensor_model.dynamics_model import (DynamicsModel, pseudo_inertia,
+                                                               SensorTerms)
+from torque_calib_ros.sim import motion, truth
+from torque_calib_ros.sim.routine import mount_gravity
+from torque_calib_ros.sim.urdf_errors import perturb_inertials
+from torque_calib_ros.tools.arguments import robot_and_layout
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+URDF = ROOT / 'urdf' / 'arm6.urdf'
+SENSORS = ROOT / 'config' / 'sensors.yaml'
+GRAVITY = tuple(mount_gravity(20.0))
+RATE = 500.0
+OFFSET_NM, VISCOUS_NM, COULOMB_NM = 2.0, 0.3, 0.5
+
+
+def force_rms(wrench):
+    return float(np.sqrt(np.mean(np.sum(wrench[:, :3]**2, axis=1))))
+
+
+class Arm:
+    """The true arm, the URDF a user has of it, and runs of it moving."""
+
+    def __init__(self, offsets=True, wrong_urdf=True):
+        self.robot, layout = robot_and_layout(str(URDF), str(SENSORS), GRAVITY)
+        self.layout = self.robot.resolve_sensors(layout)
+        self.arm = truth.TruthArm(self.robot, self.layout, truth.table1_sensors())
+        if offsets:
+            self.arm.joint_terms(OFFSET_NM, VISCOUS_NM, COULOMB_NM, np.random.default_rng(0))
+        text = URDF.read_text()
+        if wrong_urdf:
+            text = perturb_inertials(text, np.random.default_rng(5), (0.2, 0.2), (0.02, 0.02),
+                                     (0.2, 0.2))
+        self.user_robot = Robot(text, gravity=GRAVITY)
+        # The sensors as a perfect static fit would give them, on the user's URDF.
+        self.calibration = replace(self.arm.oracle_calibration(),
+                                   robot_fingerprint=self.user_robot.fingerprint)
+
+    def run(self, seconds, seed, peak_speed=0.8):
+        """Sinusoids of three frequencies on every joint: an excitation of the arm."""
+        rng = np.random.default_rng(seed)
+        stamps = np.arange(int(seconds * RATE)) / RATE
+        parts = [motion.sinusoids(self.robot, stamps, peak_speed, rng, frequency=f)
+                 for f in (0.2, 0.45, 0.7)]
+        q = parts[0][0] + sum(p[0] - p[0].mean(axis=0) for p in parts[1:])
+        v, a = sum(p[1] for p in parts), sum(p[2] for p in parts)
+        z = np.array([self.arm.readings(qq, rng=rng, velocities=vv, accelerations=aa)
+                      for qq, vv, aa in zip(q, v, a)])
+        return Run(q, v, a, z)
+
+    def true_model(self):
+        """Return the oracle calibration with the true offsets and friction (true URDF)."""
+        names = [s.name for s in self.layout.sensors]
+        terms = {n: SensorTerms(o, vv, c) for n, o, vv, c in zip(
+            names, self.arm.offset, self.arm.viscous, self.arm.coulomb)}
+        dynamics = DynamicsModel(['offsets', 'friction'], [], terms, {}, {},
+                                 friction_velocity=truth.TRUE_FRICTION_VELOCITY)
+        return replace(self.arm.oracle_calibration(), dynamics=dynamics)
+
+
+def phantom(robot, calibration, run):
+    est = WrenchEstimator(robot, calibration, dynamics='full').estimate_many(
+        run.positions, run.readings, velocities=run.velocities,
+        accelerations=run.accelerations)
+    return force_rms(est.wrench)
+
+
+@pytest.fixture(scope='module')
+def identified():
+    arm = Arm()
+    result = identify_dynamics(arm.user_robot, arm.calibration, arm.run(12.0, seed=2))
+    return arm, result, arm.run(4.0, seed=3)
+
+
+def test_log_cholesky_is_the_inverse_of_pinocchios_map():
+    rng = np.random.default_rng(0)
+    robot = Robot(URDF.read_text())
+    bodies = [robot.model.inertias[j].toDynamicParameters() for j in range(1, robot.model.njoints)]
+    for _ in range(20):
+        # A random solid: positive second moments along random axes (consistent by make).
+        mass, com = rng.uniform(0.1, 10.0), rng.normal(scale=0.1, size=3)
+        axes = pin.Quaternion(rng.normal(size=4) / 2.0).normalized().matrix()
+        spread = mass * axes @ np.diag(rng.uniform(0.01, 0.2, 3)**2) @ axes.T
+        inertia = np.trace(spread) * np.eye(3) - spread
+        bodies.append(pin.Inertia(mass, com, inertia).toDynamicParameters())
+    for p in bodies:
+        theta = log_cholesky(p)
+        back, jac = parameters_of(theta)
+        assert np.allclose(back, p, rtol=1e-10, atol=1e-12)
+        step = 1e-7 * rng.normal(size=10)
+        assert np.allclose(parameters_of(theta + step)[0] - back, jac @ step, atol=1e-11)
+
+
+def test_the_regressor_is_the_estimators_load_model():
+    """A x with the true parameters is the readings the truth arm gives, to 1e-9."""
+    arm = Arm(wrong_urdf=False)
+    arm.arm.coulomb[:] = 0.0          # the truth's Coulomb step is sharper than the model's
+    estimator = WrenchEstimator(arm.robot, arm.calibration, dynamics='full')
+    regressor = ReadingRegressor(estimator)
+    rng = np.random.default_rng(1)
+    n = 20
+    q = truth.random_positions(arm.robot, n, rng)
+    v, a = rng.normal(size=q.shape), rng.normal(size=q.shape)
+    z = np.array([arm.arm.readings(qq, velocities=vv, accelerations=aa)
+                  for qq, vv, aa in zip(q, v, a)])
+    rows, y = regressor.rows(q, v, a, z)
+    c = regressor.columns
+    x = np.zeros(regressor.size)
+    x[c.inertial] = regressor.urdf
+    x[c.offsets] = arm.arm.offset
+    x[c.viscous] = arm.arm.viscous[c.friction_sensors]
+    assert len(c.bodies) == 6
+    assert np.max(np.abs(rows @ x - y)) < 1e-9 * np.max(np.abs(y))
+
+
+def test_identification_brings_the_phantom_within_1_25x_of_the_true_model(identified):
+    arm, result, validation = identified
+    assert result.improved
+    assert result.dynamics.terms == ['inertia', 'offsets', 'friction']
+    true = phantom(arm.robot, arm.true_model(), validation)
+    urdf = phantom(arm.user_robot, arm.calibration, validation)
+    ident = phantom(arm.user_robot, result.calibration, validation)
+    print(f'phantom on another run: URDF {urdf:.3f} N, identified {ident:.3f} N, '
+          f'true model {true:.3f} N')
+    assert ident <= 1.25 * true
+    assert urdf > 20 * ident
+    held = result.dynamics.held_out_force_rms
+    assert held[result.dynamics.name] < 0.1 * held['urdf']
+
+
+def test_every_identified_body_is_physically_consistent(identified):
+    _, result, _ = identified
+    assert len(result.dynamics.bodies) == 6
+    for body in result.dynamics.bodies:
+        assert np.linalg.eigvalsh(pseudo_inertia(body.parameters)).min() > 0.0
+        assert body.mass > 0.0
+
+
+def test_identified_offsets_are_the_arms(identified):
+    arm, result, _ = identified
+    gain = np.linalg.norm(arm.arm.compliance[:, 3:], axis=1)
+    found = np.array([result.dynamics.sensors[s.name].offset for s in arm.layout.sensors])
+    assert np.max(np.abs(found - arm.arm.offset) / gain) < 0.1      # N m, of 2 N m
+
+
+def test_the_file_keeps_the_identification(identified, tmp_path):
+    arm, result, validation = identified
+    path = tmp_path / 'dyn.yaml'
+    write_calibration(path, result.calibration)
+    back = read_calibration(path)
+    for a, b in zip(back.dynamics.bodies, result.dynamics.bodies):
+        assert np.allclose(a.parameters, b.parameters, rtol=1e-15)
+    assert back.dynamics.held_out_force_rms == result.dynamics.held_out_force_rms
+    first = WrenchEstimator(arm.user_robot, back, dynamics='full').estimate_many(
+        validation.positions, validation.readings, velocities=validation.velocities,
+        accelerations=validation.accelerations).wrench
+    second = WrenchEstimator(arm.user_robot, result.calibration, dynamics='full').estimate_many(
+        validation.positions, validation.readings, velocities=validation.velocities,
+        accelerations=validation.accelerations).wrench
+    assert np.max(np.abs(first - second)) < 1e-9
+
+
+def test_an_edited_inconsistent_body_is_refused(identified, tmp_path):
+    _, result, _ = identified
+    path = tmp_path / 'dyn.yaml'
+    write_calibration(path, result.calibration)
+    text = path.read_text()
+    link = result.dynamics.bodies[2].link
+    mass = result.dynamics.bodies[2].parameters[0]
+    assert repr(float(mass)) in text
+    path.write_text(text.replace(repr(float(mass)), repr(-float(mass)), 1))
+    with pytest.raises(InputError, match=f'{link}.*not physically consistent'):
+        read_calibration(path)
+
+
+def test_per_sample_estimate_equals_the_batch_form_with_friction(identified):
+    """The reference (estimate) and its fast form (estimate_many) take the friction out alike."""
+    arm, result, validation = identified
+    estimator = WrenchEstimator(arm.user_robot, result.calibration, dynamics='full')
+    assert estimator.terms.has_friction
+    rows = slice(0, 2000, 97)
+    many = estimator.estimate_many(validation.positions[rows], validation.readings[rows],
+                                   velocities=validation.velocities[rows],
+                                   accelerations=validation.accelerations[rows]).wrench
+    one = np.array([estimator.estimate(q, z, velocities=v, accelerations=a).wrench
+                    for q, z, v, a in zip(validation.positions[rows], validation.readings[rows],
+                                          validation.velocities[rows],
+                                          validation.accelerations[rows])])
+    assert np.max(np.abs(many - one)) < 1e-9
+
+
+def test_a_still_run_is_refused():
+    arm = Arm(offsets=False)
+    q = np.tile(truth.random_positions(arm.robot, 1, np.random.default_rng(0)), (200, 1))
+    z = np.array([arm.arm.readings(qq) for qq in q])
+    with pytest.raises(InputError, match='does not move'):
+        identify_dynamics(arm.user_robot, arm.calibration, Run(q, 0 * q, 0 * q, z))
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, '-m', 'torque_calib_ros', *args],
+                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+
+
+def test_identify_command_end_to_end(tmp_path):
+    """Simulate, fit on the user's URDF, identify on a run and estimate on another run."""
+    g = ','.join(repr(float(x)) for x in GRAVITY)
+    wrong = tmp_path / 'vendor.urdf'
+    wrong.write_text(perturb_inertials(URDF.read_text(), np.random.default_rng(5), (0.2, 0.2),
+                                       (0.02, 0.02), (0.2, 0.2)))
+    common = ['--sensors', str(SENSORS), f'--gravity={g}']
+    sim = ['simulate', '--urdf', str(URDF), *common]
+    terms = ['--offset-nm', '2', '--viscous-nm', '0.3', '--coulomb-nm', '0.5', '--max-force',
+             '0', '--rate', '500', '--peak-speed', '1.5']
+    for args in ([*sim, '--kind', 'calibration', '--out', str(tmp_path / 'cal.csv')],
+                 ['fit', '--urdf', str(wrong), *common, '--samples', str(tmp_path / 'cal.csv'),
+                  '--out', str(tmp_path / 'cal.yaml')],
+                 [*sim, '--kind', 'motion', '--poses', '5000', '--seed', '2', *terms, '--out',
+                  str(tmp_path / 'run.csv')],
+                 [*sim, '--kind', 'motion', '--poses', '2000', '--seed', '3', *terms, '--out',
+                  str(tmp_path / 'val.csv')]):
+        done = _cli(*args)
+        assert done.returncode == 0, done.stderr
+    done = _cli('identify', '--urdf', str(wrong), '--calibration', str(tmp_path / 'cal.yaml'),
+                '--samples', str(tmp_path / 'run.csv'), '--out', str(tmp_path / 'dyn.yaml'))
+    assert done.returncode == 0, done.stderr
+    assert 'chosen: inertia+offsets+friction (Coulomb' in done.stdout
+    errors = {}
+    for name in ('cal', 'dyn'):
+        done = _cli('estimate', '--urdf', str(wrong), '--calibration',
+                    str(tmp_path / f'{name}.yaml'), '--samples', str(tmp_path / 'val.csv'),
+                    '--out', str(tmp_path / f'w_{name}.csv'))
+        assert done.returncode == 0, done.stderr
+        errors[name] = float(done.stdout.split('true_* columns: ')[1].split()[0])
+    assert 'dynamics: identified from run.csv (6 bodies, offsets, friction' in done.stdout
+    print(f'phantom on another run: fit alone {errors["cal"]:.3f} N, identified '
+          f'{errors["dyn"]:.3f} N')
+    assert errors['dyn'] < 0.05 * errors['cal']
+    # A file of still poses is no run to identify from: one line.
+    done = _cli('identify', '--urdf', str(wrong), '--calibration', str(tmp_path / 'cal.yaml'),
+                '--samples', str(tmp_path / 'cal.csv'), '--out', str(tmp_path / 'x.yaml'))
+    assert done.returncode == 2
+    assert done.stderr.count('\n') == 1 and 'identify needs' in done.stderr
+    assert not (tmp_path / 'x.yaml').exists()

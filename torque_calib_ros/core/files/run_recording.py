@@ -1,0 +1,83 @@
+"""
+A run of the arm moving, recorded for identification: a samples CSV written as it comes.
+
+The calibrate node's ~/record_excitation writes each paired gauge sample (stamp, joint
+positions and velocities, gauges) here; ~/identify_dynamics and the identify command read
+it back as any samples file. Rows are flushed to the disk every FLUSH_PERIOD seconds of the
+run (not each row: at 1 kHz that would be a thousand fsyncs a second), so a crash loses at
+most that much of it.
+"""
+import csv
+import hashlib
+import os
+
+from torque_calib_ros.core.files.samples import header
+
+FLUSH_PERIOD = 0.5   # s of recording
+RUN_SUFFIX = '.excitation.csv'
+
+
+def default_run_path(output_file):
+    stem, _ = os.path.splitext(output_file)
+    return stem + RUN_SUFFIX
+
+
+def file_sha256(path):
+    """SHA-256 of a file, or of a directory's files in name order (a bag)."""
+    digest = hashlib.sha256()
+    files = ([path] if not os.path.isdir(path) else
+             sorted(os.path.join(d, f) for d, _, names in os.walk(path) for f in names))
+    for name in files:
+        with open(name, 'rb') as f:
+            for block in iter(lambda: f.read(1 << 20), b''):
+                digest.update(block)
+    return digest.hexdigest()
+
+
+def run_data(path, stamps, motion_text):
+    """Return what a run came from, as an identification records it."""
+    return {'file': os.path.basename(os.path.normpath(path)), 'sha256': file_sha256(path),
+            'seconds': round(float(stamps[-1] - stamps[0]), 6), 'motion': motion_text}
+
+
+class RunRecorder:
+    """
+    Append the rows of a run to a new samples CSV (an old one is replaced).
+
+    The v: columns are written when the first row has joint velocities (a driver that
+    publishes none gives a file without them: estimate and identify differentiate).
+    """
+
+    def __init__(self, path, joint_names, sensor_names):
+        self.path = os.fspath(path)
+        self.rows = 0
+        self.joint_names, self.sensor_names = joint_names, sensor_names
+        self._file = self._writer = self._flushed = None
+        self.velocities = None
+
+    def add(self, stamp, positions, velocities, readings):
+        if self._file is None:
+            self.velocities = velocities is not None
+            self._file = open(self.path, 'w', encoding='utf-8', newline='')
+            self._writer = csv.writer(self._file, lineterminator='\n')
+            self._writer.writerow(header(self.joint_names, self.sensor_names,
+                                         velocities=self.velocities))
+        if self.velocities and velocities is None:
+            return False          # a row without what the file's columns need
+        self._writer.writerow([repr(float(stamp)), '0.0', '0.0', '0.0', '0.0',
+                               *(repr(float(v)) for v in positions),
+                               *(repr(float(v)) for v in (velocities if self.velocities
+                                                          else ())),
+                               *(repr(float(v)) for v in readings)])
+        self.rows += 1
+        if self._flushed is None or stamp - self._flushed >= FLUSH_PERIOD:
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self._flushed = stamp
+        return True
+
+    def close(self):
+        if self._file is not None and not self._file.closed:
+            self._file.flush()
+            os.fsync(self._file.fileno())
+            self._file.close()

@@ -1,0 +1,215 @@
+"""
+Identify the arm's dynamics from a run, with the model's terms chosen by held-out error.
+
+The candidates (inertials alone, with offsets, with friction, with both) are each fitted
+on 60 % of the run and judged on the other 40 %, both ways round (first 60 % then last
+60 %): the judge is the estimator's own wrench (WrenchEstimator.estimate_many, the one
+definition of it) with nothing touching the tool, so the score is the phantom force a user
+would see. The URDF's model (the calibration as it is) is scored the same way; the
+candidate with the lowest held-out phantom is fitted again on the whole run. When none
+beats the URDF, the URDF's model is kept and the output says so.
+"""
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.identification.dynamics_fit import (fit_bodies, reduce_rows,
+                                                               weak_directions)
+from torque_calib_ros.core.identification.regressor import PARAMETERS, ReadingRegressor
+from torque_calib_ros.core.model.stillness import STILL_VELOCITY
+from torque_calib_ros.core.sensor_model.dynamics_model import (BodyInertial, DynamicsModel,
+                                                               FRICTION_VELOCITY, model_name,
+                                                               SensorTerms)
+
+CANDIDATES = (('inertia',), ('inertia', 'offsets'), ('inertia', 'friction'),
+              ('inertia', 'offsets', 'friction'))
+# The Coulomb term's smoothing widths tried [rad/s] (a joint's friction turns over within
+# some such speed; which one is the run's to say), on the best candidate with friction.
+FRICTION_WIDTHS = (0.005, 0.01, 0.02, 0.05)
+URDF = model_name((), FRICTION_VELOCITY)
+TRAIN_SHARE = 0.6
+# Rows a fit uses, evenly spaced over its part of the run: a 1 kHz run's neighbours say the
+# same, and what it holds above ~20 Hz no model of smoothed accelerations predicts.
+MAX_ROWS = 5000
+
+
+@dataclass
+class Run:
+    """A recording of the arm moving with nothing touching it: arrays of N rows."""
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    accelerations: np.ndarray
+    readings: np.ndarray
+
+    def __len__(self):
+        return len(self.positions)
+
+    def part(self, rows):
+        return Run(self.positions[rows], self.velocities[rows], self.accelerations[rows],
+                   self.readings[rows])
+
+
+@dataclass
+class Identification:
+    dynamics: DynamicsModel
+    calibration: object           # the input calibration with `dynamics` in it
+    lines: list                   # what was done and found, for the user
+    improved: bool                # False: the URDF's model was kept
+
+
+class _Fitter:
+    """Fits of one run's rows under one calibration, for any choice of terms."""
+
+    def __init__(self, robot, base, run):
+        self.robot, self.base, self.run = robot, base, run
+        self.estimator = WrenchEstimator(robot, base, dynamics='full')
+        if not self.estimator.loads.has_inertia:
+            raise InputError('the model has no link mass: there is no dynamics to identify '
+                             '(was the calibration fitted with --no-link-gravity?)')
+        self.regressor = ReadingRegressor(self.estimator)
+        self.rows = np.unique(np.linspace(0, len(run) - 1, min(len(run), MAX_ROWS)).astype(int))
+        self.a, self.y = self.regressor.rows(run.positions[self.rows],
+                                             run.velocities[self.rows],
+                                             run.accelerations[self.rows],
+                                             run.readings[self.rows])
+        self.width = FRICTION_VELOCITY
+
+    def rows_for(self, width):
+        """Return the regressor rows with the Coulomb columns of smoothing `width`."""
+        if width != self.width:
+            self.regressor.set_coulomb(self.a, self.run.velocities[self.rows], width)
+            self.width = width
+        return self.a
+
+    def columns(self, terms):
+        c = self.regressor.columns
+        index = [np.arange(c.inertial.stop)]
+        if 'offsets' in terms:
+            index.append(np.arange(c.offsets.start, c.offsets.stop))
+        if 'friction' in terms:
+            index += [np.arange(c.viscous.start, c.viscous.stop),
+                      np.arange(c.coulomb.start, c.coulomb.stop)]
+        return np.concatenate(index)
+
+    def fit(self, terms, within, width=FRICTION_VELOCITY):
+        """Fit `terms` on the run's rows in `within` (a slice of the run): a DynamicsModel."""
+        keep = (self.rows >= within.start) & (self.rows < within.stop)
+        a, y = self.rows_for(width)[keep][..., self.columns(terms)], self.y[keep]
+        sigma = self.estimator.sigma.copy()
+        result = None
+        # Weighed by the calibration's noise first, then by each sensor's residual on this
+        # run (model error, not noise, dominates a moving arm's): the second fit's weights.
+        for _ in range(2):
+            reduced = reduce_rows((a / sigma[:, None]).reshape(-1, a.shape[-1]),
+                                  (y / sigma).ravel())
+            result = fit_bodies(reduced, self.regressor.urdf, result)
+            x = np.concatenate([result.parameters, result.linear])
+            rms = np.sqrt(np.mean((y - a @ x)**2, axis=0))
+            sigma = np.maximum(self.estimator.sigma, rms)
+        return self.model(terms, result, width)
+
+    def model(self, terms, result, width):
+        c, loads = self.regressor.columns, self.estimator.loads
+        names = [s.name for s in loads.layout.sensors]
+        linear = iter(result.linear)
+        offsets = ([next(linear) for _ in names] if 'offsets' in terms else [0.0] * len(names))
+        f = len(c.friction_sensors)
+        viscous = [next(linear) for _ in range(f)] if 'friction' in terms else [0.0] * f
+        coulomb = [next(linear) for _ in range(f)] if 'friction' in terms else [0.0] * f
+        sensors = {name: SensorTerms(float(o)) for name, o in zip(names, offsets)}
+        for k, v, cc in zip(c.friction_sensors, viscous, coulomb):
+            sensors[names[k]].viscous, sensors[names[k]].coulomb = float(v), float(cc)
+        bodies = []
+        model = loads.model
+        for k, j in enumerate(c.bodies):
+            block = slice(PARAMETERS * k, PARAMETERS * k + PARAMETERS)
+            bodies.append(BodyInertial(model.names[j], _link_of(model, j),
+                                       result.parameters[block].copy(),
+                                       self.regressor.urdf[block].copy()))
+        weak = weak_directions(result, [b.link for b in bodies])
+        return DynamicsModel(list(terms), bodies, sensors, {}, {}, friction_velocity=width,
+                             weak=weak)
+
+    def phantom(self, dynamics, within):
+        """Return the phantom force (N, 3) of the run's rows `within` under `dynamics`."""
+        cal = self.base if dynamics is None else replace(self.base, dynamics=dynamics)
+        part = self.run.part(within)
+        est = WrenchEstimator(self.robot, cal, dynamics='full').estimate_many(
+            part.positions, part.readings, velocities=part.velocities,
+            accelerations=part.accelerations)
+        return est.wrench[:, :3]
+
+
+def _link_of(model, joint):
+    bodies = [f.name for f in model.frames if f.parentJoint == joint and f.type.name == 'BODY']
+    return bodies[0] if bodies else model.names[joint]
+
+
+def _rms(forces):
+    forces = np.concatenate(forces)
+    return float(np.sqrt(np.mean(np.sum(forces**2, axis=1))))
+
+
+def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None):
+    """
+    Identify the dynamics of `run` (Run) on top of `calibration`: an Identification.
+
+    terms: a tuple of TERMS to use without choosing (inertia always), or None to choose by
+    held-out error. data: what the run came from (file, sha256, ...), kept in the output.
+    stage: a callable told each stage (progress on a terminal), or None.
+    """
+    say = stage or (lambda text: None)
+    if len(run) < 50:
+        raise InputError(f'{len(run)} rows: identification needs a run of the arm moving '
+                         '(seconds of it; plan --excitation writes one)')
+    if float(np.max(np.abs(run.velocities))) <= STILL_VELOCITY:
+        raise InputError('the arm does not move in this run: identification needs it moving '
+                         '(plan --excitation writes a trajectory to play)')
+    if calibration.dynamics is not None:
+        calibration = replace(calibration, dynamics=None)
+    fitter = _Fitter(robot, calibration, run)
+    n = len(run)
+    cut_first, cut_last = int(TRAIN_SHARE * n), n - int(TRAIN_SHARE * n)
+    folds = ((slice(0, cut_first), slice(cut_first, n)),
+             (slice(cut_last, n), slice(0, cut_last)))
+    held, per_fold = {}, {}
+
+    def judge(cand, width=FRICTION_VELOCITY):
+        name = model_name(cand, width)
+        say(f'fitting {name} on each 60 % part')
+        per_fold[name] = [fitter.phantom(None if not cand else fitter.fit(cand, train, width),
+                                         test) for train, test in folds]
+        held[name] = _rms(per_fold[name])
+        return held[name], cand, width
+
+    judge(())
+    scored = [judge(cand) for cand in ([tuple(terms)] if terms else CANDIDATES)]
+    _, best, width = min(scored)
+    if 'friction' in best:
+        _, best, width = min([judge(best, w) for w in FRICTION_WIDTHS
+                              if w != FRICTION_VELOCITY] + [min(scored)])
+    chosen = model_name(best, width)
+    improved = held[chosen] < held[URDF]
+    lines = [f'held-out phantom force RMS (fit on 60 %, judged on 40 %, both ways round; '
+             f'{n} rows):']
+    for name, value in held.items():
+        first, last = (_rms([f]) for f in per_fold[name])
+        lines.append(f'  {name:<44} {value:8.3f} N  (last 40 %: {first:.3f} N, first 40 %: '
+                     f'{last:.3f} N)')
+    if improved:
+        say(f'fitting {chosen} on the whole run')
+        dynamics = fitter.fit(best, slice(0, n), width)
+        lines.append(f'chosen: {chosen} ({held[chosen]:.3f} N held out, the URDF '
+                     f'{held[URDF]:.3f} N)')
+    else:
+        dynamics = DynamicsModel([], [], {}, {}, {}, note='no identified model beat the URDF on '
+                                 'held-out data: the calibration keeps the URDF model')
+        lines.append(f'warning: {dynamics.note} ({held[URDF]:.3f} N against '
+                     f'{held[chosen]:.3f} N for {chosen})')
+    dynamics.held_out_force_rms = held
+    dynamics.data = dict(data or {}, rows=n, rows_fitted=int(len(fitter.rows)))
+    lines += [f'  {w}' for w in dynamics.weak]
+    return Identification(dynamics, replace(calibration, dynamics=dynamics), lines, improved)
