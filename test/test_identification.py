@@ -16,6 +16,7 @@ import pytest
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.estimation.estimation_many import force_rms
 from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
 from torque_calib_ros.core.identification.dynamics_fit import log_cholesky, parameters_of
 from torque_calib_ros.core.identification.model_terms import identify_dynamics, Run
@@ -34,10 +35,6 @@ SENSORS = ROOT / 'config' / 'sensors.yaml'
 GRAVITY = tuple(mount_gravity(20.0))
 RATE = 500.0
 OFFSET_NM, VISCOUS_NM, COULOMB_NM = 2.0, 0.3, 0.5
-
-
-def force_rms(wrench):
-    return float(np.sqrt(np.mean(np.sum(wrench[:, :3]**2, axis=1))))
 
 
 class Arm:
@@ -84,7 +81,7 @@ def phantom(robot, calibration, run):
     est = WrenchEstimator(robot, calibration, dynamics='full').estimate_many(
         run.positions, run.readings, velocities=run.velocities,
         accelerations=run.accelerations)
-    return force_rms(est.wrench)
+    return force_rms(est.wrench[:, :3])
 
 
 @pytest.fixture(scope='module')
@@ -264,3 +261,102 @@ def test_identify_command_end_to_end(tmp_path):
     assert done.returncode == 2
     assert done.stderr.count('\n') == 1 and 'identify needs' in done.stderr
     assert not (tmp_path / 'x.yaml').exists()
+
+
+def _write_bag(path, robot, layout, samples):
+    """Write a run's rows as a bag: joint states and gauges (JointState, same stamps)."""
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import get_typestore, Stores
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = store.types
+
+    def header(t):
+        ns = int(round(t * 1e9))
+        return types['std_msgs/msg/Header'](stamp=types['builtin_interfaces/msg/Time'](
+            sec=ns // 10**9, nanosec=ns % 10**9), frame_id='')
+    empty = np.array([], dtype=float)
+    with Writer(path, version=9) as writer:
+        joints = writer.add_connection('/joint_states', 'sensor_msgs/msg/JointState',
+                                       typestore=store)
+        gauges = writer.add_connection('/gauges', 'sensor_msgs/msg/JointState', typestore=store)
+        for t, q, v, z in zip(samples.stamp, samples.positions, samples.velocities,
+                              samples.readings):
+            ns = int(round(t * 1e9))
+            msg = types['sensor_msgs/msg/JointState'](header=header(t), name=robot.joint_names,
+                                                      position=q, velocity=v, effort=empty)
+            writer.write(joints, ns, store.serialize_cdr(msg, msg.__msgtype__))
+            msg = types['sensor_msgs/msg/JointState'](header=header(t), name=layout.names,
+                                                      position=empty, velocity=empty,
+                                                      effort=np.asarray(z, dtype=float))
+            writer.write(gauges, ns + 100, store.serialize_cdr(msg, msg.__msgtype__))
+
+
+@pytest.mark.slow
+def test_the_excitation_workflow_from_plan_to_estimate(tmp_path):
+    """
+    Plan an excitation, play it on the simulated arm, identify from its bag, estimate.
+
+    The bag gives the same identification as the samples CSV of the same run, and the
+    estimator node's own pipeline (estimate --causal) gains from it as estimate does.
+    """
+    from torque_calib_ros.core.files.samples import read_samples, write_samples
+    g = ','.join(repr(float(x)) for x in GRAVITY)
+    arm = Arm()
+    wrong = tmp_path / 'vendor.urdf'
+    wrong.write_text(perturb_inertials(URDF.read_text(), np.random.default_rng(5), (0.2, 0.2),
+                                       (0.02, 0.02), (0.2, 0.2)))
+    write_calibration(tmp_path / 'cal.yaml', arm.calibration)
+    done = _cli('plan', '--excitation', '--urdf', str(wrong), '--period', '8', '--rate', '250',
+                '--budget', '4', '--out', str(tmp_path / 'traj.csv'))
+    assert done.returncode == 0, done.stderr
+    terms = ['--offset-nm', '2', '--viscous-nm', '0.3', '--coulomb-nm', '0.5', '--max-force',
+             '0', f'--gravity={g}', '--sensors', str(SENSORS)]
+    done = _cli('simulate', '--urdf', str(URDF), '--kind', 'motion', '--trajectory',
+                str(tmp_path / 'traj.csv'), *terms, '--out', str(tmp_path / 'run.csv'))
+    assert done.returncode == 0, done.stderr
+    done = _cli('simulate', '--urdf', str(URDF), '--kind', 'motion', '--poses', '2000',
+                '--rate', '500', '--peak-speed', '1.0', '--seed', '3', *terms, '--out',
+                str(tmp_path / 'val.csv'))
+    assert done.returncode == 0, done.stderr
+    run = read_samples(tmp_path / 'run.csv', arm.robot.joint_names, arm.layout.names,
+                       loads=False)
+    _write_bag(tmp_path / 'run_bag', arm.robot, arm.layout, run)
+    # What the bag holds as a file: a driver's positions and velocities, no accelerations.
+    run.accelerations = None
+    write_samples(tmp_path / 'run_v.csv', run, arm.robot.joint_names, arm.layout.names)
+    outputs = {}
+    for source in (['--samples', str(tmp_path / 'run_v.csv')],
+                   ['--bag', str(tmp_path / 'run_bag'), '--gauge-type', 'joint_state']):
+        out = tmp_path / f'dyn{len(outputs)}.yaml'
+        done = _cli('identify', '--urdf', str(wrong), '--calibration', str(tmp_path / 'cal.yaml'),
+                    *source, '--out', str(out))
+        assert done.returncode == 0, done.stderr
+        outputs[source[0]] = read_calibration(out).dynamics
+    # The same rows, but the bag's stamps are whole nanoseconds: the fits agree to what the
+    # optimiser's tolerance makes of that.
+    by_file, by_bag = outputs['--samples'], outputs['--bag']
+    assert by_bag.held_out_force_rms == pytest.approx(by_file.held_out_force_rms, rel=1e-3)
+    assert by_bag.name == by_file.name
+    errors = {}
+    for name, extra in (('cal', []), ('dyn0', []), ('dyn1', []),
+                        ('dyn0 --causal', ['--causal'])):
+        done = _cli('estimate', '--urdf', str(wrong), '--calibration',
+                    str(tmp_path / f'{name.split()[0]}.yaml'), '--samples',
+                    str(tmp_path / 'val.csv'), *extra, '--out', str(tmp_path / 'w.csv'))
+        assert done.returncode == 0, done.stderr
+        errors[name] = float(done.stdout.split('true_* columns: ')[1].split()[0])
+    print(f'phantom on another run after an excitation: {errors}')
+    assert errors['dyn0'] < 0.05 * errors['cal']
+    assert errors['dyn1'] == pytest.approx(errors['dyn0'], rel=0.02)
+    assert errors['dyn0 --causal'] < 0.2 * errors['cal']
+
+
+def test_rows_beyond_the_identification_run_are_counted(identified):
+    arm, result, _ = identified
+    dynamics, names = result.dynamics, arm.robot.joint_names
+    ranges = dynamics.data['joint_range']
+    inside = np.array([[(lo + hi) / 2 for lo, hi in (ranges[n] for n in names)]] * 5)
+    assert dynamics.beyond_run(inside, names) is None
+    outside = inside.copy()
+    outside[2:, 3] = ranges[names[3]][1] + 0.5
+    assert dynamics.beyond_run(outside, names) == (3, [names[3]])

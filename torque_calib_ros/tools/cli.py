@@ -23,6 +23,7 @@ from torque_calib_ros.core.calibration.fit import fit_calibration
 from torque_calib_ros.core.calibration.link_inertia import MODES
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.estimation.estimation_many import force_rms
 from torque_calib_ros.core.estimation.sample_checks import FRAMES, MODELS, NOMINAL
 from torque_calib_ros.core.estimation.weighted_solve import DEFAULT_MAX_CONDITION
 from torque_calib_ros.core.files.atomic import write_atomic
@@ -202,6 +203,12 @@ def run_estimate(args, out):
             std = np.sqrt(np.clip(np.diagonal(est.covariance, axis1=1, axis2=2), 0.0, None))
             table = np.column_stack([samples.stamp, est.wrench, est.condition, std])
     notes += singular_rows(table[:, 7], args.max_condition)
+    if samples is not None and cal.dynamics is not None:
+        beyond = cal.dynamics.beyond_run(samples.positions, robot.joint_names)
+        if beyond:
+            notes.append(f'{beyond[0]} of {len(samples)} rows go beyond the joint ranges of the '
+                         f"run the dynamics were identified on ({', '.join(beyond[1])}): the "
+                         'identified model extrapolates there (record a run that covers them)')
     for line in notes:
         out.write(line + '\n')
     head = ['stamp', *WRENCH_COLUMNS, 'cond', *(f'std_{c}' for c in WRENCH_COLUMNS)]
@@ -216,8 +223,7 @@ def run_estimate(args, out):
         reference = np.column_stack([samples.extra[c] for c in TRUTH_COLUMNS])
         error = table[:, 1:4] - reference[:, :3]
         error = error[np.isfinite(error).all(axis=1)]
-        out.write(f'force RMS error against the true_* columns: '
-                  f'{float(np.sqrt(np.mean(error**2))):.4f} N\n')
+        out.write(f'force RMS error against the true_* columns: {force_rms(error):.4f} N\n')
 
 
 def singular_rows(conditions, max_condition):

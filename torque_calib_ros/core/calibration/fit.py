@@ -9,7 +9,7 @@ from torque_calib_ros.core.calibration.link_inertia import identify_link_inertia
 from torque_calib_ros.core.calibration.outliers import find_outliers
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
-from torque_calib_ros.core.estimation.estimation_many import estimate_still
+from torque_calib_ros.core.estimation.estimation_many import estimate_still, force_rms
 from torque_calib_ros.core.estimation.sample_checks import MODELS
 from torque_calib_ros.core.model.kinematics_many import BatchLoadModel
 from torque_calib_ros.core.model.robot import LoadModel
@@ -150,8 +150,7 @@ def held_out_force_rms(robot, load_model, loads, samples, link_gravity, inertia=
                                  samples.readings[test], covariance=False)
             truth = samples.load_kg[test, None] * robot.gravity   # the weight, in base axes
             errors[model].append(est.wrench[:, :3] - truth)
-    return {m: float(np.sqrt(np.mean(np.square(np.concatenate(e))))) for m, e in errors.items()
-            if e}
+    return {m: force_rms(np.concatenate(e)) for m, e in errors.items() if e}
 
 
 def choose_model(held_out):

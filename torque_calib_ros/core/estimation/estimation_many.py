@@ -27,6 +27,17 @@ class WrenchEstimates:
     damped: np.ndarray       # (N,) bool
 
 
+def force_rms(forces):
+    """
+    Return the force RMS [N] of force errors (..., 3): over every sample and axis.
+
+    The one measure of a force error: held-out errors of a fit, phantom forces of an
+    identification, errors against known wrenches.
+    """
+    forces = np.asarray(forces, dtype=float)
+    return float(np.sqrt(np.mean(np.square(forces)))) if forces.size else float('nan')
+
+
 def check_many(estimator, positions, readings, velocities, accelerations):
     """Return the inputs as arrays: check_inputs and check_motion of N samples (rows)."""
     checks, n = estimator._checks, len(positions)

@@ -148,12 +148,12 @@ def weak_directions(result, names):
     """
     Say, per body, how many of its 10 directions the data leave at the URDF prior.
 
-    A direction (an eigenvector of the data information in prior units) below
-    WEAK_INFORMATION belongs to the body holding most of it. names: a name per body.
+    The directions are the eigenvectors of the data information in prior units below
+    WEAK_INFORMATION; each counts for every body by the share of it that body holds, so a
+    body's count is at most 10 and the counts add up to the directions. names: one per body.
     """
-    counts = np.zeros(len(names), dtype=int)
-    for value, vector in zip(result.information, result.vectors.T):
-        if value < WEAK_INFORMATION:
-            counts[np.argmax(np.sum(vector.reshape(-1, 10)**2, axis=1))] += 1
-    return [f'{name}: {count} of 10 directions not excited by the run (kept at the URDF '
-            'value)' for name, count in zip(names, counts) if count]
+    weak = result.vectors[:, result.information < WEAK_INFORMATION]
+    counts = np.sum(weak.reshape(len(names), 10, -1)**2, axis=(1, 2)) if weak.size else (
+        np.zeros(len(names)))
+    return [f'{name}: {count:.0f} of 10 directions not excited by the run (kept at the URDF '
+            'value)' for name, count in zip(names, counts) if round(count) >= 1]

@@ -15,6 +15,7 @@ import numpy as np
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.estimation.estimation_many import force_rms
 from torque_calib_ros.core.identification.dynamics_fit import (fit_bodies, reduce_rows,
                                                                weak_directions)
 from torque_calib_ros.core.identification.regressor import PARAMETERS, ReadingRegressor
@@ -149,8 +150,7 @@ def _link_of(model, joint):
 
 
 def _rms(forces):
-    forces = np.concatenate(forces)
-    return float(np.sqrt(np.mean(np.sum(forces**2, axis=1))))
+    return force_rms(np.concatenate(forces))
 
 
 def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None):
@@ -210,6 +210,10 @@ def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None
         lines.append(f'warning: {dynamics.note} ({held[URDF]:.3f} N against '
                      f'{held[chosen]:.3f} N for {chosen})')
     dynamics.held_out_force_rms = held
-    dynamics.data = dict(data or {}, rows=n, rows_fitted=int(len(fitter.rows)))
+    # Where the run went: beyond it, an estimate extrapolates the identified model.
+    ranges = {name: [float(lo), float(hi)] for name, lo, hi in zip(
+        robot.joint_names, run.positions.min(axis=0), run.positions.max(axis=0))}
+    dynamics.data = dict(data or {}, rows=n, rows_fitted=int(len(fitter.rows)),
+                         joint_range=ranges)
     lines += [f'  {w}' for w in dynamics.weak]
     return Identification(dynamics, replace(calibration, dynamics=dynamics), lines, improved)

@@ -22,6 +22,8 @@ FRICTION_VELOCITY = 0.02
 PARAMETER_NAMES = ('mass', 'mc_x', 'mc_y', 'mc_z', 'I_xx', 'I_xy', 'I_yy', 'I_xz', 'I_yz',
                    'I_zz')
 TERMS = ('inertia', 'offsets', 'friction')
+# A joint this far beyond where the identification run took it is beyond its data [rad].
+RANGE_MARGIN = 0.1
 
 
 def coulomb(velocity, width=FRICTION_VELOCITY):
@@ -84,6 +86,28 @@ class DynamicsModel:
     friction_velocity: float = FRICTION_VELOCITY
     weak: List[str] = field(default_factory=list)   # directions kept at the URDF prior
     note: Optional[str] = None
+
+    def beyond_run(self, positions, joint_names):
+        """
+        Say how far rows go beyond the joint ranges of the run it came from, or None.
+
+        positions (N, joints). -> (rows beyond by more than RANGE_MARGIN, the joints that
+        go beyond), or None when nothing does (or the run's ranges are not recorded).
+        """
+        ranges = self.data.get('joint_range') if self.bodies else None
+        if not ranges:
+            return None
+        positions = np.atleast_2d(np.asarray(positions, dtype=float))
+        beyond = np.zeros(positions.shape, dtype=bool)
+        for k, name in enumerate(joint_names):
+            if name in ranges:
+                lo, hi = ranges[name]
+                beyond[:, k] = ((positions[:, k] < lo - RANGE_MARGIN)
+                                | (positions[:, k] > hi + RANGE_MARGIN))
+        rows = int(np.sum(beyond.any(axis=1)))
+        if not rows:
+            return None
+        return rows, [joint_names[k] for k in np.flatnonzero(beyond.any(axis=0))]
 
     @property
     def name(self):
