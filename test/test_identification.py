@@ -360,3 +360,27 @@ def test_rows_beyond_the_identification_run_are_counted(identified):
     outside = inside.copy()
     outside[2:, 3] = ranges[names[3]][1] + 0.5
     assert dynamics.beyond_run(outside, names) == (3, [names[3]])
+
+
+def test_the_urdf_is_kept_and_said_so_when_nothing_beats_it(monkeypatch):
+    """A fit worse than the URDF on held-out data is not written; the output says why."""
+    from torque_calib_ros.core.identification import model_terms
+    arm = Arm(offsets=False, wrong_urdf=False)
+    fit = model_terms._Fitter.fit
+
+    def doubled(self, terms, within, width=model_terms.FRICTION_VELOCITY):
+        model = fit(self, terms, within, width)
+        for body in model.bodies:
+            body.parameters = 2.0 * body.parameters     # still consistent, twice too heavy
+        return model
+    monkeypatch.setattr(model_terms._Fitter, 'fit', doubled)
+    result = identify_dynamics(arm.user_robot, arm.calibration, arm.run(3.0, seed=4),
+                               terms=('inertia',))
+    assert not result.improved
+    assert result.dynamics.bodies == [] and 'keeps the URDF model' in result.dynamics.note
+    assert any(line.startswith('warning: no identified model beat the URDF') for line in
+               result.lines)
+    held = result.dynamics.held_out_force_rms
+    assert held['inertia'] > held['urdf']
+    assert result.calibration.link_inertials is None      # the estimate uses the URDF's
+    assert result.calibration.inertials_text().startswith('dynamics: no identified model')
