@@ -374,8 +374,11 @@ def test_the_urdf_is_kept_and_said_so_when_nothing_beats_it(monkeypatch):
             body.parameters = 2.0 * body.parameters     # still consistent, twice too heavy
         return model
     monkeypatch.setattr(model_terms._Fitter, 'fit', doubled)
-    result = identify_dynamics(arm.user_robot, arm.calibration, arm.run(3.0, seed=4),
-                               terms=('inertia',))
+    earlier = DynamicsModel(['inertia'], [], {}, {'file': 'old_run.csv'}, {})
+    result = identify_dynamics(arm.user_robot, replace(arm.calibration, dynamics=earlier),
+                               arm.run(3.0, seed=4), terms=('inertia',))
+    assert result.lines[0].startswith("replacing the calibration's dynamics identified from "
+                                      'old_run.csv')
     assert not result.improved
     assert result.dynamics.bodies == [] and 'keeps the URDF model' in result.dynamics.note
     assert any(line.startswith('warning: no identified model beat the URDF') for line in

@@ -168,7 +168,12 @@ def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None
     if float(np.max(np.abs(run.velocities))) <= STILL_VELOCITY:
         raise InputError('the arm does not move in this run: identification needs it moving '
                          '(plan --excitation writes a trajectory to play)')
+    replaced = []
     if calibration.dynamics is not None:
+        # A new run replaces the old identification: it starts again from the static part.
+        replaced = [f"replacing the calibration's dynamics identified from "
+                    f"{calibration.dynamics.data.get('file', 'an earlier run')}: starting "
+                    "again from the URDF (or the static fit's inertials)"]
         calibration = replace(calibration, dynamics=None)
     fitter = _Fitter(robot, calibration, run)
     n = len(run)
@@ -193,8 +198,8 @@ def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None
                               if w != FRICTION_VELOCITY] + [min(scored)])
     chosen = model_name(best, width)
     improved = held[chosen] < held[URDF]
-    lines = [f'held-out phantom force RMS (fit on 60 %, judged on 40 %, both ways round; '
-             f'{n} rows):']
+    lines = replaced + [f'held-out phantom force RMS (fit on 60 %, judged on 40 %, both ways '
+                        f'round; {n} rows):']
     for name, value in held.items():
         first, last = (_rms([f]) for f in per_fold[name])
         lines.append(f'  {name:<44} {value:8.3f} N  (last 40 %: {first:.3f} N, first 40 %: '
