@@ -5,6 +5,7 @@ dynamics_fit.py (each moving body's 10 inertial parameters, physically consisten
 their log-Cholesky form, with the sensors' offsets and the joints' friction, from the URDF
 as a prior), regressor.py (the gauges' readings linear in those parameters), model_terms.py
 (which terms, chosen by held-out error), recorded_run.py (a samples file as a run),
-excitation.py (a Fourier-series trajectory to play on the arm). May import every room below files: core.errors, model, sensor_model,
-estimation (the held-out phantom force), monitoring and calibration.
+excitation.py (a Fourier-series trajectory to play on the arm). May import every room
+below files: core.errors, model, sensor_model, estimation (the held-out phantom force),
+monitoring and calibration.
 """
