@@ -4,8 +4,6 @@ The calibrate node's services (std_srvs/Trigger), the static fit's and the dynam
 ~/capture, ~/compute, ~/reset and ~/drop_last for the static samples; ~/record_excitation
 and ~/identify_dynamics for the arm's dynamics from a run of it moving.
 """
-import os
-
 from std_srvs.srv import Trigger
 
 from torque_calib_ros.core.calibration.fit import fit_calibration
@@ -13,13 +11,11 @@ from torque_calib_ros.core.calibration.progress import summary
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.pairing import JointSample
 from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
-from torque_calib_ros.core.files.journal import DROPPED_SUFFIX
+from torque_calib_ros.core.files.journal import beside_output, DROPPED_SUFFIX
 from torque_calib_ros.core.files.report import report_path, write_report
-from torque_calib_ros.core.files.run_recording import default_run_path, run_data, RunRecorder
+from torque_calib_ros.core.files.run_recording import (DYNAMICS_SUFFIX, identify_recording,
+                                                       RUN_SUFFIX, RunRecorder)
 from torque_calib_ros.core.files.samples import read_samples
-from torque_calib_ros.core.identification.model_terms import identify_dynamics
-from torque_calib_ros.core.identification.recorded_run import run_of
-from torque_calib_ros.core.model.joint_motion import DEFAULT_BANDWIDTH
 from torque_calib_ros.nodes.plumbing.stamps import clock_seconds
 
 
@@ -66,7 +62,7 @@ class CalibrateServices:
             return self._not_started(response)
         if self.recorder is not None:
             self.recorder.close()
-        path = self.p['excitation_file'] or default_run_path(self.p['output_file'])
+        path = self.p['excitation_file'] or beside_output(self.p['output_file'], RUN_SUFFIX)
         self.recorder = RunRecorder(path, self.robot.joint_names, self.layout.names)
         self.recording_since = clock_seconds(self.get_clock())
         response.success = True
@@ -81,28 +77,22 @@ class CalibrateServices:
             return self._not_started(response)
         recorder, self.recorder, self.recording_since = self.recorder, None, None
         if recorder is None or not recorder.rows:
-            response.success = False
-            response.message = ('nothing recorded: call ~/record_excitation, move the arm, '
-                                'then call ~/identify_dynamics')
-            return response
+            return self._refuse(response, 'nothing recorded: call ~/record_excitation, move '
+                                'the arm, then call ~/identify_dynamics')
         recorder.close()
-        out = self.p['dynamics_output_file'] or (
-            os.path.splitext(self.p['output_file'])[0] + '.dynamics.yaml')
+        out = self.p['dynamics_output_file'] or beside_output(self.p['output_file'],
+                                                              DYNAMICS_SUFFIX)
         try:
             cal = read_calibration(self.p['output_file'])
             cal.check_robot(self.robot)
             samples = read_samples(recorder.path, self.robot.joint_names, cal.sensor_names,
                                    loads=False)
-            moving, motion = run_of(samples, self.robot, DEFAULT_BANDWIDTH, recorder.path)
-            result = identify_dynamics(self.robot, cal, moving,
-                                       data=run_data(recorder.path, samples.stamp, motion.text))
+            result, _ = identify_recording(self.robot, cal, samples, recorder.path)
             write_calibration(out, result.calibration)
         except InputError as e:
-            response.success = False
-            response.message = f'refused: {e}'
+            self._refuse(response, f'refused: {e}')
         except OSError as e:
-            response.success = False
-            response.message = f'cannot read or write: {e.filename}: {e.strerror}'
+            self._refuse(response, f'cannot read or write: {e.filename}: {e.strerror}')
         else:
             response.success = True
             response.message = '\n'.join([f'{recorder.rows} rows from {recorder.path}']
@@ -110,10 +100,15 @@ class CalibrateServices:
         self.get_logger().info(response.message)
         return response
 
-    def _not_started(self, response):
+    @staticmethod
+    def _refuse(response, message):
+        """Answer a call with a failure saying why."""
         response.success = False
-        response.message = 'no robot model yet (waiting for robot_description)'
+        response.message = message
         return response
+
+    def _not_started(self, response):
+        return self._refuse(response, 'no robot model yet (waiting for robot_description)')
 
     def _on_capture(self, request, response):
         if self.journal is None:
@@ -121,10 +116,8 @@ class CalibrateServices:
         now = clock_seconds(self.get_clock())
         sample = self.capture.capture_now(now)
         if sample is None:
-            response.success = False
-            response.message = (f'no paired gauge and joint samples in the last '
+            return self._refuse(response, 'no paired gauge and joint samples in the last '
                                 f'{self.p["average_window"]:g} s')
-            return response
         response.success = True
         response.message = self._record(sample)
         if sample.speed > self.p['still_velocity']:
@@ -137,21 +130,17 @@ class CalibrateServices:
             return self._not_started(response)
         samples = self.journal.read()
         if len(samples) < self.p['min_samples']:
-            response.success = False
-            response.message = (f'only {len(samples)} samples; min_samples is '
+            return self._refuse(response, f'only {len(samples)} samples; min_samples is '
                                 f'{self.p["min_samples"]}')
-            return response
         try:
             cal = fit_calibration(self.robot, self.layout, samples, model=self.p['model'],
                                   link_inertia=self.p['link_inertia'],
                                   mass_prior=self.p['mass_prior'], com_prior=self.p['com_prior'])
             write_calibration(self.p['output_file'], cal)
         except InputError as e:
-            response.success = False
-            response.message = f'refused: {e}'
+            self._refuse(response, f'refused: {e}')
         except OSError as e:
-            response.success = False
-            response.message = f'cannot write {self.p["output_file"]}: {e.strerror}'
+            self._refuse(response, f'cannot write {self.p["output_file"]}: {e.strerror}')
         else:
             response.success = True
             response.message = summary(cal, self.p['output_file'])
@@ -174,9 +163,8 @@ class CalibrateServices:
         try:
             kept = self.journal.start_over()
         except OSError as e:
-            response.success = False
-            response.message = f'cannot rename journal {self.journal.path}: {e.strerror}'
-            return response
+            return self._refuse(response, f'cannot rename journal {self.journal.path}: '
+                                f'{e.strerror}')
         self.progress.clear()
         self.capture.load_changed(clock_seconds(self.get_clock()))
         response.success = True
@@ -191,9 +179,8 @@ class CalibrateServices:
         try:
             dropped = self.journal.drop_last()
         except OSError as e:
-            response.success = False
-            response.message = f'cannot rewrite journal {self.journal.path}: {e.strerror}'
-            return response
+            return self._refuse(response, f'cannot rewrite journal {self.journal.path}: '
+                                f'{e.strerror}')
         response.success = dropped is not None
         if dropped is None:
             response.message = 'nothing to drop: the journal has no sample'

@@ -19,10 +19,8 @@ import numpy as np
 from torque_calib_ros.core.errors import InputError, MessageError
 from torque_calib_ros.core.estimation.pairing import JointSample, PairingBuffer
 from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
-from torque_calib_ros.core.files.run_recording import run_data
+from torque_calib_ros.core.files.run_recording import identify_recording
 from torque_calib_ros.core.files.samples import read_samples, Samples
-from torque_calib_ros.core.identification.model_terms import identify_dynamics
-from torque_calib_ros.core.identification.recorded_run import run_of
 from torque_calib_ros.core.model.joint_motion import DEFAULT_BANDWIDTH
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.sensor_model.dynamics_model import TERMS
@@ -105,14 +103,11 @@ def run(args, out, stage=None):
     else:
         samples, source = read_samples(args.samples, robot.joint_names, names,
                                        loads=False), args.samples
-    bandwidth = args.differentiation_bandwidth or DEFAULT_BANDWIDTH
-    moving, motion = run_of(samples, robot, bandwidth, source)
-    for line in motion.lines():
-        out.write(line + '\n')
-    data = run_data(source, samples.stamp, motion.text)
-    seconds = data['seconds']
-    result = identify_dynamics(robot, cal, moving, terms=args.terms, data=data, stage=stage)
-    for line in result.lines:
+    result, motion = identify_recording(robot, cal, samples, source,
+                                        args.differentiation_bandwidth or DEFAULT_BANDWIDTH,
+                                        args.terms, stage)
+    for line in motion.lines() + result.lines:
         out.write(line + '\n')
     write_calibration(args.out, result.calibration)
-    out.write(f'wrote {args.out} ({len(samples)} rows, {seconds:.1f} s of motion)\n')
+    out.write(f'wrote {args.out} ({len(samples)} rows, '
+              f'{result.dynamics.data["seconds"]:.1f} s of motion)\n')

@@ -17,12 +17,11 @@ from dataclasses import dataclass
 from typing import List
 
 import numpy as np
-import pinocchio as pin
 
 from torque_calib_ros.core.calibration.bilinear import solve_bilinear, weighted_sensor_fit
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.model.kinematics_many import BatchLoadModel, BLOCK
-from torque_calib_ros.core.model.robot import cross_rows, rotate_rows
+from torque_calib_ros.core.model.robot import body_name, cross_rows, rotate_rows
 from torque_calib_ros.core.sensor_model.calibration import (DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR,
                                                             LinkInertia, LinkInertial,
                                                             WeakDirection)
@@ -56,14 +55,6 @@ def identified_bodies(load_model):
     sensors = set(load_model.sensor_joint)
     return [j for j in range(1, model.njoints)
             if sensors & set(model.supports[j]) and model.inertias[j].mass > 0.0]
-
-
-def _child_link(model, jid):
-    for f in model.frames:
-        if f.type == pin.FrameType.BODY and f.parentJoint == jid and np.allclose(
-                f.placement.homogeneous, np.eye(4)):
-            return f.name
-    return model.names[jid]
 
 
 def _along_regressor(sensor_rot, sensor_pos, body_rot, body_pos, carries, gravity):
@@ -332,7 +323,7 @@ def _link_results(model, bodies, theta, covariance):
         cov = jac @ covariance[4 * b:4 * b + 4, 4 * b:4 * b + 4] @ jac.T
         std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
         inertia = model.inertias[j]
-        links.append(LinkInertial(link=_child_link(model, j), joint=model.names[j],
+        links.append(LinkInertial(link=body_name(model, j), joint=model.names[j],
                                   urdf_mass=float(inertia.mass),
                                   urdf_com=np.array(inertia.lever, dtype=float),
                                   mass=float(mass), com=com, mass_std=float(std[0]),
@@ -372,7 +363,7 @@ def identify_link_inertia(load_model, samples, noise=None, mode='identify',
         result.note = ('from the URDF: the joint fit did not reach physical '
                        'values (a mass <= 0 or no convergence); check the load records')
         return result
-    names = [(_child_link(model, j), p) for j in bodies for p in PARAMETERS]
+    names = [(body_name(model, j), p) for j in bodies for p in PARAMETERS]
     result.source = 'identified'
     result.note = (f'identified from {len(samples)} samples with a prior at the URDF values '
                    f'(mass +-{100 * mass_prior:.0f} %, CoM +-{1000 * com_prior:.0f} mm)')

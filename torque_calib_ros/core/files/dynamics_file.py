@@ -7,12 +7,11 @@ consistent (pseudo-inertia not positive definite: a negative mass, or an inertia
 breaks the triangle inequalities) is refused with the body named: no identification writes
 one, so it was edited.
 """
-import math
-
 import numpy as np
 
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.files.link_inertia_file import expect_mapping, finite_number
+from torque_calib_ros.core.files.link_inertia_file import (expect_mapping, expect_names,
+                                                           finite_number, finite_vector)
 from torque_calib_ros.core.sensor_model.dynamics_model import (BodyInertial, DynamicsModel,
                                                                PARAMETER_NAMES, pseudo_inertia,
                                                                SensorTerms, TERMS)
@@ -44,20 +43,13 @@ def dynamics_document(dynamics):
 
 
 def _parameters(doc, key, where):
-    value = doc.get(key)
-    if not isinstance(value, list) or len(value) != len(PARAMETER_NAMES) or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-            for v in value):
-        raise InputError(f'{where}: {key} must be a list of {len(PARAMETER_NAMES)} finite '
-                         f'numbers ({", ".join(PARAMETER_NAMES)}), got {value!r}')
-    return np.array(value, dtype=float)
+    return finite_vector(doc, key, len(PARAMETER_NAMES), where,
+                         f' ({", ".join(PARAMETER_NAMES)})')
 
 
 def _read_body(doc, where):
     doc = expect_mapping(doc, where)
-    for key in ('joint', 'link'):
-        if not isinstance(doc.get(key), str):
-            raise InputError(f'{where}: {key} must be a name, got {doc.get(key)!r}')
+    expect_names(doc, ('joint', 'link'), where)
     where = f'{where} ({doc["link"]})'
     body = BodyInertial(joint=doc['joint'], link=doc['link'],
                         parameters=_parameters(doc, 'identified', where),

@@ -25,9 +25,10 @@ DROPPED_SUFFIX = '.dropped.csv'
 GRAVITY_TOLERANCE = 1e-6   # m/s^2
 
 
-def default_journal_path(output_file):
+def beside_output(output_file, suffix):
+    """Where a file of the calibrate node goes by default: beside output_file, <output><suffix>."""
     stem, _ = os.path.splitext(output_file)
-    return stem + JOURNAL_SUFFIX
+    return stem + suffix
 
 
 def kept_name(path, now=None):
@@ -45,7 +46,7 @@ class CalibrationJournal:
     """Append-only samples file plus the readings so far (for the progress line)."""
 
     def __init__(self, journal_file, output_file, robot, layout, noise=False):
-        self.path = journal_file or default_journal_path(output_file)
+        self.path = journal_file or beside_output(output_file, JOURNAL_SUFFIX)
         self.noise = noise   # record the s:<sensor> columns in a new journal
         self.joint_names, self.sensor_names = robot.joint_names, layout.names
         self.gravity = [float(g) for g in robot.gravity]

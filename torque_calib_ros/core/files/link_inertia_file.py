@@ -52,20 +52,27 @@ def finite_number(doc, key, where):
     return float(value)
 
 
-def _vector3(doc, key, where):
+def finite_vector(doc, key, length, where, what=''):
+    """Return doc[key] as an array when it is a list of `length` finite numbers, else raise."""
     value = doc.get(key)
-    if not isinstance(value, list) or len(value) != 3 or not all(
+    if not isinstance(value, list) or len(value) != length or not all(
             isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
             for v in value):
-        raise InputError(f'{where}: {key} must be a list of 3 finite numbers, got {value!r}')
+        raise InputError(f'{where}: {key} must be a list of {length} finite numbers{what}, '
+                         f'got {value!r}')
     return np.array(value, dtype=float)
+
+
+def expect_names(doc, keys, where):
+    """Raise InputError unless each of `keys` of doc is a name (a string)."""
+    for key in keys:
+        if not isinstance(doc.get(key), str):
+            raise InputError(f'{where}: {key} must be a name, got {doc.get(key)!r}')
 
 
 def _read_link(doc, where):
     doc = expect_mapping(doc, where)
-    for key in ('link', 'joint'):
-        if not isinstance(doc.get(key), str):
-            raise InputError(f'{where}: {key} must be a name, got {doc.get(key)!r}')
+    expect_names(doc, ('link', 'joint'), where)
     where = f'{where} ({doc["link"]})'
     parts = {k: expect_mapping(doc.get(k), f'{where}: {k}')
              for k in ('urdf', 'identified', 'std')}
@@ -75,10 +82,10 @@ def _read_link(doc, where):
     return LinkInertial(
         link=doc['link'], joint=doc['joint'],
         urdf_mass=finite_number(parts['urdf'], 'mass', f'{where}: urdf'),
-        urdf_com=_vector3(parts['urdf'], 'com', f'{where}: urdf'), mass=mass,
-        com=_vector3(parts['identified'], 'com', f'{where}: identified'),
+        urdf_com=finite_vector(parts['urdf'], 'com', 3, f'{where}: urdf'), mass=mass,
+        com=finite_vector(parts['identified'], 'com', 3, f'{where}: identified'),
         mass_std=finite_number(parts['std'], 'mass', f'{where}: std'),
-        com_std=_vector3(parts['std'], 'com', f'{where}: std'))
+        com_std=finite_vector(parts['std'], 'com', 3, f'{where}: std'))
 
 
 def read_link_inertia(doc, where):

@@ -3,23 +3,24 @@ A run of the arm moving, recorded for identification: a samples CSV written as i
 
 The calibrate node's ~/record_excitation writes each paired gauge sample (stamp, joint
 positions and velocities, gauges) here; ~/identify_dynamics and the identify command read
-it back as any samples file. Rows are flushed to the disk every FLUSH_PERIOD seconds of the
-run (not each row: at 1 kHz that would be a thousand fsyncs a second), so a crash loses at
-most that much of it.
+it back as any samples file and identify it by identify_recording. Rows are flushed to the
+disk every FLUSH_PERIOD seconds of the run (not each row: at 1 kHz that would be a
+thousand fsyncs a second), so a crash loses at most that much of it.
 """
 import csv
 import hashlib
 import os
 
 from torque_calib_ros.core.files.samples import header
+from torque_calib_ros.core.identification.model_terms import identify_dynamics
+from torque_calib_ros.core.identification.recorded_run import run_of
+from torque_calib_ros.core.model.joint_motion import DEFAULT_BANDWIDTH
 
 FLUSH_PERIOD = 0.5   # s of recording
+# Beside the calibrate node's output_file (core/files/journal.py beside_output): the run,
+# and the calibration identified from it.
 RUN_SUFFIX = '.excitation.csv'
-
-
-def default_run_path(output_file):
-    stem, _ = os.path.splitext(output_file)
-    return stem + RUN_SUFFIX
+DYNAMICS_SUFFIX = '.dynamics.yaml'
 
 
 def file_sha256(path):
@@ -38,6 +39,21 @@ def run_data(path, stamps, motion_text):
     """Return what a run came from, as an identification records it."""
     return {'file': os.path.basename(os.path.normpath(path)), 'sha256': file_sha256(path),
             'seconds': round(float(stamps[-1] - stamps[0]), 6), 'motion': motion_text}
+
+
+def identify_recording(robot, calibration, samples, source, bandwidth=DEFAULT_BANDWIDTH,
+                       terms=None, stage=None):
+    """
+    Identify the dynamics of a recorded run (Samples read from `source`, a file or a bag).
+
+    The one path from a recording to an identification, for the identify command and the
+    calibrate node: its joint motion as estimate takes it, what it came from, the fit.
+    -> (Identification, FileMotion).
+    """
+    moving, motion = run_of(samples, robot, bandwidth, source)
+    result = identify_dynamics(robot, calibration, moving, terms=terms,
+                               data=run_data(source, samples.stamp, motion.text), stage=stage)
+    return result, motion
 
 
 class RunRecorder:

@@ -26,6 +26,7 @@ from scipy.optimize import minimize
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.model.robot import LIMIT_MARGIN
+from torque_calib_ros.core.sensor_model.dynamics_model import coulomb
 
 DEFAULT_PERIOD = 10.0            # s
 DEFAULT_HARMONICS = 5
@@ -196,7 +197,7 @@ class TorqueRegressor:
             for qk, vk, ak in zip(q, v, a)])
         eye = np.tile(np.eye(q.shape[1]), (len(q), 1))
         speed = np.asarray(v).reshape(-1, 1)
-        return np.hstack([inertial, eye, eye * speed, eye * np.tanh(speed / COULOMB_WIDTH)])
+        return np.hstack([inertial, eye, eye * speed, eye * coulomb(speed, COULOMB_WIDTH)])
 
     def condition(self, q, v, a):
         """Condition number of the base columns, each scaled to unit norm."""

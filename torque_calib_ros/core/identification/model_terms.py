@@ -19,6 +19,7 @@ from torque_calib_ros.core.estimation.estimation_many import force_rms
 from torque_calib_ros.core.identification.dynamics_fit import (fit_bodies, reduce_rows,
                                                                weak_directions)
 from torque_calib_ros.core.identification.regressor import PARAMETERS, ReadingRegressor
+from torque_calib_ros.core.model.robot import body_name
 from torque_calib_ros.core.model.stillness import STILL_VELOCITY
 from torque_calib_ros.core.sensor_model.dynamics_model import (BodyInertial, DynamicsModel,
                                                                FRICTION_VELOCITY, model_name,
@@ -127,7 +128,7 @@ class _Fitter:
         model = loads.model
         for k, j in enumerate(c.bodies):
             block = slice(PARAMETERS * k, PARAMETERS * k + PARAMETERS)
-            bodies.append(BodyInertial(model.names[j], _link_of(model, j),
+            bodies.append(BodyInertial(model.names[j], body_name(model, j),
                                        result.parameters[block].copy(),
                                        self.regressor.urdf[block].copy()))
         weak = weak_directions(result, [b.link for b in bodies])
@@ -142,11 +143,6 @@ class _Fitter:
             part.positions, part.readings, velocities=part.velocities,
             accelerations=part.accelerations)
         return est.wrench[:, :3]
-
-
-def _link_of(model, joint):
-    bodies = [f.name for f in model.frames if f.parentJoint == joint and f.type.name == 'BODY']
-    return bodies[0] if bodies else model.names[joint]
 
 
 def _rms(forces):

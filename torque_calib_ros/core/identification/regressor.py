@@ -70,8 +70,9 @@ class ReadingRegressor:
                                np.array(with_joint, dtype=int))
         self.size = n_body + m + 2 * f
         self._friction = np.arange(f)
-        scale = np.broadcast_to(np.asarray(estimator._scale, dtype=float), (m,))
-        self._scale_f = scale[self.columns.friction_sensors]
+        # gauge units -> the rows' units, per sensor (1.0 broadcast for compliance rows)
+        self._scale = np.broadcast_to(np.asarray(estimator._scale, dtype=float), (m,))
+        self._scale_f = self._scale[self.columns.friction_sensors]
         self.urdf = np.concatenate([model.inertias[j].toDynamicParameters() for j in bodies]
                                    ) if bodies else np.zeros(0)
 
@@ -98,8 +99,7 @@ class ReadingRegressor:
             a_p[loads._index_v] = accelerations[k]
             y_k = pin.computeJointTorqueRegressor(probe, data, q_p, v_p, a_p)
             a[k, :, cols.inertial] = w_t @ y_k[:, body_columns]
-        scale = np.broadcast_to(np.asarray(e._scale, dtype=float), (m,))
-        a[:, np.arange(m), np.arange(m) + cols.offsets.start] = scale
+        a[:, np.arange(m), np.arange(m) + cols.offsets.start] = self._scale
         w = velocities[:, self.friction_joint]
         a[:, cols.friction_sensors, cols.viscous.start + self._friction] = self._scale_f * w
         self.set_coulomb(a, velocities, width)

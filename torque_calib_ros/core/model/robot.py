@@ -61,6 +61,20 @@ def rotation_z_to(axis):
     return pin.AngleAxis(float(np.arccos(np.clip(c, -1.0, 1.0))), k).matrix()
 
 
+def child_link(model, jid):
+    """Return the link a joint moves (its body frame at the joint frame), or None."""
+    for f in model.frames:
+        if f.type == pin.FrameType.BODY and f.parentJoint == jid and np.allclose(
+                f.placement.homogeneous, np.eye(4)):
+            return f.name
+    return None
+
+
+def body_name(model, jid):
+    """Name a joint's body for a user: the link it moves, else the joint's own name."""
+    return child_link(model, jid) or model.names[jid]
+
+
 def model_fingerprint(model):
     """
     SHA-256 of what the calculation depends on: joints, placements, axes, inertias, frames.
@@ -272,13 +286,11 @@ class Robot:
             raise InputError(f'sensor {spec.name!r}: joint {spec.joint!r} is not revolute; '
                              'a torque sensor needs a rotation axis')
         axis = motion[3:] / np.linalg.norm(motion[3:])
-        child = [f for f in self.model.frames
-                 if f.type == pin.FrameType.BODY and f.parentJoint == jid
-                 and np.allclose(f.placement.homogeneous, np.eye(4))]
-        if not child:
+        child = child_link(self.model, jid)
+        if child is None:
             raise InputError(f'sensor {spec.name!r}: joint {spec.joint!r} has no child link')
         rpy = pin.rpy.matrixToRpy(rotation_z_to(axis))
-        return SensorSpec(name=spec.name, link=child[0].name, xyz=(0.0, 0.0, 0.0),
+        return SensorSpec(name=spec.name, link=child, xyz=(0.0, 0.0, 0.0),
                           rpy=tuple(float(a) for a in rpy), joint=spec.joint, sign=spec.sign)
 
     def resolve_sensors(self, layout):
