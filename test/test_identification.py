@@ -320,6 +320,10 @@ def test_the_excitation_workflow_from_plan_to_estimate(tmp_path):
     assert done.returncode == 0, done.stderr
     run = read_samples(tmp_path / 'run.csv', arm.robot.joint_names, arm.layout.names,
                        loads=False)
+    # Stamps as a bag holds them (whole nanoseconds, read back as sec + nanosec 1e-9), so
+    # that the bag and the file are the same rows to the bit.
+    ns = np.round(run.stamp * 1e9).astype(np.int64)
+    run.stamp = ns // 10**9 + (ns % 10**9) * 1e-9
     _write_bag(tmp_path / 'run_bag', arm.robot, arm.layout, run)
     # What the bag holds as a file: a driver's positions and velocities, no accelerations.
     run.accelerations = None
@@ -332,11 +336,12 @@ def test_the_excitation_workflow_from_plan_to_estimate(tmp_path):
                     *source, '--out', str(out))
         assert done.returncode == 0, done.stderr
         outputs[source[0]] = read_calibration(out).dynamics
-    # The same rows, but the bag's stamps are whole nanoseconds: the fits agree to what the
-    # optimiser's tolerance makes of that.
+    # The same rows from the bag as from the file: the same identification.
     by_file, by_bag = outputs['--samples'], outputs['--bag']
-    assert by_bag.held_out_force_rms == pytest.approx(by_file.held_out_force_rms, rel=1e-3)
+    assert by_bag.held_out_force_rms == pytest.approx(by_file.held_out_force_rms, rel=1e-9)
     assert by_bag.name == by_file.name
+    for a, b in zip(by_bag.bodies, by_file.bodies):
+        assert np.allclose(a.parameters, b.parameters, rtol=1e-9, atol=1e-12)
     errors = {}
     for name, extra in (('cal', []), ('dyn0', []), ('dyn1', []),
                         ('dyn0 --causal', ['--causal'])):
