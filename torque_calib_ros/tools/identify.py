@@ -19,7 +19,6 @@ import numpy as np
 from torque_calib_ros.core.errors import InputError, MessageError
 from torque_calib_ros.core.estimation.pairing import JointSample, PairingBuffer
 from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
-from torque_calib_ros.core.files.run_recording import identify_recording
 from torque_calib_ros.core.files.samples import read_samples, Samples
 from torque_calib_ros.core.model.joint_motion import DEFAULT_BANDWIDTH
 from torque_calib_ros.core.model.robot import Robot
@@ -103,6 +102,9 @@ def run(args, out, stage=None):
     else:
         samples, source = read_samples(args.samples, robot.joint_names, names,
                                        loads=False), args.samples
+    # Imported here: it loads scipy.optimize (about 1 s), which no other command of the
+    # command line needs and each would pay at start-up.
+    from torque_calib_ros.core.files.run_recording import identify_recording
     result, motion = identify_recording(robot, cal, samples, source,
                                         args.differentiation_bandwidth or DEFAULT_BANDWIDTH,
                                         args.terms, stage)
