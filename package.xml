@@ -26,6 +26,8 @@
   <!-- The dynamics identification's constrained least squares and the excitation planner's
        optimiser (core/identification/): scipy.optimize, in place of hand-written solvers. -->
   <exec_depend>python3-scipy</exec_depend>
+  <!-- Compiled loops of the calibration fit (core/calibration/regressor_kernels.py). -->
+  <exec_depend>python3-numba</exec_depend>
   <!-- The report PNG (report, and ~/compute of the calibrate node); Agg backend, no display. -->
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- The bag option of `fit` reads mcap and sqlite3 bags with the pure-Python rosbags

@@ -12,8 +12,9 @@ import pytest
 
 from torque_calib_ros.core.calibration.bilinear import weighted_sensor_fit
 from torque_calib_ros.core.calibration.fit import fit_calibration, theoretical_loads
-from torque_calib_ros.core.calibration.link_inertia import (fit_links, floored_noise,
-                                                            GravityRegressor, identified_bodies,
+from torque_calib_ros.core.calibration.link_inertia import (_links_along, fit_links,
+                                                            floored_noise, GravityRegressor,
+                                                            identified_bodies, LinksAlong,
                                                             urdf_theta)
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
@@ -82,6 +83,29 @@ def test_regressor_reproduces_the_urdf_loads(seed1):
     loads = regressor.loads(urdf_theta(model.model, bodies), seed1['wrong'].gravity)
     oracle = theoretical_loads(model, seed1['samples'])
     np.testing.assert_allclose(loads, oracle, atol=1e-9 * np.abs(oracle).max())
+
+
+def test_compiled_regressor_has_the_bits_of_the_readable_one(seed1):
+    """The joint fit moves by 5e-8 with any rounding of the regressor: the same bits."""
+    model = LoadModel(seed1['wrong'], seed1['layout'])
+    regressor = GravityRegressor.build(model, seed1['samples'], identified_bodies(model))
+    rng = np.random.default_rng(4)
+    carries = regressor.carries * (rng.uniform(size=regressor.carries.shape) > 0.3)
+    frames = (regressor.sensor_rot, regressor.sensor_pos, regressor.body_rot,
+              regressor.body_pos)
+    for g in (seed1['wrong'].gravity, rng.normal(size=3), np.eye(3)[1]):
+        for c in (regressor.carries, carries):
+            readable = np.empty((len(regressor),) + LinksAlong(regressor, g).shape[1:])
+            _links_along(*frames, c, g, readable)
+            compiled = dataclasses.replace(regressor, carries=c).links_along(g)
+            assert np.array_equal(compiled.view(np.int64), readable.view(np.int64))
+    lazy = LinksAlong(regressor, g)
+    whole = regressor.links_along(g)
+    seen = 0
+    for block, rows in lazy.blocks(7):
+        assert np.array_equal(rows, whole[block])
+        seen += len(rows)
+    assert seen == len(whole)
 
 
 def test_joint_fit_on_normal_sums_is_the_samples_optimum(seed1):

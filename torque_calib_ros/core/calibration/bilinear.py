@@ -10,9 +10,11 @@ complement, split per sensor, is the information the data hold about phi.
 
 Every sum over the samples an iteration needs is a quadratic form in phi of sums formed
 once (NormalSums), so the iterations and line searches work on small matrices; only the
-residuals returned are computed from the samples again.
+recentring and the residuals, when asked for, go over the samples again. The regressor is
+read a block of samples at a time, so it need not be held whole (regressor_blocks).
 """
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -41,12 +43,23 @@ class BilinearFit:
     phi: np.ndarray           # (P,)
     compliance: np.ndarray    # (n, 6)
     bias: np.ndarray          # (n,)
-    residual: np.ndarray      # (M, n) z - prediction, gauge units
-    chi_square: float         # sum of (residual / sigma)^2, data only
     covariance: np.ndarray    # (P, P) of phi: prior and data
     blocks: SensorBlocks
     converged: bool
     sums: object = None       # the NormalSums used: for another solve with the same sigma
+    data: tuple = None        # (base, regressor, readings, weights) fitted: for the residuals
+
+    @cached_property
+    def residual(self):
+        """(M, n) z - prediction, gauge units: a pass over the samples, made when first asked."""
+        base, regressor, readings, _ = self.data
+        return _residual(base, regressor, readings, self.phi,
+                         np.column_stack([self.compliance, self.bias]))
+
+    @cached_property
+    def chi_square(self):
+        """Sum of (residual / sigma)^2, data only."""
+        return float(np.sum(self.data[3] * self.residual**2))
 
 
 def weighted_sensor_fit(loads, readings, weights):
@@ -71,6 +84,20 @@ def weighted_sensor_fit(loads, readings, weights):
 SUM_BLOCK = 4096
 
 
+def regressor_blocks(regressor):
+    """
+    Yield (slice, regressor rows): SUM_BLOCK samples at a time, in order.
+
+    regressor: an (M, n, 6, P) array, or anything with .shape and .blocks(size) yielding
+    the same (link_inertia.LinksAlong, formed as it is read).
+    """
+    if isinstance(regressor, np.ndarray):
+        for start in range(0, len(regressor), SUM_BLOCK):
+            yield slice(start, start + SUM_BLOCK), regressor[start:start + SUM_BLOCK]
+    else:
+        yield from regressor.blocks(SUM_BLOCK)
+
+
 class NormalSums:
     """
     The data's weighted normal equations, per sensor, for every phi at once.
@@ -89,8 +116,8 @@ class NormalSums:
         # Entries zero in every sample add nothing to any sum: left out (the base's kept).
         used = np.zeros((n, 6, self.size + 1), dtype=bool)
         used[..., -1] = True
-        for start in range(0, m, SUM_BLOCK):
-            used[..., :-1] |= (regressor[start:start + SUM_BLOCK] != 0.0).any(axis=0)
+        for _, rows in regressor_blocks(regressor):
+            used[..., :-1] |= (rows != 0.0).any(axis=0)
         self.active = [np.flatnonzero(u.ravel()) for u in used]
         # Position of each active entry as (row k, column c) of T, and each row's entries.
         self.where = [np.divmod(a, self.size + 1) for a in self.active]
@@ -107,14 +134,13 @@ class NormalSums:
 
     def _entries(self, base, regressor, readings):
         """Yield (block, sensor i, a (m, d)): each block's rows a = [active entries, 1, z]."""
-        for start in range(0, self.count, SUM_BLOCK):
-            block = slice(start, start + SUM_BLOCK)
-            m = len(readings[block])
+        for block, rows in regressor_blocks(regressor):
+            m = len(rows)
             for i, (k, c) in enumerate(self.where):
                 # Gathered from the regressor and base in place: no copy of the whole block.
                 on = c < self.size
                 a = np.empty((m, len(k) + 2))
-                a[:, :-2][:, on] = regressor[block, i][:, k[on], c[on]]
+                a[:, :-2][:, on] = rows[:, i][:, k[on], c[on]]
                 a[:, :-2][:, ~on] = base[block, i][:, k[~on]]
                 a[:, -2] = 1.0
                 a[:, -1] = readings[block, i]
@@ -130,18 +156,21 @@ class NormalSums:
         prediction's coefficients: small terms, their rounding small.
         """
         betas = np.array([f[0] for f in fits])
-        residual = _residual(base, regressor, readings, phi, betas)
-        weighted = weights * residual
+        residual = np.empty(readings.shape)
+        weighted = np.empty(readings.shape)
+        # sum w r a: over all entries of T by one product a block, then the active ones;
+        # each block's residuals first, from the same regressor rows (one pass).
+        full = np.zeros((len(self.active), 6, self.size + 1))
+        for block, rows in regressor_blocks(regressor):
+            residual[block] = _block_residual(base[block], rows, readings[block], phi, betas)
+            weighted[block] = weights[block] * residual[block]
+            for i in range(len(self.active)):
+                full[i, :, :-1] += np.tensordot(weighted[block, i], rows[:, i], axes=1)
+                full[i, :, -1] += weighted[block, i] @ base[block, i]
         moments = []
         for i, active in enumerate(self.active):
-            # sum w r a: over all entries of T by one product a block, then the active ones.
-            full = np.zeros((6, self.size + 1))
-            for start in range(0, self.count, SUM_BLOCK):
-                block = slice(start, start + SUM_BLOCK)
-                full[:, :-1] += np.tensordot(weighted[block, i], regressor[block, i], axes=1)
-                full[:, -1] += weighted[block, i] @ base[block, i]
             ends = [weighted[:, i].sum(), weighted[:, i] @ readings[:, i]]
-            moments.append(np.concatenate([full.ravel()[active], ends]))
+            moments.append(np.concatenate([full[i].ravel()[active], ends]))
         self.reference = ([f[3][:, :7] @ f[0] for f in fits], moments,
                           np.sum(weights * residual**2, axis=0))
 
@@ -234,13 +263,16 @@ def _blocks(sums, fits):
     return SensorBlocks(bias_free, free), gradient
 
 
+def _block_residual(base, rows, readings, phi, betas):
+    """Residuals (m, n) of one block: base (m, n, 6) and regressor rows (m, n, 6, P)."""
+    loads = base + rows @ phi
+    return readings - (np.einsum('mik,ik->mi', loads, betas[:, :6]) + betas[:, 6])
+
+
 def _residual(base, regressor, readings, phi, betas):
     out = np.empty(readings.shape)
-    for start in range(0, len(readings), SUM_BLOCK):
-        block = slice(start, start + SUM_BLOCK)
-        loads = base[block] + regressor[block] @ phi
-        out[block] = readings[block] - (np.einsum('mik,ik->mi', loads, betas[:, :6])
-                                        + betas[:, 6])
+    for block, rows in regressor_blocks(regressor):
+        out[block] = _block_residual(base[block], rows, readings[block], phi, betas)
     return out
 
 
@@ -311,10 +343,9 @@ def solve_bilinear(base, regressor, readings, sigma, phi0, prior_mean=None, prio
             break
     blocks, _ = _blocks(sums, fits)
     betas = np.array([f[0] for f in fits])
-    residual = _residual(base, regressor, readings, phi, betas)
     schur = blocks.free.sum(axis=0) + prior_info
     covariance = np.linalg.pinv(schur * np.outer(scale, scale), rcond=1e-12) * np.outer(
         scale, scale)
-    return BilinearFit(phi=phi, compliance=betas[:, :6], bias=betas[:, 6], residual=residual,
-                       chi_square=float(np.sum(weights * residual**2)), covariance=covariance,
-                       blocks=blocks, converged=converged, sums=sums)
+    return BilinearFit(phi=phi, compliance=betas[:, :6], bias=betas[:, 6],
+                       covariance=covariance, blocks=blocks, converged=converged, sums=sums,
+                       data=(base, regressor, readings, weights))

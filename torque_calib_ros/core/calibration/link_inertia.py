@@ -19,6 +19,7 @@ from typing import List
 import numpy as np
 
 from torque_calib_ros.core.calibration.bilinear import solve_bilinear, weighted_sensor_fit
+from torque_calib_ros.core.calibration.regressor_kernels import links_into
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.model.kinematics_many import BatchLoadModel, BLOCK
 from torque_calib_ros.core.model.robot import body_name, cross_rows, rotate_rows
@@ -84,7 +85,8 @@ def _links_along(sensor_rot, sensor_pos, body_rot, body_pos, carries, gravity, o
 
     body_rot (N, B, 3, 3), body_pos (N, B, 3), carries (B, n). The moment of body b about
     sensor i is R_i^T ((p_b - p_i) x g) for its mass and R_i^T ((R_b e_k) x g) for h_k: the
-    body terms are formed once and rotated into every sensor's axes together.
+    body terms are formed once and rotated into every sensor's axes together. The readable
+    form: regressor_kernels.links_into, which the fit uses, gives the same bits.
     """
     m, n = sensor_pos.shape[:2]
     bodies = body_pos.shape[1]
@@ -167,13 +169,12 @@ class GravityRegressor:
         """(m, n, 6, 4 B): d load / d theta of the samples in `block` under `gravity`."""
         index = np.arange(len(self))[block]
         out = np.empty((len(index),) + self.sensor_pos.shape[1:2] + (6, 4 * len(self.bodies)))
-        for start in range(0, len(index), BLOCK):
-            # A block at a time, so that its temporaries stay small; written in place, as
-            # the whole is large (0.9 GB at 100 000 samples of the 6-joint arm).
-            rows = index[start:start + BLOCK]
-            _links_along(self.sensor_rot[rows], self.sensor_pos[rows], self.body_rot[rows],
-                         self.body_pos[rows], self.carries, gravity, out[start:start + BLOCK])
+        self._links_into(index, gravity, out)
         return out
+
+    def _links_into(self, index, gravity, out):
+        links_into(self.sensor_rot[index], self.sensor_pos[index], self.body_rot[index],
+                   self.body_pos[index], self.carries, np.asarray(gravity, dtype=float), out)
 
     def weight_along(self, gravity, block=slice(None)):
         """(m, n, 6, 4): d load / d (M, M c) of the hanging weight at the ee frame."""
@@ -205,6 +206,32 @@ class GravityRegressor:
             block = slice(start, start + BLOCK)
             out[block] += self.links_along(gravity, block) @ theta
         return out
+
+
+class LinksAlong:
+    """
+    GravityRegressor.links_along(gravity) of all samples, formed a block at a time as read.
+
+    Whole it is large (0.9 GB at 100 000 samples of the 6-joint arm) and the joint fit
+    reads it a block at a time (bilinear.regressor_blocks), so it is formed again each
+    time instead of kept: one block's worth of memory.
+    """
+
+    def __init__(self, regressor, gravity):
+        """Take the samples' frames (a GravityRegressor) and the gravity vector."""
+        self.regressor, self.gravity = regressor, np.asarray(gravity, dtype=float)
+        self.shape = (len(regressor), regressor.sensor_pos.shape[1], 6,
+                      4 * len(regressor.bodies))
+
+    def blocks(self, size):
+        """Yield (slice, rows (m, n, 6, P)) in order; the rows are overwritten by the next."""
+        count = self.shape[0]
+        buffer = np.empty((min(size, count),) + self.shape[1:])
+        for start in range(0, count, size):
+            block = slice(start, min(start + size, count))
+            rows = buffer[:block.stop - start]
+            self.regressor._links_into(block, self.gravity, rows)
+            yield block, rows
 
 
 def urdf_theta(model, bodies):
@@ -388,7 +415,7 @@ def fit_links(load_model, regressor, samples, noise, mass_prior, com_prior, grav
     prior_info = inverse.T @ inverse
     scale = np.sqrt(np.diag(factor @ factor.T))
     base = regressor.external_loads(gravity)
-    links = regressor.links_along(gravity)
+    links = LinksAlong(regressor, gravity)
     sigma = sensor_noise(load_model, regressor, theta0, samples, noise)
 
     def solve(sigma, start, info, sums=None):

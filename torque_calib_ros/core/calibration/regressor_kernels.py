@@ -1,0 +1,82 @@
+"""
+The links' regressor along gravity as a compiled loop: link_inertia._links_along, the same bits.
+
+The joint fit of the links (core.calibration.bilinear) passes over the (M, n, 6, 4 B)
+regressor several times; held whole it is 0.9 GB at 100 000 samples of the 6-joint arm,
+and numpy forms it with one 3 x 3 by 3 x 4 B BLAS product per sample and sensor. This
+loop forms any block of it in one pass, so it is formed again a block at a time instead
+of kept. The joint fit's answer moves by 5e-8 (relative) when the regressor's rounding
+changes at all, so every value here is the bit numpy's form gives (checked by
+test/test_core_link_inertia.py): the same products and sums in the same order, and the
+3-term rotations as the fused multiply-adds OpenBLAS's matrix product uses for them.
+"""
+import numba
+from numba.core import types
+from numba.extending import intrinsic
+import numpy as np
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """Return a * b + c rounded once (LLVM's fma: the instruction, or exact in software)."""
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+    return types.float64(types.float64, types.float64, types.float64), codegen
+
+
+@numba.njit(cache=True)
+def _fused_dot3(a0, a1, a2, b0, b1, b2):
+    """Return a . b as the matrix product's kernel sums it: a fused multiply-add a term."""
+    # From an accumulator at +0, as the kernel's: a first product of -0 comes out +0.
+    return _fma(a2, b2, _fma(a1, b1, _fma(a0, b0, 0.0)))
+
+
+@numba.njit(cache=True)
+def _cross(a0, a1, a2, g):
+    """Return a x g as robot.cross_rows forms it (no fused multiply-adds)."""
+    return a1 * g[2] - a2 * g[1], a2 * g[0] - a0 * g[2], a0 * g[1] - a1 * g[0]
+
+
+@numba.njit(cache=True)
+def _rotate(r, v0, v1, v2, row):
+    """Return row `row` of r^T v as robot.rotate_rows forms it, r a sensor's rotation."""
+    return r[0, row] * v0 + r[1, row] * v1 + r[2, row] * v2
+
+
+@numba.njit(cache=True)
+def links_into(sensor_rot, sensor_pos, body_rot, body_pos, carries, g, out):
+    """
+    Write link_inertia._links_along's (m, n, 6, 4 B) into out, for one gravity vector g.
+
+    sensor_rot (m, n, 3, 3), sensor_pos (m, n, 3), body_rot (m, B, 3, 3), body_pos (m, B,
+    3), carries (B, n), g (3,).
+    """
+    m, n = sensor_pos.shape[0], sensor_pos.shape[1]
+    bodies = body_pos.shape[1]
+    terms = np.empty((3, 4 * bodies))
+    for s in range(m):
+        for b in range(bodies):
+            c = _cross(body_pos[s, b, 0], body_pos[s, b, 1], body_pos[s, b, 2], g)
+            for r in range(3):
+                terms[r, 4 * b] = c[r]
+            for k in range(3):
+                c = _cross(body_rot[s, b, 0, k], body_rot[s, b, 1, k], body_rot[s, b, 2, k], g)
+                for r in range(3):
+                    terms[r, 4 * b + 1 + k] = c[r]
+        for i in range(n):
+            rot = sensor_rot[s, i]
+            lever = _cross(sensor_pos[s, i, 0], sensor_pos[s, i, 1], sensor_pos[s, i, 2], g)
+            for r in range(3):
+                force = _rotate(rot, g[0], g[1], g[2], r)
+                shift = _rotate(rot, lever[0], lever[1], lever[2], r)
+                for b in range(bodies):
+                    carried = carries[b, i]
+                    for c in range(4 * b, 4 * b + 4):
+                        torque = _fused_dot3(rot[0, r], rot[1, r], rot[2, r], terms[0, c],
+                                             terms[1, c], terms[2, c])
+                        if c == 4 * b:
+                            out[s, i, r, c] = force * carried
+                            out[s, i, 3 + r, c] = (torque - shift) * carried
+                        else:
+                            out[s, i, r, c] = 0.0 * carried
+                            out[s, i, 3 + r, c] = torque * carried
