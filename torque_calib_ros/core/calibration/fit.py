@@ -220,10 +220,15 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
 
     def identify(excluded=(), kin=None):
         """Identify on the samples but those excluded; kin: all samples' kinematics."""
-        kept = _kept(samples, excluded)
-        return _load_model(robot, layout, link_gravity, samples.subset(kept), link_inertia,
-                           mass_prior, com_prior,
-                           None if kin is None else kin.take(kept, slice(None)))
+        part = samples
+        if excluded:
+            # Copies of the samples and their kinematics (0.2 GB at 100 000) only when some
+            # are left out.
+            kept = _kept(samples, excluded)
+            part = samples.subset(kept)
+            kin = None if kin is None else kin.take(kept, slice(None))
+        return _load_model(robot, layout, link_gravity, part, link_inertia, mass_prior,
+                           com_prior, kin)
 
     excluded, too_many, known = [], None, None
     if exclude_outliers:
@@ -235,15 +240,20 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
         load_model, inertia = identify(first, urdf[0])
         stage('outliers, on the identified model')
         # Links not identified: the load model is the URDF's, and so are its loads.
-        excluded, too_many, known = _outliers(
-            load_model, samples, layout, None if inertia.identified_links else urdf)
+        # Identified: the URDF's kinematics (0.2 GB at 100 000 samples) go before the new
+        # model's are evaluated, which place the samples' frames the same for a second
+        # identification (the frames do not depend on the inertials).
+        if inertia.identified_links:
+            urdf = None
+        excluded, too_many, known = _outliers(load_model, samples, layout, urdf)
         if {e.index for e in excluded} != {e.index for e in first}:
-            load_model, inertia = identify(excluded, urdf[0])
+            load_model, inertia = identify(excluded, known[0])
             known = None
-        keep = _kept(samples, excluded)
-        samples = samples.subset(keep)
-        if known is not None:
-            known = (known[0].take(keep, slice(None)), known[1][keep])
+        if excluded:
+            keep = _kept(samples, excluded)
+            samples = samples.subset(keep)
+            if known is not None:
+                known = (known[0].take(keep, slice(None)), known[1][keep])
     else:
         load_model, inertia = identify()
     kin, loads = kinematics_and_loads(load_model, samples) if known is None else known
