@@ -24,8 +24,13 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <!-- The dynamics identification's constrained least squares and the excitation planner's
-       optimiser (core/identification/): scipy.optimize, in place of hand-written solvers. -->
+       optimiser (core/identification/): scipy.optimize, in place of hand-written solvers.
+       Also the LAPACK that numba's compiled kernels call for their small solves. -->
   <exec_depend>python3-scipy</exec_depend>
+  <!-- The estimator's per-sample kernels (kinematics and loads, the rows of A F = y, the
+       weighted solve, the change of frame: core/compiled.py), compiled once and cached, so
+       that 1 kHz costs a fraction of a core; the batch paths run the same kernels. -->
+  <exec_depend>python3-numba</exec_depend>
   <!-- The report PNG (report, and ~/compute of the calibrate node); Agg backend, no display. -->
   <exec_depend>python3-matplotlib</exec_depend>
   <!-- The bag option of `fit` reads mcap and sqlite3 bags with the pure-Python rosbags

@@ -13,6 +13,8 @@ node's process tree, and the estimator/relay ratios. Private ROS domain, loopbac
 bounded in time; prints a Markdown table and the load average.
 
     python scripts/bench_estimator.py [--rates 500 1000 2000 3000] [--seconds 10]
+
+A rate given n times is measured n times in a row (--rates 1000 1000 1000: three runs).
 """
 import argparse
 import json
@@ -273,13 +275,13 @@ def report(rows, seconds, loads):
         print(f'| {r["rate"]:g} | {r["kind"]} | {100 * r["delivered"]:.2f} % | {r["p50"]:.2f} '
               f'| {r["p99"]:.2f} | {r["max"]:.2f} | {r["cpu"]:.0f} | {load:.2f} |')
     print()
-    print('| rate [Hz] | delivered estimator/relay | p99 estimator/relay | CPU estimator/relay |')
+    print('| rate [Hz] | delivered estimator/relay | p99 estimator - relay [ms] '
+          '| CPU estimator/relay |')
     print('| --- | --- | --- | --- |')
-    by = {(r['kind'], r['rate']): r for r in rows}
-    for rate in sorted({r['rate'] for r in rows}):
-        e, r = by[('estimator', rate)], by[('relay', rate)]
-        print(f'| {rate:g} | {e["delivered"] / r["delivered"]:.3f} | {e["p99"] / r["p99"]:.2f} '
-              f'| {e["cpu"] / r["cpu"]:.2f} |')
+    # Each estimator run against the relay's run just before it.
+    for r, e in zip(rows[0::2], rows[1::2]):
+        print(f'| {e["rate"]:g} | {e["delivered"] / r["delivered"]:.3f} '
+              f'| {e["p99"] - r["p99"]:+.2f} | {e["cpu"] / r["cpu"]:.2f} |')
 
 
 def main():

@@ -4,6 +4,7 @@ import pathlib
 import numpy as np
 import pytest
 
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.sim import truth
@@ -18,6 +19,21 @@ TILT = np.deg2rad(20.0)
 TILTED_GRAVITY = (0.0, 9.80665 * np.sin(TILT), -9.80665 * np.cos(TILT))
 # Unloaded, then 0.5 kg at the two ends of an L-shaped bar on the tool (tool0 coordinates).
 TWO_POINT_LOADS = [(0.0, (0.0, 0.0, 0.0)), (0.5, (0.1, 0.0, 0.03)), (0.5, (0.0, 0.1, 0.03))]
+
+
+@pytest.fixture(scope='session', autouse=True)
+def compiled_kernels():
+    """
+    Compile the kernels (core.compiled) once, before any test starts a process that uses them.
+
+    A fresh clone has none cached: compiling them inside a node under test would take longer
+    than the answers its tests wait for. Compiled here, every later process loads them.
+    """
+    robot = Robot.from_file(ARM_URDF, gravity=TILTED_GRAVITY)
+    arm = truth.TruthArm(robot, load_layout(ROOT / 'config' / 'sensors.yaml'),
+                         truth.table1_sensors())
+    for options in ({}, {'force_only': True}):
+        WrenchEstimator(robot, arm.oracle_calibration(), **options).warm_up(calls=0)
 
 
 @pytest.fixture(scope='session')

@@ -66,22 +66,25 @@ def test_moving_link_loads_match_body_sum(robot, layout):
         assert np.abs(got - loads.evaluate(q).link_load).max() > 0.1
 
 
-def test_the_inertial_part_is_the_load_less_the_weight(robot, layout):
+def test_the_inertial_part_is_the_load_less_the_weight(layout):
     # What the fault monitor weighs as the dynamic model's error; none while still.
-    loads = LoadModel(robot, layout)
+    robot, truth = make_truth_arm(ARM_URDF, layout, TILTED_GRAVITY, seed=4)
+    est = WrenchEstimator(robot, truth.oracle_calibration())
     rng = np.random.default_rng(4)
-    q = robot.configuration(rng.uniform(-3, 3, 6))
+    positions, z = rng.uniform(-3, 3, 6), rng.uniform(-50, 50, 8)
     v, a = rng.uniform(-2, 2, 6), rng.uniform(-5, 5, 6)
-    moving, still = loads.evaluate(q, v, a, ee_motion=False), loads.evaluate(q)
-    assert still.inertial_wrench is None
-    np.testing.assert_allclose(moving.inertial_wrench,
-                               moving.joint_wrench - still.joint_wrench, atol=1e-9)
-    # Evaluated without the ee's motion, a moving sample refuses a payload's inertial force.
-    with pytest.raises(ValueError, match='ee_motion'):
-        moving.point_mass_wrench(1.0, (0, 0, 0.1), robot.gravity)
+    moving = est.linear_system(positions, z, velocities=v, accelerations=a)
+    still = est.linear_system(positions, z)
+    assert still.dynamic is None
+    np.testing.assert_allclose(moving.dynamic, moving.y - still.y, rtol=1e-12, atol=1e-12)
+    # The inertial part is real on this arm, not a rounding error.
+    assert np.abs(moving.dynamic).max() > 0.1
     # The still evaluation after a moving one is still again (the probe's buffers zeroed).
-    np.testing.assert_array_equal(still.joint_wrench,
-                                  loads.evaluate(q, np.zeros(6), np.zeros(6)).joint_wrench)
+    loads = LoadModel(robot, layout)
+    q = robot.configuration(positions)
+    first = loads.evaluate(q).joint_wrench.copy()
+    loads.evaluate(q, v, a)
+    np.testing.assert_array_equal(loads.evaluate(q).joint_wrench, first)
 
 
 def test_still_is_zero_motion(robot, layout):

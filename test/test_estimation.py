@@ -20,8 +20,8 @@ def test_jacobian_in_actual_frames_equals_the_projected_compliance_rows(arm):
     """J'^T F (eq. 22) is the torque about each actual axis: e_i . X_i F."""
     robot, truth_arm = arm
     est = WrenchEstimator(robot, truth_arm.oracle_calibration(), model='actual_frame')
-    kin = est.loads.evaluate(robot.configuration(POSE))
-    a, _ = est.system(kin, np.zeros(len(est.sensor_names)))
+    kin = est.loads.evaluate(robot.configuration(POSE))   # Pinocchio's: the oracle
+    a = est.linear_system(POSE, np.zeros(len(est.sensor_names))).a
     rows = np.stack([sensing_row(s.frame) for s in truth_arm.oracle_calibration().sensors])
     np.testing.assert_allclose(a, np.einsum('ij,ijk->ik', rows, kin.wrench_maps()), atol=1e-12)
 

@@ -15,8 +15,7 @@ from torque_calib_ros.core.model.kinematics_many import BatchLoadModel
 from torque_calib_ros.core.model.robot import LoadModel, Robot
 from torque_calib_ros.core.monitoring.payload import Payload
 
-FIELDS = ('sensor_rotation', 'sensor_position', 'ee_rotation', 'ee_position', 'link_world',
-          'ee_angular_velocity', 'ee_angular_acceleration', 'ee_acceleration')
+FIELDS = ('sensor_rotation', 'sensor_position', 'ee_rotation', 'ee_position', 'link_world')
 
 
 def odd_joints_urdf():
@@ -54,6 +53,9 @@ def test_batch_kinematics_are_the_per_sample_ones(robot, layout, link_gravity):
             for field in FIELDS:
                 np.testing.assert_allclose(getattr(many, field)[k], getattr(one, field),
                                            rtol=1e-12, atol=1e-12, err_msg=field)
+            np.testing.assert_allclose(many.ee_motion[k], np.stack(
+                [one.ee_angular_velocity, one.ee_angular_acceleration, one.ee_acceleration]),
+                rtol=1e-12, atol=1e-12)
 
 
 @pytest.fixture(scope='module')
@@ -101,7 +103,7 @@ def test_estimates_on_shared_kinematics_are_estimate_many(arm, model, options):
     q = motion(rng, 2100)[0]   # more than a block
     z = rng.uniform(-200.0, 200.0, (len(q), len(cal.sensors)))
     loads = LoadModel(robot, cal.layout_of(), cal.link_gravity, cal.link_inertials)
-    kin = BatchLoadModel(loads).evaluate_all(q)
+    kin = BatchLoadModel(loads).evaluate(q)
     rows = rng.permutation(len(q))[:1500]
     shared = estimate_still(estimator, kin.take(rows, slice(None)), q[rows], z[rows])
     alone = estimator.estimate_many(q[rows], z[rows])

@@ -18,6 +18,7 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from torque_calib_ros.core.compiled import cache_text
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.estimation.pairing import PairingBuffer
@@ -149,6 +150,12 @@ class EstimatorNode(EstimatorDiagnostics, DropWarnings, Node):
         self.joints = JointStateReader(robot.joint_names, robot)
         self.out.header.frame_id = cal.ee_frame if p['frame'] == 'ee' else robot.base_frame
         self.contact.start(self.estimator, self.out.header.frame_id)
+        # Compiled (or loaded from the cache) before the first message can arrive.
+        ready, step = self.estimator.warm_up()
+        self.get_logger().info(
+            f'{cache_text()}: ready in {ready:.2f} s; the step (kinematics, loads, solve) '
+            f'{step * 1e6:.0f} us median here, {step * 1e3 * 100:.1f} % of a 1 kHz period; '
+            'the CPU per message with the monitor and ROS is on /diagnostics')
         self.create_subscription(JointState, 'joint_states', self._on_joint_state,
                                  SUBSCRIPTION_QOS)
         self.create_subscription(self.gauges.message_type, 'gauges', self._on_gauges,

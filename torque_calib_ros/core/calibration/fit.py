@@ -43,7 +43,7 @@ def theoretical_loads(load_model, samples):
 
 def kinematics_and_loads(load_model, samples):
     """Return (KinematicsMany of the samples, theoretical_loads): the loads from the kinematics."""
-    kin = BatchLoadModel(load_model).evaluate_all(samples.positions)
+    kin = BatchLoadModel(load_model).evaluate(samples.positions)
     return kin, kin.loads(kin.point_mass_wrench(samples.load_kg, samples.load_com,
                                                 load_model.robot.gravity))
 
@@ -133,7 +133,7 @@ def held_out_force_rms(robot, load_model, loads, samples, link_gravity, inertia=
     index = np.arange(len(samples))
     # Every fold's estimators share the load model: the samples' kinematics are one.
     if kin is None:
-        kin = BatchLoadModel(load_model).evaluate_all(samples.positions)
+        kin = BatchLoadModel(load_model).evaluate(samples.positions)
     for k in range(folds):
         train, test = index % folds != k, index % folds == k
         cal = _calibration(robot, load_model, loads[train], samples.subset(train), link_gravity,

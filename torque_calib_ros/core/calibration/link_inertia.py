@@ -126,7 +126,7 @@ class GravityRegressor:
         """
         Place the samples' frames, or take them from kin when given.
 
-        kin: the samples' KinematicsMany (still, BatchLoadModel.evaluate_all) under a load
+        kin: the samples' KinematicsMany (still, BatchLoadModel.evaluate) under a load
         model of the same robot and layout: frames do not depend on the inertials.
         """
         model = load_model.model
@@ -134,31 +134,11 @@ class GravityRegressor:
                             for j in bodies], dtype=float).reshape(len(bodies), -1)
         external = np.hstack([samples.load_kg[:, None],
                               samples.load_kg[:, None] * samples.load_com])
-        if kin is not None:
-            return cls(list(bodies), carries, kin.sensor_rotation, kin.sensor_position,
-                       kin.joint_rotation[:, bodies], kin.joint_position[:, bodies],
-                       kin.ee_rotation, kin.ee_position, external)
-        batch = BatchLoadModel(load_model)
-        local = batch.sensor_local
-        parts = []
-        for start in range(0, len(samples), BLOCK):
-            world = batch.world_placements(samples.positions[start:start + BLOCK])
-            rot = np.stack([world[j][0] for j in batch.sensor_joint], axis=1)
-            pos = np.stack([world[j][1] for j in batch.sensor_joint], axis=1)
-            j_rot, j_pos = world[batch.ee_joint]
-            body = [world[j] for j in bodies] or [(np.zeros((len(j_rot), 0, 3)),) * 2]
-            parts.append((rot @ local[:, :3, :3], pos + rotate_rows(rot, local[:, :3, 3]),
-                          np.stack([b[0] for b in body], axis=1).reshape(
-                              len(j_rot), len(bodies), 3, 3),
-                          np.stack([b[1] for b in body], axis=1).reshape(
-                              len(j_rot), len(bodies), 3),
-                          j_rot @ batch.ee_local[:3, :3],
-                          j_pos + rotate_rows(j_rot, batch.ee_local[:3, 3])))
-        frames = [np.concatenate(p) for p in zip(*parts)] if parts else [
-            np.zeros((0,) + shape) for shape in ((len(local), 3, 3), (len(local), 3),
-                                                 (len(bodies), 3, 3), (len(bodies), 3),
-                                                 (3, 3), (3,))]
-        return cls(list(bodies), carries, *frames, external)
+        if kin is None:
+            kin = BatchLoadModel(load_model).evaluate(samples.positions)
+        return cls(list(bodies), carries, kin.sensor_rotation, kin.sensor_position,
+                   kin.joint_rotation[:, bodies], kin.joint_position[:, bodies],
+                   kin.ee_rotation, kin.ee_position, external)
 
     def __len__(self):
         return len(self.external)

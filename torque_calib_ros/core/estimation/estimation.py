@@ -4,22 +4,42 @@ External wrench from the gauges: J' (eqs. 19-22), eq. 23, and the full-complianc
 Both models reduce to A F = y with one row per sensor (sensor_rows), solved by
 noise-weighted least squares (weighted_solve: best linear unbiased for independent sensor
 noise), damped near singularity. F is solved in base axes with the moment about the ee
-origin, then expressed as asked (solution_frame). WrenchEstimator's per-sample methods
-are the reference; estimate_many (estimation_many) is their fast form over N samples.
+origin, then expressed as asked (solution_frame). Each of those equations is one compiled
+kernel (core.compiled); a sample's step calls them once, estimate_many (estimation_many)
+in their loop forms over N samples.
 """
 from dataclasses import dataclass
+import time
 
 import numpy as np
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.estimation_many import estimate_many
 from torque_calib_ros.core.estimation.sample_checks import check_options, SampleChecks
-from torque_calib_ros.core.estimation.sensor_rows import gauge_part, SensorRows
+from torque_calib_ros.core.estimation.sensor_rows import gauge_part, SensorRows, system_one
 from torque_calib_ros.core.estimation.solution_frame import SolutionFrame
 from torque_calib_ros.core.estimation.weighted_solve import (column_scale, DEFAULT_MAX_CONDITION,
                                                              WeightedSolve)
-from torque_calib_ros.core.model.robot import cross_rows, LoadModel
+from torque_calib_ros.core.model.kinematics_many import BatchLoadModel
+from torque_calib_ros.core.model.robot import cross_rows, LoadModel, point_mass_wrench
 from torque_calib_ros.core.sensor_model.dynamics_model import ReadingTerms
+
+
+class SampleKinematics:
+    """What a sample's step keeps of its kinematics: the ee's pose and motion (base axes)."""
+
+    __slots__ = ('ee',)
+
+    def __init__(self, ee):
+        self.ee = ee   # (7, 3) rows: rotation (3), position, angular velocity, acceleration
+
+    ee_rotation = property(lambda self: self.ee[:3])
+    ee_position = property(lambda self: self.ee[3])
+    ee_motion = property(lambda self: self.ee[4:])
+
+    def point_mass_wrench(self, mass, com_ee, gravity):
+        """robot.point_mass_wrench of this sample."""
+        return point_mass_wrench(mass, com_ee, gravity, self.ee_rotation, self.ee_motion)
 
 
 @dataclass
@@ -65,7 +85,7 @@ class WrenchEstimator:
         self.sensor_names = [s.spec.name for s in calibration.sensors]
         self.usable = [k for k, s in enumerate(calibration.sensors) if s.identifiable]
         self.dropped = {s.spec.name: s.reason for s in calibration.sensors if not s.identifiable}
-        unknowns = 3 if force_only else 6
+        self.unknowns = unknowns = 3 if force_only else 6
         if len(self.usable) < unknowns:
             raise InputError(f'only {len(self.usable)} identifiable sensors; estimating '
                              f'{"a force" if force_only else "a wrench"} needs {unknowns}')
@@ -84,7 +104,10 @@ class WrenchEstimator:
         # bias is read per sample: core.monitoring.tare re-zeroes it in place of the fit's.
         self.rows, self.bias, self._scale = rows.rows, rows.bias + self.terms.offsets, rows.scale
         self.sigma, self.gauge_noise = rows.sigma, rows.gauge_noise
-        self._w = self.loads.sensor_rows(self.rows)
+        self.batch = BatchLoadModel(self.loads)
+        chain = self.batch.chain
+        self._chain = chain.floats, chain.ints, chain.link_gravity
+        self._still = np.zeros(len(robot.joint_names))
         # Readings -> the usable ones; a slice (a view) when every sensor is usable.
         self.usable_index = (slice(None) if len(self.usable) == len(self.sensor_names)
                              else np.array(self.usable))
@@ -93,19 +116,6 @@ class WrenchEstimator:
         self._frame = SolutionFrame(frame, moment_about, force_only)
         kin = self.loads.evaluate(robot.configuration(np.zeros(len(robot.joint_names))))
         self._solve = WeightedSolve(column_scale(kin, force_only), max_condition)
-
-    def system(self, kin, readings, velocities=None):
-        """
-        Build (A, y) of A F = y for one configuration; F at the ee in base axes.
-
-        velocities (joint_names order; None: still) take the joints' friction out.
-        """
-        # Row i is e_i X_i F (e_i: the sensor's row, C_i or the actual-frame row C_i / gamma)
-        # and y_i the scaled gauge less e_i L_i of the links, both in one product each.
-        a = kin.ee_jacobian.dot(self._w).T
-        y = gauge_part(readings, self.usable_index, self.bias, self._scale,
-                       self.terms.friction(velocities)) + kin.joint_wrench.dot(self._w)
-        return a, y
 
     def check_motion(self, values, what):
         """Joint velocities or accelerations -> array, or None when not given."""
@@ -126,18 +136,22 @@ class WrenchEstimator:
         positions, readings = self.check_inputs(positions, readings)
         velocities = self.check_motion(velocities, 'velocities')
         accelerations = self.check_motion(accelerations, 'accelerations')
-        q = self.robot.configuration(positions)
-        weighed = payload is not None and payload.mass
-        if self.dynamics == 'full':
-            kin = self.loads.evaluate(q, velocities, accelerations, ee_motion=weighed)
-        else:
-            kin, velocities = self.loads.evaluate(q), None
-        a, y = self.system(kin, readings, velocities)
-        if weighed:
+        moving = self.dynamics == 'full' and (velocities is not None
+                                              or accelerations is not None)
+        if not moving:
+            velocities = accelerations = None
+        z = gauge_part(readings, self.usable_index, self.bias, self._scale,
+                       self.terms.friction(velocities))
+        a, y, dynamic, ee = system_one(
+            *self._chain, self.rows, z, positions,
+            self._still if velocities is None else velocities,
+            self._still if accelerations is None else accelerations, moving)
+        kin = SampleKinematics(ee)
+        if payload is not None and payload.mass:
             # What the payload's weight makes the gauges read is taken out before the solve.
             y = y - a @ kin.point_mass_wrench(payload.mass, payload.com, self.robot.gravity)
-        dynamic = None if kin.inertial_wrench is None else kin.inertial_wrench.dot(self._w)
-        return LinearSystem(kin, a[:, :3] if self.force_only else a, y, self.sigma, dynamic)
+        return LinearSystem(kin, np.ascontiguousarray(a[:, :3]) if self.force_only else a, y,
+                            self.sigma, dynamic if moving and self.loads.link_gravity else None)
 
     def estimate(self, positions, readings, payload=None, active=None, velocities=None,
                  accelerations=None):
@@ -158,6 +172,33 @@ class WrenchEstimator:
         array code; its checks, constants and damping rule are estimate()'s own.
         """
         return estimate_many(self, positions, readings, payload, velocities, accelerations)
+
+    def warm_up(self, calls=200):
+        """
+        Run the step before the first real sample: -> (seconds to be ready, step's median).
+
+        The first call of each kernel compiles it, or loads it from the cache
+        (core.compiled), the batch paths' loops included: a node calls this before it
+        subscribes, so that no message waits for it. Then `calls` steps (kinematics and
+        loads, solve) of a moving sample at the middle of the joint ranges give the step's
+        median cost [s].
+        """
+        lower, upper = self.robot.position_limits()
+        middle = np.where(np.isfinite(lower) & np.isfinite(upper), (lower + upper) / 2, 0.0)
+        readings, motion = np.zeros(len(self.sensor_names)), np.full(len(middle), 0.1)
+        start = time.perf_counter()
+        self.estimate(middle, readings)
+        self.estimate(middle, readings, velocities=motion, accelerations=motion)
+        self.estimate_many(middle[None], readings[None])
+        self.estimate_many(middle[None], readings[None], velocities=motion[None],
+                           accelerations=motion[None])
+        ready = time.perf_counter() - start
+        times = np.empty(calls)
+        for k in range(calls):
+            begin = time.perf_counter()
+            self.estimate(middle, readings, velocities=motion, accelerations=motion)
+            times[k] = time.perf_counter() - begin
+        return ready, float(np.median(times)) if calls else float('nan')
 
     def reweighed(self, estimate, system):
         """
@@ -181,5 +222,5 @@ class WrenchEstimator:
         """Weighted solve of `system` on the active rows (all when None)."""
         active = self.all_rows if active is None else active
         x, x_cov, cond, damped = self._solve(*self._rows(system, active))
-        wrench, cov = self._frame.one(system.kin, x, x_cov)
+        wrench, cov = self._frame.one(system.kin.ee_rotation, system.kin.ee_position, x, x_cov)
         return WrenchEstimate(wrench, cov, cond, damped, system, active, x, x_cov)

@@ -1,20 +1,19 @@
 """
-Fast form of WrenchEstimator.estimate (the reference) over a whole recording.
+WrenchEstimator.estimate over a whole recording: the same kernels in a loop over samples.
 
-Each sample's A F = y is built for blocks of samples at once (core.model.kinematics_many,
-the fast form of LoadModel.evaluate) and solved as a stack of small weighted normal
-equations by the fast forms in weighted_solve and solution_frame; the input checks, the
-gauges' scaling and every constant of the solve are the reference's own. test_estimation_many
-checks these numbers against estimate() sample by sample.
+Each block of samples goes through the kernels of the per-sample step, each in its loop
+form: the kinematics and loads (core.model.kinematics_many), the rows of A F = y
+(sensor_rows), the weighted solve and the change of frame; the input checks and the
+gauges' scaling are the step's own too. test_estimation_many checks these numbers against
+estimate() sample by sample.
 """
 from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
 
-from torque_calib_ros.core.estimation.sensor_rows import gauge_part
-from torque_calib_ros.core.model.kinematics_many import BatchLoadModel, BLOCK, joined
-from torque_calib_ros.core.model.robot import cross_rows, rotate_rows
+from torque_calib_ros.core.estimation.sensor_rows import gauge_part, rows_many
+from torque_calib_ros.core.model.kinematics_many import BLOCK, joined
 
 
 @dataclass
@@ -47,45 +46,39 @@ def check_many(estimator, positions, readings, velocities, accelerations):
 
 
 def systems(estimator, kin, readings, velocities=None):
-    """
-    Build (A, y) of every sample of a block: the fast form of estimator.system.
-
-    Row i is e_i X_i F with e_i the sensor's row (C_i, or the actual frame's unit row, whose
-    reading is scaled by 1 / gamma), written out in base axes; y_i less e_i . L_i,links.
-    """
+    """Build (A, y) of every sample of a block: estimator.linear_system's rows, N at once."""
     e = estimator
-    z = gauge_part(readings, e.usable_index, e.bias, e._scale, e.terms.friction(velocities))
-    rot = kin.sensor_rotation
-    weight, moment = kin.link_world[..., :3], kin.link_world[..., 3:]
-    force_row = rotate_rows(rot, e.rows[:, :3])
-    moment_row = rotate_rows(rot, e.rows[:, 3:])
-    lever = kin.ee_position[:, None, :] - kin.sensor_position
-    a = np.concatenate([force_row + cross_rows(moment_row, lever), moment_row], axis=-1)
-    return a, z - np.sum(force_row * weight + moment_row * moment, axis=-1)
+    z = np.ascontiguousarray(gauge_part(readings, e.usable_index, e.bias, e._scale,
+                                        e.terms.friction(velocities)))
+    n, m = z.shape
+    a, y, dynamic = np.empty((n, m, 6)), np.empty((n, m)), np.empty((n, m))
+    rows_many(e.rows, kin.sensor_rotation, kin.sensor_position, kin.ee_position,
+              kin.link_world, kin.link_inertial, z, a, y, dynamic)
+    return a, y
 
 
 def solve_block(estimator, kin, a, y, covariance=True):
     """
-    Fast form of estimator.solve of a block, all rows active: WrenchEstimates.
+    estimator.solve of each sample of a block, all rows active: WrenchEstimates.
 
     covariance=False: the wrenches only (WrenchEstimates.covariance None).
     """
     e = estimator
     x, x_cov, cond, damped = e._solve.solve_many(a[..., :3] if e.force_only else a, y,
-                                                 e.sigma, covariance)
-    wrench, cov = e._frame.many(kin, x, x_cov)
-    return WrenchEstimates(wrench, cov, cond, damped)
+                                                 e.sigma)
+    wrench, cov = e._frame.many(kin.ee_rotation, kin.ee_position, x, x_cov)
+    return WrenchEstimates(wrench, cov if covariance else None, cond, damped)
 
 
 def estimate_many(estimator, positions, readings, payload=None, velocities=None,
                   accelerations=None):
-    """WrenchEstimator.estimate for N samples (rows of positions and readings)."""
+    """WrenchEstimator.estimate of N samples (rows of positions and readings)."""
     e = estimator
     positions, readings, velocities, accelerations = check_many(
         e, positions, readings, velocities, accelerations)
     if e.dynamics != 'full':
         velocities = accelerations = None
-    batch = BatchLoadModel(e.loads)
+    batch = e.batch
 
     def estimate_block(start):
         block = slice(start, start + BLOCK)
@@ -115,9 +108,9 @@ def estimate_still(estimator, kin, positions, readings, covariance=True):
     estimate_many of still samples (no payload) whose kinematics are already known.
 
     kin: KinematicsMany of these samples for every sensor of the estimator's calibration
-    under the same load model (BatchLoadModel.evaluate_all), so several estimators on the
+    under the same load model (BatchLoadModel.evaluate), so several estimators on the
     same samples share one evaluation. The same numbers as estimate_many; covariance=False
-    leaves the covariances out (None), the wrenches rounding apart the same.
+    leaves the covariances out (None).
     """
     e = estimator
     positions, readings, _, _ = check_many(e, positions, readings, None, None)

@@ -1,13 +1,48 @@
 """
 The solution F (base axes, moment about the ee origin) -> the wrench an estimator reports.
 
-`one` is the reference (the per-sample step), `many` its fast form over N samples, checked
-against it by test_estimation_many; both pad a force-only solution the same way and take
-the moment shift's matrix from the same skew_stack.
+`in_frame` is the one definition, compiled (core.compiled): the estimator's step calls it
+on one solution, `many` runs it in a loop over N. A force-only solution is padded with a
+zero moment (and zero covariance) first.
 """
 import numpy as np
 
-from torque_calib_ros.core.model.robot import skew_stack
+from torque_calib_ros.core.compiled import kernel
+
+# SolutionFrame.change: what in_frame does to F.
+KEEP, ROTATE, SHIFT = 0, 1, 2
+
+
+@kernel
+def in_frame(change, ee_rot, ee_pos, x, x_cov, wrench, cov):
+    """
+    Write F = x (n,) and its covariance x_cov (n, n) as asked into wrench (6,), cov (6, 6).
+
+    ROTATE: into ee axes, blockdiag(R^T, R^T); SHIFT: base axes about the base origin,
+    m_0 = m_E + p_E x f; KEEP: as solved.
+    """
+    n = len(x)
+    padded = np.zeros(6)
+    padded[:n] = x
+    padded_cov = np.zeros((6, 6))
+    padded_cov[:n, :n] = x_cov
+    change_matrix = np.eye(6)
+    if change == ROTATE:
+        change_matrix[:3, :3] = ee_rot.T
+        change_matrix[3:, 3:] = ee_rot.T
+    elif change == SHIFT:
+        p = ee_pos
+        change_matrix[3:, :3] = np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]],
+                                          [-p[1], p[0], 0.0]])
+    wrench[:] = change_matrix @ padded
+    cov[:] = change_matrix @ padded_cov @ change_matrix.T
+
+
+@kernel
+def in_frame_many(change, ee_rot, ee_pos, x, x_cov, wrench, cov):
+    """in_frame of N solutions (a leading sample axis on every array)."""
+    for k in range(len(x)):
+        in_frame(change, ee_rot[k], ee_pos[k], x[k], x_cov[k], wrench[k], cov[k])
 
 
 class SolutionFrame:
@@ -17,47 +52,17 @@ class SolutionFrame:
         self.force_only = force_only
         # 'frame' is the moment about the origin of the output frame, as a ROS WrenchStamped
         # in that frame_id means it: the same as 'ee' for frame='ee'.
-        self.change = ('rotate' if frame == 'ee' else
-                       'shift' if moment_about == 'frame' else None)
-        self._to_ee = np.zeros((6, 6))   # blockdiag(R^T, R^T), filled per sample
+        self.change = (ROTATE if frame == 'ee' else
+                       SHIFT if moment_about == 'frame' else KEEP)
 
-    def padded(self, x, x_cov):
-        """Return (wrench, cov) of 6 components: a force-only solution's moment is zero."""
-        if not self.force_only:
-            return x, x_cov
-        wrench = np.zeros(x.shape[:-1] + (6,))
-        wrench[..., :3] = x
-        if x_cov is None:
-            return wrench, None
-        cov = np.zeros(x_cov.shape[:-2] + (6, 6))
-        cov[..., :3, :3] = x_cov
+    def one(self, ee_rot, ee_pos, x, x_cov):
+        """Return (wrench, cov) of one solution x (n,), x_cov (n, n)."""
+        wrench, cov = np.empty(6), np.empty((6, 6))
+        in_frame(self.change, ee_rot, ee_pos, x, x_cov, wrench, cov)
         return wrench, cov
 
-    def one(self, kin, x, x_cov):
-        """Return (wrench, cov) of one solution x (n,), x_cov (n, n): the reference."""
-        wrench, cov = self.padded(x, x_cov)
-        if self.change == 'rotate':
-            rot = self._to_ee
-            rot[:3, :3] = rot[3:, 3:] = kin.ee_rotation.T
-            return rot.dot(wrench), rot.dot(cov).dot(rot.T)
-        if self.change == 'shift':
-            # Base axes about the base origin: m_0 = m_E + p_E x f.
-            shift = np.eye(6)
-            shift[3:, :3] = skew_stack(kin.ee_position[None, :])[0]
-            return shift @ wrench, shift @ cov @ shift.T
+    def many(self, ee_rot, ee_pos, x, x_cov):
+        """`one` of N solutions: ee_rot (N, 3, 3), ee_pos (N, 3), x (N, n), x_cov (N, n, n)."""
+        wrench, cov = np.empty((len(x), 6)), np.empty((len(x), 6, 6))
+        in_frame_many(self.change, ee_rot, ee_pos, x, x_cov, wrench, cov)
         return wrench, cov
-
-    def many(self, kin, x, x_cov):
-        """Fast form of `one` for N samples: x (N, n), x_cov (N, n, n) or None."""
-        wrench, cov = self.padded(x, x_cov)
-        n = len(wrench)
-        if self.change == 'rotate':
-            change = np.zeros((n, 6, 6))
-            change[:, :3, :3] = change[:, 3:, 3:] = np.swapaxes(kin.ee_rotation, -1, -2)
-        elif self.change == 'shift':
-            change = np.broadcast_to(np.eye(6), (n, 6, 6)).copy()
-            change[:, 3:, :3] = skew_stack(kin.ee_position)
-        else:
-            return wrench, cov
-        return ((change @ wrench[..., None])[..., 0],
-                None if cov is None else change @ cov @ np.swapaxes(change, -1, -2))

@@ -1,17 +1,14 @@
 """
 Noise-weighted least squares of A F = y (eq. 23 with weights), damped near singularity.
 
-WeightedSolve's per-sample methods (__call__, condition, weighted) are the reference: the
-readable form, what the estimator's 1 kHz step runs. Its *_many methods are the fast form
-of the same algebra over a stack of samples (estimate_many, the fit's folds), checked
-against the reference by test_estimation_many. Both forms take the column scale, the
-damping threshold and the damping rule from here, so they cannot drift apart.
+`solve` is the one definition, compiled (core.compiled): the estimator's 1 kHz step calls
+it on one system, `solve_many` is the same function in a loop over a stack of systems
+(estimate_many, the fit's folds). test_weighted_solve checks it against numpy's least
+squares and the damped normal equations solved by numpy.
 """
-import math
-
 import numpy as np
 
-from torque_calib_ros.core.estimation.small_linalg import eigenvalues, inverse
+from torque_calib_ros.core.compiled import kernel
 
 DEFAULT_MAX_CONDITION = 1e3
 # Added to a row's squared norm so that a zero row (a sensor that sees nothing at this pose)
@@ -19,6 +16,7 @@ DEFAULT_MAX_CONDITION = 1e3
 _TINY = np.finfo(float).tiny
 
 
+@kernel
 def damping(trace, size, max_condition):
     """Return the Tikhonov term of a normal matrix: its mean eigenvalue over max_condition."""
     # Bounds the damped matrix's condition near max_condition whatever the units of F.
@@ -37,93 +35,102 @@ def column_scale(kin, force_only):
     return np.ones(3) if force_only else np.array([1.0 / length] * 3 + [1.0] * 3)
 
 
-class WeightedSolve:
+@kernel
+def condition(a, scale_squared, gram_scale):
     """
-    Minimise sum ((a x - y) / sigma)^2: eq. 23 with weights, the BLUE for independent noise.
+    Return the geometric condition of rows a (m, n): what a singular pose raises.
 
-    Also the geometric condition of a: with unit rows and unit-consistent columns, rows
-    normalised so a quiet sensor does not look like a singularity, force columns over a
-    characteristic length (column_scale) so N and N m weigh alike; this is what a singular
-    pose raises. Above max_condition the normal equations are Tikhonov-damped (damping).
-    On a 6 x 6 system the call overhead is the cost: the reference's condition is one
-    eigenvalue call, its undamped solve one inverse (small_linalg), each product a BLAS dot.
+    With unit rows and unit-consistent columns: rows normalised so that a quiet sensor does
+    not look like a singularity, force columns over a characteristic length (column_scale)
+    so that N and N m weigh alike.
     """
+    n = a.shape[1]
+    geometric = np.zeros((n, n))
+    for i in range(a.shape[0]):
+        norm = _TINY
+        for c in range(n):
+            norm += a[i, c] * a[i, c] * scale_squared[c]
+        for c in range(n):
+            for d in range(n):
+                geometric[c, d] += a[i, c] * a[i, d] / norm
+    eig = np.linalg.eigvalsh(geometric * gram_scale)
+    return np.sqrt(eig[-1] / eig[0]) if eig[0] > 0 else np.inf
+
+
+@kernel
+def weighted(a, y, sigma, damped, max_condition, x, cov):
+    """
+    Minimise sum ((a x - y) / sigma)^2 into x (n,) and its covariance cov (n, n).
+
+    The BLUE for independent noise; Tikhonov-damped if `damped` (damping), the covariance
+    then that of the damped estimate, (G + d I)^-1 G (G + d I)^-1 in eigen-form.
+    """
+    m, n = a.shape
+    gram = np.zeros((n, n))
+    rhs = np.zeros(n)
+    for i in range(m):
+        w = 1.0 / (sigma[i] * sigma[i])
+        for c in range(n):
+            rhs[c] += a[i, c] * w * y[i]
+            for d in range(n):
+                gram[c, d] += a[i, c] * w * a[i, d]
+    if damped:
+        normal, vec = np.linalg.eigh(gram)
+        gain = 1.0 / (normal + damping(normal.sum(), n, max_condition))
+        projected = gain * (vec.T @ rhs)
+        x[:] = vec @ projected
+        cov[:] = (vec * (normal * gain * gain)) @ vec.T
+    else:
+        cov[:] = np.linalg.inv(gram)
+        x[:] = cov @ rhs
+
+
+@kernel
+def solve(a, y, sigma, scale_squared, gram_scale, max_condition, x, cov):
+    """Solve one system into x, cov; -> (geometric condition, damped)."""
+    cond = condition(a, scale_squared, gram_scale)
+    damped = cond > max_condition
+    weighted(a, y, sigma, damped, max_condition, x, cov)
+    return cond, damped
+
+
+@kernel
+def solve_many(a, y, sigma, scale_squared, gram_scale, max_condition, x, cov, cond, damped):
+    """`solve` of each system of a stack: a (N, m, n), y (N, m), sigma (m,)."""
+    for k in range(len(a)):
+        cond[k], damped[k] = solve(a[k], y[k], sigma, scale_squared, gram_scale,
+                                   max_condition, x[k], cov[k])
+
+
+class WeightedSolve:
+    """The solve's constants for one estimator: its column scale and damping threshold."""
 
     def __init__(self, column_scale, max_condition=DEFAULT_MAX_CONDITION):
         column_scale = np.asarray(column_scale, dtype=float)
-        self.max_condition = max_condition
+        self.max_condition = float(max_condition)
         self.scale_squared = column_scale * column_scale
         self.gram_scale = np.outer(column_scale, column_scale)
 
-    def damps(self, condition):
-        """Whether a system of this geometric condition (or array of them) is damped."""
-        return condition > self.max_condition
-
     def __call__(self, a, y, sigma):
-        """Solve one system (the reference): -> (x, covariance, condition, damped)."""
-        condition = self.condition(a)
-        damped = self.damps(condition)
-        return self.weighted(a, y, sigma, damped) + (condition, damped)
-
-    def condition(self, a):
-        """Return the geometric condition of rows a (m, n), the reference (see the class)."""
-        geometric = (a.T * (1.0 / ((a * a).dot(self.scale_squared) + _TINY))).dot(a)
-        geometric *= self.gram_scale
-        eig = eigenvalues(geometric)
-        low, high = float(eig[0]), float(eig[-1])
-        return math.sqrt(high / low) if low > 0 else math.inf
+        """Solve one system: -> (x, covariance, condition, damped)."""
+        n = a.shape[1]
+        x, cov = np.empty(n), np.empty((n, n))
+        cond, damped = solve(a, y, sigma, self.scale_squared, self.gram_scale,
+                             self.max_condition, x, cov)
+        return x, cov, cond, damped
 
     def weighted(self, a, y, sigma, damped):
-        """Return (x, covariance), Tikhonov-damped if `damped`: the reference weighted solve."""
-        weighted = a.T * (1.0 / (sigma * sigma))
-        gram = weighted.dot(a)
-        rhs = weighted.dot(y)
-        if damped:
-            normal, vec = np.linalg.eigh(gram)
-            gain = 1.0 / (normal + damping(normal.sum(), len(normal), self.max_condition))
-            cov = (vec * (normal * gain * gain)).dot(vec.T)
-            return vec.dot(gain * vec.T.dot(rhs)), cov
-        cov = inverse(gram)
-        return cov.dot(rhs), cov
+        """Return (x, covariance) of one system, Tikhonov-damped if `damped`."""
+        n = a.shape[1]
+        x, cov = np.empty(n), np.empty((n, n))
+        weighted(a, y, sigma, damped, self.max_condition, x, cov)
+        return x, cov
 
-    def conditions_many(self, a):
-        """Fast form of condition: the geometric condition of each (m, n) in a (N, m, n)."""
-        weights = 1.0 / ((a * a) @ self.scale_squared + _TINY)
-        gram = np.swapaxes(a * weights[..., None], -1, -2) @ a
-        gram *= self.gram_scale
-        eig = np.linalg.eigvalsh(gram)
-        with np.errstate(divide='ignore', invalid='ignore'):
-            ratio = np.sqrt(eig[:, -1] / eig[:, 0])
-        return np.where(eig[:, 0] > 0, ratio, np.inf)
-
-    def weighted_many(self, a, y, sigma, condition, covariance=True):
-        """
-        Fast form of weighted, damped by damps(condition): (x, cov, damped), a sample axis.
-
-        a (N, m, n), y (N, m), sigma (m,). The damped covariance is written as
-        (G + d I)^-1 G (G + d I)^-1, the reference's eigen-form of the same matrix.
-        covariance=False: x by a solve, not the inverse (rounding apart the same), cov None.
-        """
-        aw = a / sigma[:, None]
-        awt = np.swapaxes(aw, -1, -2)
-        normal = awt @ aw
-        size = normal.shape[-1]
-        damped = self.damps(condition)
-        some = np.flatnonzero(damped)
-        term = damping(np.trace(normal[some], axis1=-2, axis2=-1), size, self.max_condition)
-        normal_damped = normal.copy()
-        normal_damped[some] += np.eye(size) * term[:, None, None]
-        rhs = awt @ (y / sigma)[..., None]
-        if not covariance:
-            return np.linalg.solve(normal_damped, rhs)[..., 0], None, damped
-        inv = np.linalg.inv(normal_damped)
-        cov = inv.copy()
-        cov[some] = inv[some] @ normal[some] @ inv[some]
-        x = (inv @ rhs)[..., 0]
-        return x, cov, damped
-
-    def solve_many(self, a, y, sigma, covariance=True):
-        """Fast form of __call__ over N systems: -> (x, covariance, conditions, damped)."""
-        condition = self.conditions_many(a)
-        x, cov, damped = self.weighted_many(a, y, sigma, condition, covariance)
-        return x, cov, condition, damped
+    def solve_many(self, a, y, sigma):
+        """Solve N systems a (N, m, n), y (N, m): -> (x, covariance, conditions, damped)."""
+        count, _, n = a.shape
+        x, cov = np.empty((count, n)), np.empty((count, n, n))
+        cond, damped = np.empty(count), np.empty(count, dtype=np.bool_)
+        solve_many(np.ascontiguousarray(a), np.ascontiguousarray(y), sigma, self.scale_squared,
+                   self.gram_scale, self.max_condition, x, cov, cond, damped)
+        return x, cov, cond, damped

@@ -40,6 +40,23 @@ def rotate_rows(rotation, vectors):
             + rotation[..., 2] * vectors[..., 2, None])
 
 
+def point_mass_wrench(mass, com_ee, gravity, ee_rotation, motion):
+    """
+    Wrench at the ee (base axes, about p_E) of a point mass at com_ee (ee frame).
+
+    Its weight, less its inertial force m a when the arm moves (a point mass has no
+    rotational inertia): a = a_E + alpha x r + omega x (omega x r). motion (..., 3, 3): the
+    ee's angular velocity, angular acceleration and acceleration (base axes) as rows; one
+    sample or N (a leading axis on mass, ee_rotation and motion; com_ee (3,) or (N, 3)).
+    """
+    w, alpha, accel = motion[..., 0, :], motion[..., 1, :], motion[..., 2, :]
+    arm = rotate_rows(ee_rotation, np.broadcast_to(np.asarray(com_ee, dtype=float),
+                                                   accel.shape))
+    accel = accel + cross_rows(alpha, arm) + cross_rows(w, cross_rows(w, arm))
+    force = np.asarray(mass, dtype=float)[..., None] * (np.asarray(gravity) - accel)
+    return np.concatenate([force, cross_rows(arm, force)], axis=-1)
+
+
 def skew_stack(v):
     """(n, 3) -> (n, 3, 3) cross-product matrices."""
     s = np.zeros((len(v), 3, 3))
@@ -308,10 +325,8 @@ class Kinematics:
     first use.
     """
 
-    def __init__(self, loads, jacobian, ee_jacobian, wrenches, ee_pose, motion=None,
-                 inertial=None):
+    def __init__(self, loads, jacobian, ee_jacobian, wrenches, ee_pose, motion=None):
         self._loads = loads
-        self.inertial_wrench = inertial  # (nv,) the motion's part of joint_wrench; None still
         self._jacobian = jacobian        # (6, nv) world frame, of the probe model
         self.ee_jacobian = ee_jacobian   # (6, nv) at the ee origin, base axes (the paper's J')
         self.joint_wrench = wrenches     # (nv,) RNEA torques; at each probe, what it
@@ -319,9 +334,7 @@ class Kinematics:
         self.ee_rotation = ee_pose[:3, :3]   # base <- ee frame
         self.ee_position = ee_pose[:3, 3]
         # The ee's motion in base axes, zero when still: angular velocity [rad/s], angular
-        # acceleration [rad/s^2], acceleration of its origin without gravity [m/s^2]. False:
-        # moving, but evaluated without it (ee_motion=False), so there is none to read.
-        self.has_ee_motion = motion is not False
+        # acceleration [rad/s^2], acceleration of its origin without gravity [m/s^2].
         self.ee_angular_velocity, self.ee_angular_acceleration, self.ee_acceleration = (
             motion if motion else (_zero3(), _zero3(), _zero3()))
 
@@ -387,21 +400,9 @@ class Kinematics:
         return x
 
     def point_mass_wrench(self, mass, com_ee, gravity):
-        """
-        Wrench at the ee (base axes, about p_E) of a point mass at com_ee (ee frame).
-
-        Its weight, less its inertial force m a when the arm moves (a point mass has no
-        rotational inertia): a = a_E + alpha x r + omega x (omega x r).
-        """
-        if not self.has_ee_motion:
-            raise ValueError('point_mass_wrench on a moving sample evaluated with '
-                             'ee_motion=False')
-        arm = self.ee_rotation @ np.asarray(com_ee, dtype=float)
-        w = self.ee_angular_velocity
-        accel = (self.ee_acceleration + cross_rows(self.ee_angular_acceleration, arm)
-                 + cross_rows(w, cross_rows(w, arm)))
-        force = mass * (np.asarray(gravity, dtype=float) - accel)
-        return np.concatenate([force, cross_rows(arm, force)])
+        """Wrench at the ee (base axes, about p_E) of a point mass at com_ee (ee frame)."""
+        return point_mass_wrench(mass, com_ee, gravity, self.ee_rotation, np.stack(
+            [self.ee_angular_velocity, self.ee_angular_acceleration, self.ee_acceleration]))
 
     def ee_from_base(self, wrench):
         """Express the same wrench (same reference point) in ee axes."""
@@ -526,29 +527,14 @@ class LoadModel:
         """Whether any link carries mass: without it 'full' dynamics would model nothing."""
         return any(self.model.inertias[j].mass > 0 for j in range(1, self.model.njoints))
 
-    def sensor_rows(self, rows):
+    def evaluate(self, q, v=None, a=None):
         """
-        Map per-sensor rows e_i (e_i . L_i, L_i in nominal frame i) onto the probes: W.
-
-        With it, the rows on the ee wrench are kin.ee_jacobian @ W (one per column) and
-        the links' own contribution e_i . L_i,links is -kin.joint_wrench @ W.
-        """
-        w = np.zeros((self.probe.nv, len(rows)))
-        for i, (row, placement) in enumerate(zip(np.asarray(rows, dtype=float),
-                                                 self.sensor_placement)):
-            # L_i from the wrench in its joint's frame: the placement's inverse, on forces.
-            w[self.probe_columns[self.sensor_probe[i]], i] = (
-                placement.inverse().toDualActionMatrix().T @ row)
-        return w
-
-    def evaluate(self, q, v=None, a=None, ee_motion=True):
-        """
-        Kinematics and the links' own loads at configuration q.
+        Kinematics and the links' own loads at configuration q, by Pinocchio.
 
         v and a (joint velocities and accelerations, joint_names order) add the links'
-        inertial and Coriolis loads and, with ee_motion, the ee's motion (what a moving
-        payload needs; the estimator's step asks for it only then). None means still: the
-        static load is the same RNEA call with both zero.
+        inertial and Coriolis loads and the ee's motion. None means still: the static load
+        is the same RNEA call with both zero. The reference of the compiled kernel
+        (load_kernel) the estimator runs, and the simulator's model of the arm.
         """
         model, data = self.probe, self.data
         moving = v is not None or a is not None
@@ -567,12 +553,8 @@ class LoadModel:
         ee_pose = pin.updateFramePlacement(model, data, self._ee).homogeneous
         wrenches = (pin.rnea(model, data, self._q, self._v, self._a).copy()
                     if self.link_gravity else self._no_load)
-        # The part of the links' load that the motion adds: what a filter's lag or the
-        # inertials' error makes uncertain (the fault monitor weighs it).
-        inertial = (wrenches - pin.computeGeneralizedGravity(model, data, self._q)
-                    if moving and self.link_gravity else None)
         motion = None
-        if moving and ee_motion:
+        if moving:
             # The ee twist [v; w] at its origin, and its classical acceleration [a; alpha]
             # (RNEA keeps only the accelerations with gravity, a_gf).
             pin.forwardKinematics(model, data, self._q, self._v, self._a)
@@ -580,9 +562,7 @@ class LoadModel:
             accel = pin.getFrameClassicalAcceleration(model, data, self._ee,
                                                       pin.LOCAL_WORLD_ALIGNED).vector
             motion = twist[3:], accel[3:], accel[:3]
-        elif moving:
-            motion = False
-        return Kinematics(self, jacobian, ee_jacobian, wrenches, ee_pose, motion, inertial)
+        return Kinematics(self, jacobian, ee_jacobian, wrenches, ee_pose, motion)
 
     def theoretical_loads(self, q, mass, com_ee):
         """L_i (n, 6) under a point weight `mass` at `com_ee` plus the links' own weight."""

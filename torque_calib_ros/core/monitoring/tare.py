@@ -28,11 +28,8 @@ class GaugeZero:
         payload (core.payload.Payload): the only external load the model expects now.
         """
         estimator = self.estimator
-        positions, readings = estimator.check_inputs(positions, readings)
-        kin = estimator.loads.evaluate(estimator.robot.configuration(positions))
-        a, y = estimator.system(kin, readings)
-        gravity = estimator.robot.gravity
-        residual = y - a @ kin.point_mass_wrench(payload.mass, payload.com, gravity)
+        system = estimator.linear_system(positions, readings, payload)
+        residual = system.y
         self.offsets = self.offsets + residual * self._gauge_per_row
         estimator.bias = self.calibration_bias + self.offsets
         return dict(zip(self.names, self.offsets.tolist()))

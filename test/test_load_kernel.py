@@ -1,25 +1,27 @@
 """
-The batch RNEA (core.model.kinematics_many, the fast form) against Pinocchio (the reference).
+The compiled kinematics and loads (core.model.load_kernel) against Pinocchio's own functions.
 
 On random arms (random joint types, axes, placements, inertias, a side branch) and on the
-bundled ones, panda7 with its fingers locked included: JointChain.rnea against
-pinocchio.rnea and its forward kinematics, BatchLoadModel.evaluate against the per-sample
-LoadModel.evaluate, both to 1e-10.
+bundled ones, the mixed-axes arm and panda7 with its fingers locked included: the kernel's
+rnea against pinocchio.rnea and its forward kinematics, BatchLoadModel.evaluate (the loop
+form) against LoadModel.evaluate (Pinocchio's RNEA and frame placements), both to 1e-10;
+the step's loads_one is the loop form's sample exactly.
 """
 from conftest import ARM_URDF, MIXED_AXES_URDF, ROOT, TILTED_GRAVITY
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from torque_calib_ros.core.model.kinematics_many import BatchLoadModel, JointChain
+from torque_calib_ros.core.model.joint_chain import JointChain
+from torque_calib_ros.core.model.kinematics_many import BatchLoadModel
+from torque_calib_ros.core.model.load_kernel import loads_one, rnea, unpack
 from torque_calib_ros.core.model.layout import load_layout, SensorLayout, SensorSpec
 from torque_calib_ros.core.model.robot import LoadModel, Robot
 
 PANDA_URDF = ROOT / 'test' / 'data' / 'panda7.urdf'
 PANDA_SENSORS = ROOT / 'test' / 'data' / 'panda7_sensors.yaml'
 TOLERANCE = 1e-10
-FIELDS = ('sensor_rotation', 'sensor_position', 'ee_rotation', 'ee_position', 'link_world',
-          'ee_angular_velocity', 'ee_angular_acceleration', 'ee_acceleration')
+FIELDS = ('sensor_rotation', 'sensor_position', 'ee_rotation', 'ee_position', 'link_world')
 
 
 def _numbers(values):
@@ -95,43 +97,47 @@ def close(many, one, what):
     np.testing.assert_allclose(many, one, rtol=TOLERANCE, atol=TOLERANCE, err_msg=what)
 
 
+def ee_motion(kin):
+    """Pinocchio's ee motion as the kernel's rows."""
+    return np.stack([kin.ee_angular_velocity, kin.ee_angular_acceleration, kin.ee_acceleration])
+
+
 @pytest.mark.parametrize('name', sorted(ARMS))
-def test_batch_rnea_is_pinocchios(name):
-    robot, _ = ARMS[name]()
+def test_rnea_is_pinocchios(name):
+    robot, layout = ARMS[name]()
     model = robot.model
     data = model.createData()
-    chain = JointChain(model)
+    tree = unpack(*(lambda c: (c.floats, c.ints))(JointChain(LoadModel(robot, layout))))[0]
     q, v, a = motion(robot, np.random.default_rng(4), 20)
+    joints = model.njoints
     for moving in (False, True):
-        world, vel, acc, force = chain.rnea(q, v if moving else None, a if moving else None)
         for k in range(len(q)):
+            rot, pos = np.empty((joints, 3, 3)), np.empty((joints, 3))
+            vel, acc, force = (np.empty((joints, 6)) for _ in range(3))
+            rnea(tree, q[k], v[k], a[k], moving, rot, pos, vel, acc, force)
             config = robot.configuration(q[k])
             qd = v[k] if moving else np.zeros(model.nv)
             qdd = a[k] if moving else np.zeros(model.nv)
             tau = pin.rnea(model, data, config, qd, qdd)
             pin.forwardKinematics(model, data, config, qd, qdd)
-            for j in range(1, model.njoints):
-                close(world[j][0][k], data.oMi[j].rotation, f'oMi[{j}] rotation')
-                close(world[j][1][k], data.oMi[j].translation, f'oMi[{j}] translation')
-                if moving:
-                    close(vel[j][0][k], data.v[j].linear, f'v[{j}]')
-                    close(vel[j][1][k], data.v[j].angular, f'w[{j}]')
-                close(acc[j][0][k], data.a_gf[j].linear, f'a_gf[{j}] linear')
-                close(acc[j][1][k], data.a_gf[j].angular, f'a_gf[{j}] angular')
-                close(force[j][0][k], data.f[j].linear, f'f[{j}] linear')
-                close(force[j][1][k], data.f[j].angular, f'f[{j}] angular')
+            for j in range(1, joints):
+                close(rot[j], data.oMi[j].rotation, f'oMi[{j}] rotation')
+                close(pos[j], data.oMi[j].translation, f'oMi[{j}] translation')
+                close(vel[j], data.v[j].vector, f'v[{j}]')
+                close(acc[j], data.a_gf[j].vector, f'a_gf[{j}]')
+                close(force[j], data.f[j].vector, f'f[{j}]')
                 # The joint torque is S^T f: what the reference returns.
-                s = np.concatenate([chain.linear[j], chain.angular[j]])
-                close(s @ np.concatenate([force[j][0][k], force[j][1][k]]),
+                close(np.asarray(data.joints[j].S).reshape(6) @ force[j],
                       tau[model.joints[j].idx_v], f'tau[{j}]')
 
 
 @pytest.mark.parametrize('name', sorted(ARMS))
 @pytest.mark.parametrize('link_gravity', [True, False])
-def test_batch_load_model_is_the_per_sample_one(name, link_gravity):
+def test_loads_are_pinocchios(name, link_gravity):
     robot, layout = ARMS[name]()
     loads = LoadModel(robot, layout, link_gravity)
     batch = BatchLoadModel(loads)
+    chain = batch.chain
     q, v, a = motion(robot, np.random.default_rng(5), 20)
     for moving in (False, True):
         many = batch.evaluate(q, v if moving else None, a if moving else None)
@@ -140,3 +146,14 @@ def test_batch_load_model_is_the_per_sample_one(name, link_gravity):
                                  a[k] if moving else None)
             for field in FIELDS:
                 close(getattr(many, field)[k], getattr(one, field), field)
+            close(many.ee_motion[k], ee_motion(one), 'ee motion')
+            still = loads.evaluate(robot.configuration(q[k]))
+            close(many.link_inertial[k], one.link_world - still.link_world, 'link_inertial')
+            # The step's kernel is the loop's sample, to the bit.
+            step = loads_one(chain.floats, chain.ints, chain.link_gravity, q[k], v[k], a[k],
+                             moving)
+            for mine, loop in zip(step, (many.sensor_rotation, many.sensor_position,
+                                         many.ee_rotation, many.ee_position, many.link_world,
+                                         many.link_inertial, many.ee_motion,
+                                         many.joint_rotation, many.joint_position)):
+                np.testing.assert_array_equal(mine, loop[k])
