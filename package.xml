@@ -24,9 +24,14 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>pinocchio</exec_depend>
   <!-- The dynamics identification's constrained least squares and the excitation planner's
-       optimiser (core/identification/): scipy.optimize, in place of hand-written solvers. -->
+       optimiser (core/identification/): scipy.optimize, in place of hand-written solvers.
+       Also the LAPACK that numba's compiled kernels call for their small solves. -->
   <exec_depend>python3-scipy</exec_depend>
-  <!-- Compiled loops of the calibration fit (core/calibration/regressor_kernels.py). -->
+  <!-- The estimator's per-sample kernels (kinematics and loads, the rows of A F = y, the
+       weighted solve, the change of frame: core/compiled.py), compiled once and cached, so
+       that 1 kHz costs a fraction of a core; the batch paths run the same kernels, and the
+       calibration fit forms its links' regressor by one
+       (core/calibration/regressor_kernels.py). -->
   <exec_depend>python3-numba</exec_depend>
   <!-- The report PNG (report, and ~/compute of the calibrate node); Agg backend, no display. -->
   <exec_depend>python3-matplotlib</exec_depend>

@@ -85,8 +85,15 @@ def test_regressor_reproduces_the_urdf_loads(seed1):
     np.testing.assert_allclose(loads, oracle, atol=1e-9 * np.abs(oracle).max())
 
 
-def test_compiled_regressor_has_the_bits_of_the_readable_one(seed1):
-    """The joint fit moves by 5e-8 with any rounding of the regressor: the same bits."""
+def test_compiled_regressor_is_the_readable_one(seed1):
+    """
+    The compiled regressor against numpy's form: to the rounding of one product.
+
+    On this project's machines it has numpy's very bits (the fused multiply-adds of
+    OpenBLAS's kernel), which keeps the fit's numbers as they were: the joint fit moves by
+    5e-8 with any rounding of the regressor. A BLAS with other kernels rounds otherwise, so
+    the test asks for 1e-14, not for the bits.
+    """
     model = LoadModel(seed1['wrong'], seed1['layout'])
     regressor = GravityRegressor.build(model, seed1['samples'], identified_bodies(model))
     rng = np.random.default_rng(4)
@@ -98,7 +105,8 @@ def test_compiled_regressor_has_the_bits_of_the_readable_one(seed1):
             readable = np.empty((len(regressor),) + LinksAlong(regressor, g).shape[1:])
             _links_along(*frames, c, g, readable)
             compiled = dataclasses.replace(regressor, carries=c).links_along(g)
-            assert np.array_equal(compiled.view(np.int64), readable.view(np.int64))
+            np.testing.assert_allclose(compiled, readable, rtol=1e-14,
+                                       atol=1e-14 * np.abs(readable).max())
     lazy = LinksAlong(regressor, g)
     whole = regressor.links_along(g)
     seen = 0

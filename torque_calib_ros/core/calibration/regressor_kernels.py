@@ -10,10 +10,11 @@ changes at all, so every value here is the bit numpy's form gives (checked by
 test/test_core_link_inertia.py): the same products and sums in the same order, and the
 3-term rotations as the fused multiply-adds OpenBLAS's matrix product uses for them.
 """
-import numba
 from numba.core import types
 from numba.extending import intrinsic
 import numpy as np
+
+from torque_calib_ros.core.compiled import kernel
 
 
 @intrinsic
@@ -24,26 +25,26 @@ def _fma(typingctx, a, b, c):
     return types.float64(types.float64, types.float64, types.float64), codegen
 
 
-@numba.njit(cache=True)
+@kernel
 def _fused_dot3(a0, a1, a2, b0, b1, b2):
     """Return a . b as the matrix product's kernel sums it: a fused multiply-add a term."""
     # From an accumulator at +0, as the kernel's: a first product of -0 comes out +0.
     return _fma(a2, b2, _fma(a1, b1, _fma(a0, b0, 0.0)))
 
 
-@numba.njit(cache=True)
+@kernel
 def _cross(a0, a1, a2, g):
     """Return a x g as robot.cross_rows forms it (no fused multiply-adds)."""
     return a1 * g[2] - a2 * g[1], a2 * g[0] - a0 * g[2], a0 * g[1] - a1 * g[0]
 
 
-@numba.njit(cache=True)
+@kernel
 def _rotate(r, v0, v1, v2, row):
     """Return row `row` of r^T v as robot.rotate_rows forms it, r a sensor's rotation."""
     return r[0, row] * v0 + r[1, row] * v1 + r[2, row] * v2
 
 
-@numba.njit(cache=True)
+@kernel
 def links_into(sensor_rot, sensor_pos, body_rot, body_pos, carries, g, out):
     """
     Write link_inertia._links_along's (m, n, 6, 4 B) into out, for one gravity vector g.
