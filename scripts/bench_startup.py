@@ -19,7 +19,7 @@ import time
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
-PROCESS = '''
+PROCESS = """
 import sys, time
 start = time.perf_counter()
 import numpy as np
@@ -33,7 +33,7 @@ estimator = WrenchEstimator(robot, arm.oracle_calibration())
 made = time.perf_counter() - start
 ready, step = estimator.warm_up(calls=0) if sys.argv[1] == 'warm_up' else (0.0, 0.0)
 print(made, ready)
-'''
+"""
 
 
 def run(cache, what):

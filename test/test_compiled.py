@@ -12,7 +12,7 @@ import pytest
 from torque_calib_ros.core import compiled
 
 # Runs one small kernel in a fresh process and says where its cache went.
-PROBE = '''
+PROBE = """
 import numpy as np
 from torque_calib_ros.core import compiled
 from torque_calib_ros.core.estimation.solution_frame import in_frame, ROTATE
@@ -21,12 +21,12 @@ in_frame(ROTATE, np.eye(3), np.zeros(3), np.ones(6), np.eye(6), wrench, cov)
 assert (wrench == 1.0).all(), wrench
 print(compiled.CACHE_LOCATION)
 print(compiled.cache_text())
-'''
+"""
 
 
 @pytest.fixture
 def numba_config():
-    """numba's cache directory as it was, restored after the test."""
+    """Keep numba's cache directory as it was, restored after the test."""
     before = numba.config.CACHE_DIR
     numba.config.CACHE_DIR = ''
     yield

@@ -105,7 +105,7 @@ def chi2(est, active):
 
 def test_residual_stats_are_the_chi_square_of_each_leave_one_out_solve():
     rng = np.random.default_rng(7)
-    window = ResidualWindow(8, 10, OverflowGuard())
+    window = ResidualWindow(8, 10)
     est = synthetic(rng, fault=2)
     all_rows = np.ones(8, dtype=bool)
     total, leave_out, agree = window.stats(est, all_rows)
@@ -124,7 +124,7 @@ def test_an_excluded_rows_error_is_its_prediction_from_the_others():
     active = np.ones(8, dtype=bool)
     active[5] = False
     est = synthetic(rng, fault=5, active=active)
-    total, leave_out, agree = ResidualWindow(8, 10, OverflowGuard()).stats(est, None)
+    total, leave_out, agree = ResidualWindow(8, 10).stats(est, None)
     s = est.system
     assert total == pytest.approx(chi2(est, active), rel=1e-9)
     assert leave_out[5] == 0.0 and (agree[active] == 0.0).all()
@@ -137,7 +137,7 @@ def test_an_excluded_rows_error_is_its_prediction_from_the_others():
 def run_window(fault, samples=50, m=8, window=50, seed=9):
     """Capped statistics of a moving arm's samples in a window; -> it and the last count."""
     rng = np.random.default_rng(seed)
-    rows = ResidualWindow(m, window, OverflowGuard())
+    rows = ResidualWindow(m, window)
     dof = m - 3
     count = 0
     for _ in range(samples):

@@ -14,8 +14,8 @@ import pytest
 
 from torque_calib_ros.core.model.joint_chain import JointChain
 from torque_calib_ros.core.model.kinematics_many import BatchLoadModel
-from torque_calib_ros.core.model.load_kernel import loads_one, rnea, unpack
 from torque_calib_ros.core.model.layout import load_layout, SensorLayout, SensorSpec
+from torque_calib_ros.core.model.load_kernel import loads_one, rnea, unpack
 from torque_calib_ros.core.model.robot import LoadModel, Robot
 
 PANDA_URDF = ROOT / 'test' / 'data' / 'panda7.urdf'
@@ -114,7 +114,8 @@ def test_rnea_is_pinocchios(name):
         for k in range(len(q)):
             rot, pos = np.empty((joints, 3, 3)), np.empty((joints, 3))
             vel, acc, force = (np.empty((joints, 6)) for _ in range(3))
-            rnea(tree, q[k], v[k], a[k], moving, rot, pos, vel, acc, force)
+            rnea(tree, q[k], v[k], a[k], moving, rot, pos, vel, acc, force,
+                 np.empty((joints, 3, 3)), np.empty((joints, 3)))
             config = robot.configuration(q[k])
             qd = v[k] if moving else np.zeros(model.nv)
             qdd = a[k] if moving else np.zeros(model.nv)

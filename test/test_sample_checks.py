@@ -41,3 +41,19 @@ def test_shapes_unusable_readings_and_motion(checks):
         checks.motion([[0.0] * 6, [np.nan] * 6], 'accelerations', 2)
     with pytest.raises(InputError, match='^expected 6 joint velocities, got 5$'):
         checks.motion(np.zeros(5), 'velocities')
+
+
+def test_inf_on_a_continuous_joint_is_refused():
+    # Its limits are infinite: inf is within them, and is still no position.
+    from test_estimation_many import odd_joints_urdf
+    robot = Robot(odd_joints_urdf())
+    assert np.isinf(robot.position_limits()[1][2])   # the continuous elbow
+    checks = SampleChecks(robot, 4, slice(None))
+    q = np.zeros(6)
+    q[2] = np.inf
+    with pytest.raises(InputError, match='^joint positions contain NaN or inf$'):
+        checks.inputs(q, np.zeros(4))
+    # A strided view is read as the values it shows.
+    wide = np.zeros((6, 2))
+    wide[:, 0] = 0.1
+    assert np.array_equal(checks.inputs(wide[:, 0], np.zeros(4))[0], np.full(6, 0.1))

@@ -2,12 +2,13 @@
 The checks of a WrenchEstimator's arguments and inputs, one definition for one sample or N.
 
 SampleChecks checks one sample (1-D arrays) or N (rows) with the same code and messages;
-on N samples the message names the first bad one (from 0). On the 1 kHz sample path each
-check is one array comparison (NaN and inf fail it too); only a failed check looks further
-to say what is wrong, so sharing the code costs the sample path no numpy call.
+on N samples the message names the first bad one (from 0). Each check is one compiled pass
+(within, finite: NaN and inf fail both); only a failed check looks further to say what is
+wrong, so sharing the code costs the 1 kHz sample path nothing.
 """
 import numpy as np
 
+from torque_calib_ros.core.compiled import kernel
 from torque_calib_ros.core.errors import InputError
 
 MODELS = ('actual_frame', 'compliance')
@@ -37,6 +38,27 @@ def check_options(model, frame, dynamics, moment_about, max_condition, robot, ca
         raise InputError(f'the robot model has gravity {list(robot.gravity)}, the '
                          f'calibration {list(calibration.gravity)}: build it with the '
                          "calibration's gravity")
+
+
+@kernel
+def within(values, lower, upper):
+    """Whether every row of values (..., width) is finite and within [lower, upper]."""
+    flat = values.reshape(-1)
+    width = len(lower)
+    for k in range(len(flat)):
+        # Finite first: inf is within a continuous joint's infinite limits.
+        if not (np.isfinite(flat[k]) and lower[k % width] <= flat[k] <= upper[k % width]):
+            return False
+    return True
+
+
+@kernel
+def finite(values):
+    """Whether every value is finite."""
+    for x in values.reshape(-1):
+        if not np.isfinite(x):
+            return False
+    return True
 
 
 def _raise_if(bad, message):
@@ -69,8 +91,8 @@ class SampleChecks:
         """Return (positions, readings) as float arrays; InputError says what is wrong."""
         positions = self.shaped(positions, self.joints, 'joint positions', count)
         readings = self.shaped(readings, self.sensors, 'gauge readings', count)
-        # One comparison on the sample path: NaN fails it as a position out of limits does.
-        if not ((positions >= self.lower) & (positions <= self.upper)).all():
+        # One pass on the sample path: NaN fails it as a position out of limits does.
+        if not within(positions, self.lower, self.upper):
             _raise_if(~np.isfinite(positions), 'joint positions contain NaN or inf')
             self.within_limits(positions)
         self.finite(readings[..., self.usable_index], 'gauge readings')
@@ -87,7 +109,8 @@ class SampleChecks:
     @staticmethod
     def shaped(values, width, what, count):
         """Return `values` as a float array of one sample's or `count` samples' shape."""
-        values = np.asarray(values, dtype=float)
+        # C order, as the kernels take them (a copy only of a strided view).
+        values = np.ascontiguousarray(values, dtype=float)
         if count is None:
             if values.shape != (width,):
                 raise InputError(f'expected {width} {what}, got {values.size}')
@@ -98,8 +121,8 @@ class SampleChecks:
     @staticmethod
     def finite(values, what):
         """Raise InputError if `values` hold NaN or inf."""
-        # x * 0 is NaN exactly for NaN and inf, and overflows for nothing.
-        if (values * 0.0).any():
+        # C order for the kernel: a copy only of a strided view (a gather of the usable).
+        if not finite(np.ascontiguousarray(values)):
             _raise_if(~np.isfinite(values), f'{what} contain NaN or inf')
 
     def within_limits(self, positions):

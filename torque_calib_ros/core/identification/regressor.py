@@ -92,7 +92,7 @@ class ReadingRegressor:
         v_p, a_p = np.zeros(probe.nv), np.zeros(probe.nv)
         body_columns = np.concatenate([np.arange(PARAMETERS * (j - 1), PARAMETERS * j)
                                        for j in self._probe_body]) if self._probe_body else []
-        w_t = -e._w.T
+        w_t = -loads.sensor_rows(e.rows).T
         for k in range(n):
             q_p[loads._index_q] = e.robot.configuration(positions[k])
             v_p[loads._index_v] = velocities[k]

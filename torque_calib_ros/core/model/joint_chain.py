@@ -57,6 +57,9 @@ class JointChain:
         self.ints = np.concatenate([[count, len(local), ee.parentJoint],
                                     [model.parents[j] for j in range(count)], revolute,
                                     load_model.sensor_joint]).astype(np.int64)
+        # Read-only: numba then refuses to compile a kernel that writes into a constant.
+        self.floats.setflags(write=False)
+        self.ints.setflags(write=False)
         self.link_gravity = bool(load_model.link_gravity)
         self.joints = count - 1
         self.sensors = len(local)

@@ -49,7 +49,7 @@ def _cross(a, b):
 
 @kernel
 def _times(r, v):
-    """r @ v of a 3 x 3 and a 3-vector."""
+    """Return r @ v of a 3 x 3 and a 3-vector."""
     return (r[0, 0] * v[0] + r[0, 1] * v[1] + r[0, 2] * v[2],
             r[1, 0] * v[0] + r[1, 1] * v[1] + r[1, 2] * v[2],
             r[2, 0] * v[0] + r[2, 1] * v[1] + r[2, 2] * v[2])
@@ -57,7 +57,7 @@ def _times(r, v):
 
 @kernel
 def _times_t(r, v):
-    """r.T @ v."""
+    """Return r.T @ v."""
     return (r[0, 0] * v[0] + r[1, 0] * v[1] + r[2, 0] * v[2],
             r[0, 1] * v[0] + r[1, 1] * v[1] + r[2, 1] * v[2],
             r[0, 2] * v[0] + r[1, 2] * v[1] + r[2, 2] * v[2])
@@ -65,7 +65,7 @@ def _times_t(r, v):
 
 @kernel
 def _product(a, b, out):
-    """out = a @ b of 3 x 3 matrices."""
+    """Write a @ b of 3 x 3 matrices into out."""
     for i in range(3):
         for k in range(3):
             out[i, k] = a[i, 0] * b[0, k] + a[i, 1] * b[1, k] + a[i, 2] * b[2, k]
@@ -117,18 +117,17 @@ def _inertia_times(mass, com, inertia, linear, angular):
 
 
 @kernel
-def rnea(tree, q, v, a, moving, rot, pos, vel, acc, force):
+def rnea(tree, q, v, a, moving, rot, pos, vel, acc, force, local_rot, local_pos):
     """
     RNEA of one sample: every joint's world placement, v, a_gf and transmitted force f.
 
     q, v, a (joints,); moving False: still (v and a not read, the weight alone). Writes by
     joint id: rot (J, 3, 3), pos (J, 3) as Pinocchio's oMi, vel, acc (J, 6) as its v and
-    a_gf (-g at the base), force (J, 6) as its f, each in the joint's frame.
+    a_gf (-g at the base), force (J, 6) as its f, each in the joint's frame; local_rot,
+    local_pos: each joint's placement in its parent.
     """
     (parent, revolute, rotation, translation, linear, angular, once, twice, mass, com,
      inertia, gravity) = tree
-    local_rot = np.empty_like(rot)
-    local_pos = np.empty_like(pos)
     rot[0] = np.eye(3)
     pos[0] = 0.0
     vel[0] = 0.0
@@ -187,7 +186,7 @@ def rnea(tree, q, v, a, moving, rot, pos, vel, acc, force):
 
 @kernel
 def _link_world(frames, rot, pos, force, sensor_pos, out):
-    """What each sensor's subtree exerts on it (opposite of what its joint transmits)."""
+    """Write what each sensor's subtree exerts on it (the opposite of what its joint sends)."""
     for i in range(len(frames[0])):
         j = frames[0][i]
         link_f = _times(rot[j], _vec(force[j, :3]))
@@ -198,8 +197,15 @@ def _link_world(frames, rot, pos, force, sensor_pos, out):
 
 
 @kernel
+def scratch(joints):
+    """Return the arrays sample_loads works in, for `joints` joints (the universe included)."""
+    return (np.empty((joints, 6)), np.empty((joints, 6)), np.empty((joints, 6)),
+            np.empty((joints, 3, 3)), np.empty((joints, 3)))
+
+
+@kernel
 def sample_loads(tree, frames, link_gravity, q, v, a, moving, sensor_rot, sensor_pos, ee_rot,
-                 ee_pos, link, inertial, ee_motion, rot, pos):
+                 ee_pos, link, inertial, ee_motion, rot, pos, work):
     """
     One sample's kinematics and link loads, written into the arrays given.
 
@@ -208,11 +214,10 @@ def sample_loads(tree, frames, link_gravity, q, v, a, moving, sensor_rot, sensor
     origin; zero without link_gravity); inertial (n, 6): the part of it the motion adds
     (zero still); ee_motion (3, 3): the ee's angular velocity, angular acceleration and the
     acceleration of its origin without gravity, base axes; rot, pos (J, ...): every joint's
-    frame in the base (Pinocchio's oMi).
+    frame in the base (Pinocchio's oMi). work: scratch(J), reused from sample to sample.
     """
-    joints = len(tree[0])
-    vel, acc, force = np.empty((joints, 6)), np.empty((joints, 6)), np.empty((joints, 6))
-    rnea(tree, q, v, a, moving, rot, pos, vel, acc, force)
+    vel, acc, force, joint_rot, joint_pos = work
+    rnea(tree, q, v, a, moving, rot, pos, vel, acc, force, joint_rot, joint_pos)
     sensor_joint, local_rot, local_pos, ee_joint, ee_local_rot, ee_local_pos = frames
     for i in range(len(sensor_joint)):
         j = sensor_joint[i]
@@ -239,7 +244,7 @@ def sample_loads(tree, frames, link_gravity, q, v, a, moving, sensor_rot, sensor
         _link_world(frames, rot, pos, force, sensor_pos, link)
         if moving:
             # The weight alone, by the same passes still: the rest is the motion's part.
-            rnea(tree, q, v, a, False, rot, pos, vel, acc, force)
+            rnea(tree, q, v, a, False, rot, pos, vel, acc, force, joint_rot, joint_pos)
             _link_world(frames, rot, pos, force, sensor_pos, inertial)
             for i in range(len(sensor_joint)):
                 for m in range(6):
@@ -254,7 +259,7 @@ def loads_one(floats, ints, link_gravity, q, v, a, moving):
     out = (np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((3, 3)), np.empty(3),
            np.empty((n, 6)), np.empty((n, 6)), np.empty((3, 3)), np.empty((joints, 3, 3)),
            np.empty((joints, 3)))
-    sample_loads(tree, frames, link_gravity, q, v, a, moving, *out)
+    sample_loads(tree, frames, link_gravity, q, v, a, moving, *out, scratch(joints))
     return out
 
 
@@ -263,7 +268,8 @@ def loads_many(floats, ints, link_gravity, q, v, a, moving, sensor_rot, sensor_p
                ee_pos, link, inertial, ee_motion, rot, pos):
     """sample_loads of N samples (rows of q, v, a; of each output): the batch paths."""
     tree, frames = unpack(floats, ints)
+    work = scratch(len(tree[0]))
     for k in range(len(q)):
         sample_loads(tree, frames, link_gravity, q[k], v[k], a[k], moving, sensor_rot[k],
                      sensor_pos[k], ee_rot[k], ee_pos[k], link[k], inertial[k], ee_motion[k],
-                     rot[k], pos[k])
+                     rot[k], pos[k], work)

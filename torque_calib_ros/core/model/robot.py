@@ -527,6 +527,23 @@ class LoadModel:
         """Whether any link carries mass: without it 'full' dynamics would model nothing."""
         return any(self.model.inertias[j].mass > 0 for j in range(1, self.model.njoints))
 
+    def sensor_rows(self, rows):
+        """
+        Map per-sensor rows e_i (e_i . L_i, L_i in nominal frame i) onto the probes: W.
+
+        With it, the rows on the ee wrench are kin.ee_jacobian @ W (one per column) and
+        the links' own contribution e_i . L_i,links is -kin.joint_wrench @ W: how the
+        identification (core/identification/regressor.py) maps Pinocchio's joint-torque
+        regressor onto the sensors.
+        """
+        w = np.zeros((self.probe.nv, len(rows)))
+        for i, (row, placement) in enumerate(zip(np.asarray(rows, dtype=float),
+                                                 self.sensor_placement)):
+            # L_i from the wrench in its joint's frame: the placement's inverse, on forces.
+            w[self.probe_columns[self.sensor_probe[i]], i] = (
+                placement.inverse().toDualActionMatrix().T @ row)
+        return w
+
     def evaluate(self, q, v=None, a=None):
         """
         Kinematics and the links' own loads at configuration q, by Pinocchio.

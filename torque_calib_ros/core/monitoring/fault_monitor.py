@@ -81,7 +81,7 @@ class FaultMonitor:
         self._guard = OverflowGuard()
         self._checks = SensorChecks(estimator, calibration, self.noise, self.settings,
                                     self._guard)
-        self._window = ResidualWindow(len(self.names), self.settings.window, self._guard)
+        self._window = ResidualWindow(len(self.names), self.settings.window)
         self._rows = Exclusion(estimator, self.unknowns, self.settings, self._window.reset)
         self._noise = LiveNoise(self.noise, self._guard)
         self._weights = LiveWeights(estimator, self.noise, self._noise, self.settings)

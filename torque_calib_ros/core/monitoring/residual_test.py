@@ -14,6 +14,7 @@ from statistics import NormalDist
 
 import numpy as np
 
+from torque_calib_ros.core.compiled import kernel
 from torque_calib_ros.core.estimation.sample_checks import NOMINAL
 
 # False-alarm probability of one windowed test. Tested at every sample (500-1000 per
@@ -50,13 +51,52 @@ def residual_test_off(estimator, calibration):
     return None
 
 
+@kernel
+def residual_stats(a, y, sigma, x, cov, active, leave_out, agree):
+    """
+    One sample's statistics of solution x (covariance cov) of rows a, y, sigma: -> total.
+
+    Written into leave_out and agree (m,): r_i = ((y_i - a_i x) / sigma_i)^2 and the
+    leverage P_ii of each row; total = sum of r over the active rows; an active row's
+    leave-one-out statistic total - r_i / (1 - P_ii), an excluded row's error against its
+    prediction from the others r_i / (1 + P_ii) (agree; 0 for the active). An absurd
+    excluded reading gives inf: it disagrees.
+    """
+    m, n = a.shape
+    total = 0.0
+    r = np.empty(m)
+    leverage = np.empty(m)
+    for i in range(m):
+        e = y[i]
+        for c in range(n):
+            e -= a[i, c] * x[c]
+        e /= sigma[i]
+        r[i] = e * e
+        p = 0.0
+        for c in range(n):
+            row = 0.0
+            for d in range(n):
+                row += cov[c, d] * a[i, d]
+            p += a[i, c] * row
+        leverage[i] = p / (sigma[i] * sigma[i])
+        if active[i]:
+            total += r[i]
+    for i in range(m):
+        if active[i]:
+            leave_out[i] = total - r[i] / max(1.0 - leverage[i], 1e-12)
+            agree[i] = 0.0
+        else:
+            leave_out[i] = 0.0
+            agree[i] = r[i] / (1.0 + leverage[i])
+    return total
+
+
 class ResidualWindow:
     """The last `window` samples' capped residual statistics of m sensors, and their tests."""
 
-    def __init__(self, m, window, guard):
+    def __init__(self, m, window):
         self.window = window
         self._m = m
-        self._guard = guard
         # Thresholds of 1..window summed samples for every dof the window can have.
         self._thresholds = {dof: chi2_threshold(np.arange(1, window + 1) * dof)
                             for dof in range(1, m)}
@@ -83,25 +123,10 @@ class ResidualWindow:
         estimator's mask of every row, by identity the common case of no exclusion.
         """
         sys_, act = est.system, est.active
-        aw = sys_.a / sys_.sigma[:, None]
-        with self._guard.quiet():   # an absurd excluded reading gives inf: disagrees
-            r = sys_.y - sys_.a.dot(est.solution)
-            r /= sys_.sigma
-            r *= r
-        leverage = (aw.dot(est.solution_covariance) * aw).sum(axis=1)
-        if act is all_rows or act.all():
-            total = float(r.sum())
-            # total - r / (1 - P_ii), in place: r / (P_ii - 1) + total.
-            leverage -= 1.0
-            np.minimum(leverage, -1e-12, out=leverage)
-            r /= leverage
-            r += total
-            return total, r, self.no_error
-        total = float(r[act].sum())
-        leave_out = np.where(act, total - r / np.maximum(1.0 - leverage, 1e-12), 0.0)
-        with self._guard.quiet():
-            agree = np.where(act, 0.0, r / (1.0 + leverage))
-        return total, leave_out, agree
+        leave_out, agree = np.empty(self._m), np.empty(self._m)
+        total = residual_stats(sys_.a, sys_.y, sys_.sigma, est.solution,
+                               est.solution_covariance, act, leave_out, agree)
+        return total, leave_out, self.no_error if act is all_rows or act.all() else agree
 
     def capped(self, dof, total, leave_out, agree):
         """
