@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 
+from torque_calib_ros.core.compiled import kernel
 from torque_calib_ros.core.estimation.estimation import LinearSystem
 
 # A reading that changed by less than this fraction of its noise has not changed.
@@ -38,6 +39,32 @@ LAG_ENVELOPE_TIME = 0.05
 LAG_FACTOR = 1.5
 # Variance ratio (tests' / solve's) below which every row's sigma is within 1 %.
 SAME_TEST_SOLVE = 1.02
+
+
+@kernel
+def noise_step(var, diff, last_diff, held, count):
+    """
+    Take one sample's differences into the running noise variance var (in place).
+
+    held: the first differences `diff` (2 sigma^2), else the second differences against
+    last_diff (6 sigma^2). A non-finite square (an absurd reading's overflow) counts as the
+    variance itself; past NOISE_WARMUP each is clipped at NOISE_CLIP variances, so a jump
+    does not inflate it. The mean is exact over the first NOISE_SAMPLES, then exponential.
+    """
+    weight = max(1.0 / (count + 1), 1.0 / NOISE_SAMPLES)
+    for i in range(len(var)):
+        if held:
+            d2 = diff[i] * diff[i]
+            d2 *= 0.5
+        else:
+            d2 = diff[i] - last_diff[i]
+            d2 *= d2
+            d2 *= 1.0 / 6.0
+        if not np.isfinite(d2):
+            d2 = var[i]
+        if count >= NOISE_WARMUP:
+            d2 = min(d2, NOISE_CLIP * var[i])
+        var[i] += (d2 - var[i]) * weight
 
 
 class LiveNoise:
@@ -81,25 +108,43 @@ class LiveNoise:
         with self._guard.quiet():
             diff = z - last
             if not jumped and (held or self._last_diff is not None):
-                var = self.var
-                if held:
-                    d2 = diff * diff
-                    d2 *= 0.5
-                else:
-                    d2 = diff - self._last_diff
-                    d2 *= d2
-                    d2 *= 1.0 / 6.0
-                if self._guard.absurd():
-                    d2 = np.where(np.isfinite(d2), d2, var)
-                if self.count >= NOISE_WARMUP:
-                    np.minimum(d2, NOISE_CLIP * var, out=d2)
-                # The running mean: exact over the first NOISE_SAMPLES, then exponential.
-                d2 -= var
-                d2 *= max(1.0 / (self.count + 1), 1.0 / NOISE_SAMPLES)
-                var += d2
+                noise_step(self.var, diff, diff if held else self._last_diff, held,
+                           self.count)
                 self.count += 1
             self._last_diff = None if jumped else diff
             return np.abs(diff) > self._unchanged
+
+
+@kernel
+def test_variances(var, floor, row_per_gauge_squared, dynamic, moving, dynamics_error,
+                   previous, dt, lag_gain, envelope, published, model):
+    """
+    Write the tests' row variances into model; -> whether any is not the published one's.
+
+    The live noise (never below the calibration's) in the rows' units; while `moving`,
+    plus (dynamics_error x the inertial part `dynamic`)^2 and, when dt > 0 (the lag
+    allowance: the last moving sample's `previous` dt ago), (lag_gain x the envelope of
+    the inertial part's rate of change)^2; the envelope (in place) decays with
+    LAG_ENVELOPE_TIME, and starts again at zero without a previous sample.
+    """
+    decay = math.exp(-dt / LAG_ENVELOPE_TIME) if dt > 0.0 else 0.0
+    differs = False
+    for i in range(len(var)):
+        row = max(var[i], floor[i]) * row_per_gauge_squared[i]
+        if moving:
+            error = dynamic[i] * dynamics_error
+            row = error * error + row
+            if dt > 0.0:
+                rate = abs(dynamic[i] - previous[i])
+                rate *= 1.0 / dt
+                envelope[i] = max(envelope[i] * decay, rate)
+                lag = envelope[i] * lag_gain
+                row += lag * lag
+            else:
+                envelope[i] = 0.0
+        model[i] = row
+        differs = differs or row > published[i] * SAME_TEST_SOLVE
+    return differs
 
 
 class LiveWeights:
@@ -128,31 +173,18 @@ class LiveWeights:
         envelope of it). The tests need their own solve: the published one spreads a large
         row's model error over the others' residuals.
         """
-        live = np.maximum(self._live.var, self._live.floor)
-        live *= self._row_per_gauge_squared
-        dynamic = system.dynamic
-        if dynamic is None:
-            self._dynamic = None
-            model = live
-        else:
-            model = dynamic * self.settings.dynamics_error
-            model *= model
-            model += live
-            previous = self._dynamic
-            self._dynamic = (t, dynamic)
-            if previous is not None and t > previous[0] and self.settings.motion_delay > 0.0:
-                dt = t - previous[0]
-                rate = np.abs(dynamic - previous[1])
-                rate *= 1.0 / dt
-                envelope = self._lag_rate
-                envelope *= math.exp(-dt / LAG_ENVELOPE_TIME)
-                np.maximum(envelope, rate, out=envelope)
-                lag = envelope * (LAG_FACTOR * self.settings.motion_delay)
-                lag *= lag
-                model += lag
-            else:
-                self._lag_rate.fill(0.0)
-        if not (model > self._published_var * SAME_TEST_SOLVE).any():
+        dynamic, previous = system.dynamic, self._dynamic
+        moving = dynamic is not None
+        self._dynamic = (t, dynamic) if moving else None
+        delay = self.settings.motion_delay
+        dt = (t - previous[0] if moving and previous is not None and t > previous[0]
+              and delay > 0.0 else 0.0)
+        model = np.empty(len(self._lag_rate))
+        if not test_variances(self._live.var, self._live.floor, self._row_per_gauge_squared,
+                              dynamic if moving else self._lag_rate, moving,
+                              self.settings.dynamics_error,
+                              previous[1] if dt > 0.0 else self._lag_rate, dt,
+                              LAG_FACTOR * delay, self._lag_rate, self._published_var, model):
             # Every row's test sigma within 1 % of the published one: its solve will do.
             return system
         return LinearSystem(system.kin, system.a, system.y, np.sqrt(model), dynamic)

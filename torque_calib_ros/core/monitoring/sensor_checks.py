@@ -41,10 +41,6 @@ class OverflowGuard:
         self.samples = 0
         self.absurd_until = -1
 
-    def absurd(self):
-        """Say whether an absurd reading is still among the readings kept."""
-        return self.samples <= self.absurd_until
-
     def quiet(self):
         """Silence overflow while absurd readings are kept: expected then, caught as such."""
         if self.samples <= self.absurd_until:
