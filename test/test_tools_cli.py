@@ -1,7 +1,9 @@
 """The offline command line: a full run, and one clear line with exit code 2 for bad input."""
 import re
+import subprocess
+import sys
 
-from conftest import ARM_URDF, run_cli as run, SENSORS, TILTED_GRAVITY
+from conftest import ARM_URDF, ROOT, run_cli as run, SENSORS, TILTED_GRAVITY
 import numpy as np
 import pytest
 
@@ -49,6 +51,18 @@ def test_fit_then_estimate_recovers_the_simulated_wrenches(data, capsys):
     assert rms < 0.08   # achieved about 0.03 N on 0-5 N pushes
     table = np.genfromtxt(data / 'w.csv', delimiter=',', names=True)
     assert len(table) == 40 and np.all(table['cond'] > 1)
+
+
+def test_estimate_imports_only_what_it_uses(data):
+    """Estimate loads no scipy (identify, plan), rclpy (--bag, --causal), matplotlib, rosbags."""
+    script = ('import sys\n'
+              'from torque_calib_ros.tools.cli import main\n'
+              f'code = main({[str(a) for a in estimate_argv(data)]!r})\n'
+              "print(code, *sorted({m.split('.')[0] for m in sys.modules} & "
+              "{'scipy', 'rclpy', 'matplotlib', 'rosbags', 'sensor_msgs'}))\n")
+    done = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                          timeout=120, cwd=ROOT)
+    assert done.stdout.splitlines()[-1] == '0', done.stdout + done.stderr
 
 
 def test_base_frame_output_is_the_rotated_ee_output(data, capsys):

@@ -19,7 +19,6 @@ from torque_calib_ros.core.calibration.capture import AutoCapture
 from torque_calib_ros.core.errors import InputError, MessageError
 from torque_calib_ros.core.files.samples import Samples
 from torque_calib_ros.core.model.layout import load_yaml
-from torque_calib_ros.nodes.plumbing.messages import GaugeReader, JointStateReader
 
 JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
 GAUGE_TYPES = {'array': 'std_msgs/msg/Float64MultiArray', 'joint_state': JOINT_STATE_TYPE}
@@ -157,6 +156,9 @@ def read_messages(path, joint_names, sensor_names, joint_topic, gauge_topic, gau
     (None for an array gauge, which has none; a joint state without one: its arrival);
     arrival: the bag's receive time [s].
     """
+    # The nodes' readers bring sensor_msgs and rclpy (0.1 s of import): only a bag needs them,
+    # and the commands' options import this module for GAUGE_TYPES.
+    from torque_calib_ros.nodes.plumbing.messages import GaugeReader, JointStateReader
     if gauge_type not in GAUGE_TYPES:
         raise InputError(f'--gauge-type must be one of {", ".join(GAUGE_TYPES)}')
     reader = _open(path)

@@ -45,7 +45,6 @@ from torque_calib_ros.tools.arguments import finite_triple, robot_and_layout
 from torque_calib_ros.tools.bag import GAUGE_TYPES, read_messages
 from torque_calib_ros.tools.fit_bag import add_bag_arguments, samples_from_bag
 from torque_calib_ros.tools.fit_report import print_goodness, print_link_table
-from torque_calib_ros.tools.replay import replay_messages, replay_samples, stream_of
 from torque_calib_ros.tools.validation import TRUTH_COLUMNS, WRENCH_COLUMNS
 
 EXIT_INPUT = 2
@@ -165,6 +164,9 @@ def run_estimate(args, out):
     if cal.inertials_text():
         out.write(cal.inertials_text() + '\n')
     causal = args.causal or bool(args.bag)
+    if causal:
+        # The node's own pipeline brings rclpy (0.1 s of import): only these options use it.
+        from torque_calib_ros.tools.replay import replay_messages, replay_samples, stream_of
     bandwidth = args.differentiation_bandwidth or (CAUSAL_BANDWIDTH if causal
                                                    else DEFAULT_BANDWIDTH)
     samples = None

@@ -19,7 +19,6 @@ import numpy as np
 from torque_calib_ros.core.errors import InputError, MessageError
 from torque_calib_ros.core.estimation.pairing import JointSample, PairingBuffer
 from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
-from torque_calib_ros.core.files.run_recording import identify_recording
 from torque_calib_ros.core.files.samples import read_samples, Samples
 from torque_calib_ros.core.model.joint_motion import DEFAULT_BANDWIDTH
 from torque_calib_ros.core.model.robot import Robot
@@ -94,6 +93,9 @@ def samples_of_bag(args, robot, sensor_names):
 
 
 def run(args, out, stage=None):
+    # scipy (0.5 s of import) is the identification's alone: the other commands build their
+    # options beside identify's and must not pay for it.
+    from torque_calib_ros.core.files.run_recording import identify_recording
     cal = read_calibration(args.calibration)
     robot = Robot.from_file(args.urdf, gravity=cal.gravity, locked_joints=cal.locked_joints)
     cal.check_robot(robot)

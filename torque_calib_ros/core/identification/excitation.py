@@ -21,8 +21,6 @@ import time
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import block_diag, null_space, qr
-from scipy.optimize import minimize
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.model.robot import LIMIT_MARGIN
@@ -116,6 +114,9 @@ class FourierBasis:
         self.period, self.harmonics = float(period), int(harmonics)
         self.omega = 2.0 * np.pi / self.period
         self.order = np.arange(1, self.harmonics + 1, dtype=float)
+        # scipy (0.5 s of import) is imported where it is used here: every command's options
+        # are built with plan's, whose defaults come from this module.
+        from scipy.linalg import null_space
         ones, zeros = np.ones(self.harmonics), np.zeros(self.harmonics)
         # Rows: qd(0) = sum a = 0, qdd(0) = w sum l b = 0. Columns of `null`: (a, b) free.
         self.null = null_space(np.array([np.r_[ones, zeros], np.r_[zeros, self.order]]))
@@ -185,6 +186,7 @@ class TorqueRegressor:
         self.parameters = full.shape[1]
         norms = np.linalg.norm(full, axis=0)
         live = np.flatnonzero(norms > 1e-12 * norms.max())
+        from scipy.linalg import qr   # as in FourierBasis: plan's run only
         _, r, pivots = qr(full[:, live] / norms[live], mode='economic', pivoting=True)
         diagonal = np.abs(np.diag(r))
         self.columns = np.sort(live[pivots[diagonal > RANK_TOLERANCE * diagonal[0]]])
@@ -246,6 +248,7 @@ def _fit(basis, home, limits, x, share=1.0):
 
 def _limit_rows(basis, home, limits):
     """Write the limits on the grid as G x <= 1, x the reduced coefficients by joint."""
+    from scipy.linalg import block_diag   # as in FourierBasis: plan's run only
     p, v, a = basis.matrices(basis.grid(GRID_PER_CYCLE))
     blocks = []
     for j in range(len(home)):
@@ -261,6 +264,7 @@ def _limit_rows(basis, home, limits):
 
 def plan_excitation(robot, limits, basis, home=None, seed=0, budget=DEFAULT_BUDGET):
     """Optimise the trajectory's condition number within `budget` seconds."""
+    from scipy.optimize import minimize   # as in FourierBasis: plan's run only
     start = time.monotonic()
     if not (np.isfinite(budget) and budget >= 0.0):
         raise InputError(f'--budget must be zero or more seconds, got {budget:g}')

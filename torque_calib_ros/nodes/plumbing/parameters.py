@@ -4,10 +4,6 @@ from dataclasses import dataclass
 import textwrap
 from typing import Optional, Tuple
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-import rclpy.exceptions
-import rclpy.utilities
-
 from torque_calib_ros.core.errors import InputError
 
 HELP_WIDTH = 99
@@ -26,6 +22,9 @@ class ParameterSpec:
     constraints: str = ''
 
     def descriptor(self):
+        # rclpy and its messages (0.1 s of import) where a node uses them: the offline
+        # commands read these specs for their defaults (fit --bag) and never declare them.
+        from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
         d = ParameterDescriptor(name=self.name, description=self.description,
                                 read_only=self.read_only,
                                 additional_constraints=self.constraints)
@@ -51,6 +50,7 @@ class ParameterSpec:
 
 def declare_parameters(node, specs):
     """Declare all; a wrong type or an out-of-range value becomes one InputError line."""
+    import rclpy.exceptions   # as in ParameterSpec.descriptor: a node's alone
     values = {}
     for spec in specs:
         try:
@@ -92,6 +92,7 @@ def parse_help(prog, description, specs, argv):
     parser = argparse.ArgumentParser(prog=prog, description=description,
                                      epilog=parameters_help(specs),
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    import rclpy.utilities   # as in ParameterSpec.descriptor: a node's alone
     try:
         own = rclpy.utilities.remove_ros_args(argv)[1:]
     except RuntimeError as e:   # rclpy's RCLInvalidROSArgsError: a malformed --ros-args
