@@ -7,7 +7,8 @@ import pytest
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.files.atomic import write_atomic
-from torque_calib_ros.core.files.samples import read_samples, SampleJournal, Samples, write_samples
+from torque_calib_ros.core.files.samples import (_parse_fast, _parse_rows, read_samples,
+                                                 SampleJournal, Samples, write_samples)
 
 JOINTS = ['a', 'b']
 SENSORS = ['s1', 's2', 's3']
@@ -157,6 +158,80 @@ def test_the_row_reader_and_the_fast_reader_agree(tmp_path):
 
 
 HEAD = 'stamp,load_kg,q:a,q:b,z:s1,z:s2,z:s3'
+COLUMNS = HEAD.split(',')
+
+
+def both_readers(path):
+    """(pyarrow's table or None, the row reader's table or its error) of every column."""
+    fast = _parse_fast(path, COLUMNS, COLUMNS, set(COLUMNS))
+    try:
+        rows = _parse_rows(path, COLUMNS, COLUMNS, set(COLUMNS))
+    except InputError as e:
+        rows = str(e)
+    return fast, rows
+
+
+@pytest.mark.parametrize('value', [
+    '1.5', '+1.5', ' 1.5', '1.5 ', '.5', '5.', '1e5', '1E-5', '-0', '00012', '-.5', '+.5e-3',
+    '0.1234567890123456789012345', '1e-400', '4.9406564584124654e-324', '1_0', '\u0661\u0662',
+    '1.5\x0b', '0x1p3', '1.5f', '1d5', 'nan', 'NaN', 'inf', '-Infinity', '1e400', '', 'NA',
+    'e5', '1e', '.', '+-1', 'true',
+])
+def test_the_fast_reader_reads_a_field_as_float_or_leaves_it_to_the_rows(tmp_path, value):
+    """A number pyarrow reads is float()'s to the bit; what it cannot read, the rows name."""
+    path = tmp_path / 'one.csv'
+    path.write_text(f'{HEAD}\n0,0,0.25,0.5,1,2,3\n0,0,0,0,{value},2,3\n', encoding='utf-8')
+    fast, rows = both_readers(path)
+    if fast is not None:
+        assert not isinstance(rows, str), rows
+        assert np.array_equal(fast[0], rows[0]) and np.array_equal(fast[1], rows[1])
+        assert np.array_equal(np.signbit(fast[0]), np.signbit(rows[0]))
+    try:
+        assert np.array_equal(read_samples(path, JOINTS, SENSORS).readings, rows[0][:, 4:])
+    except InputError as e:
+        assert str(e) == rows
+
+
+def test_the_fast_reader_agrees_with_the_rows_on_many_digits(tmp_path):
+    """Shortest repr, 17 digits, 6 digits and exponents; a BOM, CR LF, no last line end."""
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=(300, 7)) * 10.0 ** rng.integers(-30, 30, size=(300, 7))
+    for k, (form, start, end, eol) in enumerate([('%r', '', '\n', '\n'),
+                                                 ('%.17g', '\ufeff', '', '\r\n'),
+                                                 ('%.6e', '', '\n', '\n')]):
+        path = tmp_path / f'{k}.csv'
+        lines = [HEAD] + [','.join(form % v for v in row) for row in values.tolist()]
+        path.write_text(start + eol.join(lines) + end, encoding='utf-8', newline='')
+        fast, rows = both_readers(path)
+        assert fast is not None, form
+        assert np.array_equal(fast[0], rows[0]) and np.array_equal(fast[1], rows[1])
+        assert np.array_equal(read_samples(path, JOINTS, SENSORS, loads=False).readings,
+                              rows[0][:, 4:])
+
+
+@pytest.mark.parametrize('body', [
+    '0,0,0,0,1,2,3\n\n0,0,0,0,1,2,3\n',       # a blank line: the rows number the lines
+    '0,0,0,0,1,2,3\n,,,,,,\n',                 # a line of commas: skipped by the rows
+    '0,0,0,0,1,2,3\n0,0,0,0,1,2\n',            # too few fields
+    '0,0,0,0,1,2,3\n0,0,0,0,1,2,3,4\n',        # too many
+    '0,0,0,0,1,2,3\n0,0,0,0,"1",2,3\n',        # quoted
+    '0,0,0,0,1,2,3\r0,0,0,0,1,2,3\n',          # a lone CR
+])
+def test_files_the_fast_reader_leaves_to_the_rows(tmp_path, body):
+    path = tmp_path / 'odd.csv'
+    path.write_text(f'{HEAD}\n{body}', newline='')
+    try:
+        expected = read_samples(path, JOINTS, SENSORS)
+    except InputError as e:
+        expected = str(e)
+    fast, rows = both_readers(path)
+    if '"' not in body and '\r' not in body:
+        assert fast is None
+    if isinstance(expected, str):
+        assert expected == rows
+    else:
+        assert np.array_equal(expected.readings, rows[0][:, 4:])
+        assert np.array_equal(expected.file_rows(), rows[1])
 
 
 @pytest.mark.parametrize('columns, row, message', [

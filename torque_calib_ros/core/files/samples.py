@@ -16,7 +16,6 @@ from dataclasses import dataclass
 from io import StringIO
 import math
 import os
-import re
 from typing import Optional
 
 import numpy as np
@@ -25,8 +24,6 @@ from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.files.atomic import write_atomic
 
 LOAD_COLUMNS = ('stamp', 'load_kg', 'load_com_x', 'load_com_y', 'load_com_z')
-# A line of blanks (and commas) is skipped: the fast reader hands such files to the row reader.
-_BLANK_LINE = re.compile(r'\n[ \t\r,]*(\n|\Z)')
 _FORMAT_BLOCK = 4096   # rows
 
 
@@ -133,38 +130,49 @@ def _parse_rows(path, head, columns, read):
     return table, np.array([r for r, _ in numbered], dtype=int)
 
 
-def _plain_lines(text, width):
+def _plain(text):
     """
-    Count the lines of a plain file, or return None.
+    Say whether pyarrow's reader may take the file: no quotes, no line ends but LF and CR LF.
 
-    Plain: no quotes, no blank lines, every line `width` fields; numpy's reader takes those.
+    It reads quoted fields and lone CR line ends otherwise than csv.reader does.
     """
-    lines = text.count('\n') + (not text.endswith('\n'))
-    if '"' in text or _BLANK_LINE.search(text, 0, max(len(text) - 1, 0)):
-        return None
-    if lines < 2 or text.count(',') != (width - 1) * lines:
-        return None
-    return lines
+    return '"' not in text and ('\r' not in text or text.count('\r') == text.count('\r\n'))
 
 
-def _parse_fast(path, head, columns, read, lines):
+def _parse_fast(path, head, columns, read):
     """
-    Return the table as _parse_rows does, by numpy's reader; None if the file needs the rows.
+    Return the table as _parse_rows does, by pyarrow's reader; None if the file needs the rows.
 
-    Plain files only (see _plain_lines), all finite: any other is left to _parse_rows,
-    which says what is wrong where.
+    Plain files only (see _plain) whose every line has the header's fields (no blank line)
+    and every value read is a finite number: any other is left to _parse_rows, which says
+    what is wrong where. pyarrow's numbers are correctly rounded, as float()'s are.
     """
-    index = [head.index(c) for c in columns if c in read]
+    # Imported here: the nodes import this module to append to their journal, and pyarrow is
+    # 0.1 s and 30 MB of it.
+    import pyarrow as pa
+    import pyarrow.csv as pc
+    names = [str(k) for k in range(len(head))]
+    used = sorted({names[head.index(c)] for c in read})
     try:
-        parsed = np.loadtxt(path, delimiter=',', skiprows=1, usecols=index, ndmin=2,
-                            encoding='utf-8-sig', comments=None)
-    except ValueError:
+        parsed = pc.read_csv(path, read_options=pc.ReadOptions(column_names=names, skip_rows=1),
+                             parse_options=pc.ParseOptions(ignore_empty_lines=False),
+                             convert_options=pc.ConvertOptions(
+                                 include_columns=used, column_types=dict.fromkeys(used,
+                                                                                  pa.float64()),
+                                 null_values=[], strings_can_be_null=False))
+    except pa.ArrowInvalid:
         return None
-    if parsed.shape[0] != lines - 1 or not np.isfinite(parsed).all():
+    table = np.zeros((parsed.num_rows, len(columns)))
+    for c, name in enumerate(columns):
+        if name in read:
+            table[:, c] = parsed.column(names[head.index(name)]).to_numpy()
+    del parsed
+    # pyarrow's allocator keeps what it freed (the file and its columns, 60 MB at 100 000
+    # rows of 37 columns) for its next use: there is none, so give it back.
+    pa.default_memory_pool().release_unused()
+    if not np.isfinite(table).all():
         return None
-    table = np.zeros((parsed.shape[0], len(columns)))
-    table[:, [k for k, c in enumerate(columns) if c in read]] = parsed
-    return table, np.arange(2, parsed.shape[0] + 2)
+    return table, np.arange(2, len(table) + 2)
 
 
 def read_samples(path, joint_names, sensor_names, loads=True, extra=()):
@@ -206,9 +214,9 @@ def read_samples(path, joint_names, sensor_names, loads=True, extra=()):
     columns = [c for g in groups for c in g]
     # Optional columns the file lacks, and the load columns in estimation, stay 0.
     read = {c for c in columns if c in head and (loads or c not in LOAD_COLUMNS[1:])}
-    lines = _plain_lines(text, len(head))
+    plain = _plain(text)
     del text   # the readers below read the file again, so that it is not held twice
-    table, rows = ((lines and _parse_fast(path, head, columns, read, lines))
+    table, rows = ((plain and _parse_fast(path, head, columns, read))
                    or _parse_rows(path, head, columns, read))
     parts, at = [], 0
     for g in groups:
