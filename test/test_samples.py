@@ -7,8 +7,9 @@ import pytest
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.files.atomic import write_atomic
-from torque_calib_ros.core.files.samples import (_parse_fast, _parse_rows, read_samples,
-                                                 SampleJournal, Samples, write_samples)
+from torque_calib_ros.core.files.samples import (_FORMAT_BLOCK, _parse_fast, _parse_rows,
+                                                 format_table, read_samples, SampleJournal,
+                                                 Samples, write_samples)
 
 JOINTS = ['a', 'b']
 SENSORS = ['s1', 's2', 's3']
@@ -142,6 +143,17 @@ def test_motion_columns_round_trip_exactly(tmp_path):
                   JOINTS, SENSORS)
     back = read_samples(still, JOINTS, SENSORS)
     assert back.velocities is None and back.accelerations is None
+
+
+def test_a_table_is_each_row_formatted_as_its_line_across_blocks():
+    rng = np.random.default_rng(4)
+    table = rng.normal(size=(_FORMAT_BLOCK + 3, 4)) * 10.0 ** rng.integers(-20, 20, size=4)
+    table[5] = [np.nan, np.inf, -0.0, 1e300]
+    formats = ['%r', '%.12g', '%.4g', '%.3g']
+    line = ','.join(formats) + '\n'
+    assert format_table(['a', 'b', 'c', 'd'], table, formats) == 'a,b,c,d\n' + ''.join(
+        line % tuple(row) for row in table.tolist())
+    assert format_table(['a'], np.zeros((0, 1)), ['%r']) == 'a\n'
 
 
 def test_the_row_reader_and_the_fast_reader_agree(tmp_path):
