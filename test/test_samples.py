@@ -119,6 +119,35 @@ def test_a_journal_without_noise_columns_is_resumed_without_them(tmp_path):
         fresh.append(1.0, 0.0, (0, 0, 0), [0, 0], [1, 2, 3])
 
 
+@pytest.mark.parametrize('data', [b' \n\t\r\n', b'\x1c\x0b\n', '\u2003\n'.encode(),
+                                  b'\xef\xbb\xbf', b'\xef\xbb\xbf \n'])
+def test_a_file_of_white_space_is_empty_ascii_or_not(tmp_path, data):
+    """As str.isspace() says: ASCII files are not decoded, so their check is on the bytes."""
+    path = tmp_path / 'blank.csv'
+    path.write_bytes(data)
+    with pytest.raises(InputError, match='empty file'):
+        read_samples(path, JOINTS, SENSORS)
+
+
+def test_a_file_not_utf8_is_named_where(tmp_path):
+    path = tmp_path / 'latin1.csv'
+    path.write_bytes(f'{HEAD}\n0,0,0,0,1,2,3\n'.encode() + b'0,0,0,0,1,2,3 # Gr\xf6\xdfe\n')
+    with pytest.raises(InputError, match=r"not a CSV file \('utf-8' codec can't decode byte "
+                       r'0xf6 in position 69: invalid start byte\)'):
+        read_samples(path, JOINTS, SENSORS)
+
+
+@pytest.mark.parametrize('lead, end', [('', '\n'), ('\ufeff', '\n'), ('', ''), ('\ufeff', '')])
+def test_ascii_and_other_files_read_alike(tmp_path, lead, end):
+    """A byte-order mark makes a file non-ASCII, decoded: the same samples, or the same error."""
+    path = tmp_path / 'f.csv'
+    path.write_text(f'{lead}{HEAD},note\n0,0,0.5,0.25,1,2,3,x{end}', encoding='utf-8')
+    np.testing.assert_array_equal(read_samples(path, JOINTS, SENSORS).positions, [[0.5, 0.25]])
+    path.write_text(f'{lead}{HEAD}', encoding='utf-8')   # no line end: the last letter is lost
+    with pytest.raises(InputError, match='missing columns z:s3'):
+        read_samples(path, JOINTS, SENSORS)
+
+
 def moving_samples(m=4):
     rng = np.random.default_rng(5)
     return Samples(np.arange(m) * 0.001, np.zeros(m), np.zeros((m, 3)), rng.normal(size=(m, 2)),

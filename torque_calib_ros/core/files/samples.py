@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from io import StringIO
 import math
 import os
+import re
 from typing import Optional
 
 import numpy as np
@@ -25,6 +26,8 @@ from torque_calib_ros.core.files.atomic import write_atomic
 
 LOAD_COLUMNS = ('stamp', 'load_kg', 'load_com_x', 'load_com_y', 'load_com_z')
 _FORMAT_BLOCK = 4096   # rows
+# The characters str.isspace() takes for white space among the ASCII ones.
+_ASCII_WHITE = re.compile(rb'[ \t\n\r\x0b\x0c\x1c-\x1f]*')
 
 
 @dataclass
@@ -108,6 +111,27 @@ def _read_text(path):
         raise InputError(f'{path}: not a CSV file ({e})') from None
 
 
+def _read_bytes(path):
+    try:
+        with open(path, 'rb') as f:
+            return f.read()
+    except OSError as e:
+        raise InputError(f'cannot read samples {path}: {e.strerror}') from None
+
+
+def _header_line(path, data):
+    """
+    Return the text of the first line of the file's bytes, None if it is all white space.
+
+    An ASCII file is its own text and is not decoded (60 MB at 100 000 rows); any other is
+    decoded whole, which says where it is not UTF-8.
+    """
+    if data.isascii():
+        return None if _ASCII_WHITE.fullmatch(data) else data[:data.find(b'\n')].decode()
+    text = _read_text(path)
+    return None if not text or text.isspace() else text[:text.find('\n')]
+
+
 def _parse_rows(path, head, columns, read):
     """
     Check every row (the error names its row and column) and return (table, file rows).
@@ -130,13 +154,14 @@ def _parse_rows(path, head, columns, read):
     return table, np.array([r for r, _ in numbered], dtype=int)
 
 
-def _plain(text):
+def _plain(data):
     """
     Say whether pyarrow's reader may take the file: no quotes, no line ends but LF and CR LF.
 
-    It reads quoted fields and lone CR line ends otherwise than csv.reader does.
+    It reads quoted fields and lone CR line ends otherwise than csv.reader does. The bytes
+    tell as the text would: in UTF-8 no other character has an ASCII byte.
     """
-    return '"' not in text and ('\r' not in text or text.count('\r') == text.count('\r\n'))
+    return b'"' not in data and (b'\r' not in data or data.count(b'\r') == data.count(b'\r\n'))
 
 
 def _parse_fast(path, head, columns, read):
@@ -154,6 +179,8 @@ def _parse_fast(path, head, columns, read):
     names = [str(k) for k in range(len(head))]
     used = sorted({names[head.index(c)] for c in read})
     try:
+        # From the file, not from bytes in memory: it reads a block at a time, so that the
+        # whole file is never held with its columns (60 MB less at 100 000 rows).
         parsed = pc.read_csv(path, read_options=pc.ReadOptions(column_names=names, skip_rows=1),
                              parse_options=pc.ParseOptions(ignore_empty_lines=False),
                              convert_options=pc.ConvertOptions(
@@ -167,8 +194,8 @@ def _parse_fast(path, head, columns, read):
         if name in read:
             table[:, c] = parsed.column(names[head.index(name)]).to_numpy()
     del parsed
-    # pyarrow's allocator keeps what it freed (the file and its columns, 60 MB at 100 000
-    # rows of 37 columns) for its next use: there is none, so give it back.
+    # pyarrow's allocator keeps what it freed (the file's blocks and its columns, 60 MB at
+    # 100 000 rows of 37 columns) for its next use: there is none, so give it back.
     pa.default_memory_pool().release_unused()
     if not np.isfinite(table).all():
         return None
@@ -182,11 +209,12 @@ def read_samples(path, joint_names, sensor_names, loads=True, extra=()):
     With loads=False (estimation) the load columns may be missing and are not used.
     `extra`: more columns, read into Samples.extra when the file has them all.
     """
-    text = _read_text(path)
-    if not text or text.isspace():   # strip() would copy the whole file
+    data = _read_bytes(path)
+    line = _header_line(path, data)
+    if line is None:
         raise InputError(f'{path}: empty file (expected a header line)')
     try:
-        head = [h.strip() for h in next(csv.reader([text[:text.find('\n')]]))]
+        head = [h.strip() for h in next(csv.reader([line]))]
     except csv.Error as e:
         raise InputError(f'{path}: not a CSV file ({e})') from None
     repeated = sorted({h for h in head if head.count(h) > 1})
@@ -214,8 +242,8 @@ def read_samples(path, joint_names, sensor_names, loads=True, extra=()):
     columns = [c for g in groups for c in g]
     # Optional columns the file lacks, and the load columns in estimation, stay 0.
     read = {c for c in columns if c in head and (loads or c not in LOAD_COLUMNS[1:])}
-    plain = _plain(text)
-    del text   # the readers below read the file again, so that it is not held twice
+    plain = _plain(data)
+    del data   # the readers below read the file again, so that it is not held twice
     table, rows = ((plain and _parse_fast(path, head, columns, read))
                    or _parse_rows(path, head, columns, read))
     parts, at = [], 0
