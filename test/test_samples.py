@@ -8,8 +8,8 @@ import pytest
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.files.atomic import write_atomic
 from torque_calib_ros.core.files.samples import (_FORMAT_BLOCK, _parse_fast, _parse_rows,
-                                                 format_table, read_samples, SampleJournal,
-                                                 Samples, write_samples)
+                                                 format_blocks, format_table, read_samples,
+                                                 SampleJournal, Samples, write_samples)
 
 JOINTS = ['a', 'b']
 SENSORS = ['s1', 's2', 's3']
@@ -75,6 +75,21 @@ def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path, monkeypatc
         write_atomic(path, 'new\n')
     assert path.read_text() == 'old\n'
     assert os.listdir(tmp_path) == ['calibration.yaml']
+
+
+def test_atomic_write_of_pieces_keeps_the_old_file_when_one_fails(tmp_path):
+    """A table written a block at a time: all of it, or the old file if a block fails."""
+    path = tmp_path / 'wrench.csv'
+    write_atomic(path, iter(['a,b\n', '1,2\n', '3,4\n']))
+    assert path.read_text() == 'a,b\n1,2\n3,4\n'
+
+    def pieces():
+        yield 'c,d\n'
+        raise MemoryError
+    with pytest.raises(MemoryError):
+        write_atomic(path, pieces())
+    assert path.read_text() == 'a,b\n1,2\n3,4\n'
+    assert os.listdir(tmp_path) == ['wrench.csv']
 
 
 def test_noise_columns_round_trip_and_stay_optional(tmp_path):
@@ -183,6 +198,7 @@ def test_a_table_is_each_row_formatted_as_its_line_across_blocks():
     assert format_table(['a', 'b', 'c', 'd'], table, formats) == 'a,b,c,d\n' + ''.join(
         line % tuple(row) for row in table.tolist())
     assert format_table(['a'], np.zeros((0, 1)), ['%r']) == 'a\n'
+    assert len(list(format_blocks(['a', 'b', 'c', 'd'], table, formats))) == 3   # header, 2
 
 
 def test_the_row_reader_and_the_fast_reader_agree(tmp_path):

@@ -28,7 +28,7 @@ from torque_calib_ros.core.estimation.sample_checks import FRAMES, MODELS, NOMIN
 from torque_calib_ros.core.estimation.weighted_solve import DEFAULT_MAX_CONDITION
 from torque_calib_ros.core.files.atomic import write_atomic
 from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
-from torque_calib_ros.core.files.samples import format_table, read_samples, Samples, write_samples
+from torque_calib_ros.core.files.samples import format_blocks, read_samples, Samples, write_samples
 from torque_calib_ros.core.model.file_motion import (joint_motion_of, motion_source, motion_text,
                                                      refuse_moving)
 from torque_calib_ros.core.model.joint_motion import (CAUSAL_BANDWIDTH, check_bandwidth,
@@ -215,8 +215,8 @@ def run_estimate(args, out):
         out.write(line + '\n')
     head = ['stamp', *WRENCH_COLUMNS, 'cond', *(f'std_{c}' for c in WRENCH_COLUMNS)]
     # Twelve digits: the file holds the node's wrench to 1e-9 N (estimate --bag).
-    write_atomic(args.out, format_table(head, table, ['%r'] + ['%.12g'] * 6 + ['%.4g']
-                                        + ['%.3g'] * 6))
+    write_atomic(args.out, format_blocks(head, table, ['%r'] + ['%.12g'] * 6 + ['%.4g']
+                                         + ['%.3g'] * 6))
     about = (f'the {cal.ee_frame} origin' if args.frame == 'ee' or not args.bag
              else f'the {robot.base_frame} origin (as the node publishes it)')
     out.write(f'wrote {args.out}: {len(table)} wrenches ON the tool, model {estimator.model}, '

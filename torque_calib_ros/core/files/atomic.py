@@ -4,6 +4,12 @@ import tempfile
 
 
 def write_atomic(path, text):
+    """
+    Write `text` to `path` in place of what was there.
+
+    `text`: a str, bytes (a PNG report, say), or str pieces one after another (a table of
+    100 000 rows, so that its whole text is never held, nor its encoding).
+    """
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(prefix='.' + os.path.basename(path) + '.', dir=folder)
@@ -14,7 +20,10 @@ def write_atomic(path, text):
         os.chmod(tmp, 0o666 & ~umask)
         binary = isinstance(text, bytes)   # a PNG report, say
         with os.fdopen(fd, 'wb' if binary else 'w', encoding=None if binary else 'utf-8') as f:
-            f.write(text)
+            if isinstance(text, (str, bytes)):
+                f.write(text)
+            else:
+                f.writelines(text)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)

@@ -280,18 +280,24 @@ def write_samples(path, samples, joint_names, sensor_names, extra=None):
     table = np.hstack([np.asarray(c, dtype=float) for c in columns])
     head = header(joint_names, sensor_names, noise, samples.velocities is not None,
                   samples.accelerations is not None) + list(extra)
-    write_atomic(path, format_table(head, table, ['%r'] * len(head)))
+    write_atomic(path, format_blocks(head, table, ['%r'] * len(head)))
 
 
 def format_table(head, table, formats):
     """CSV text of a header and an (M, columns) table, one %-format a column."""
+    return ''.join(format_blocks(head, table, formats))
+
+
+def format_blocks(head, table, formats):
+    """Yield format_table's text a block of rows at a time, for write_atomic to write."""
     line = ','.join(formats) + '\n'
+    yield ','.join(head) + '\n'
     # Python floats: %r of a float is its repr, the shortest text that reads back the same.
     # A block at a time, so that the Python floats of the whole table never exist at once;
     # one % over a block's lines, not one a row: 15 % less time at 100 000 rows.
-    return ','.join(head) + '\n' + ''.join(
-        (line * len(block)) % tuple(block.ravel().tolist())
-        for block in (table[k:k + _FORMAT_BLOCK] for k in range(0, len(table), _FORMAT_BLOCK)))
+    for k in range(0, len(table), _FORMAT_BLOCK):
+        block = table[k:k + _FORMAT_BLOCK]
+        yield (line * len(block)) % tuple(block.ravel().tolist())
 
 
 class SampleJournal:
