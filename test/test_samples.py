@@ -7,7 +7,9 @@ import pytest
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.files.atomic import write_atomic
-from torque_calib_ros.core.files.samples import read_samples, SampleJournal, Samples, write_samples
+from torque_calib_ros.core.files.samples import (_FORMAT_BLOCK, _parse_fast, _parse_rows,
+                                                 format_blocks, format_table, read_samples,
+                                                 SampleJournal, Samples, write_samples)
 
 JOINTS = ['a', 'b']
 SENSORS = ['s1', 's2', 's3']
@@ -75,6 +77,21 @@ def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path, monkeypatc
     assert os.listdir(tmp_path) == ['calibration.yaml']
 
 
+def test_atomic_write_of_pieces_keeps_the_old_file_when_one_fails(tmp_path):
+    """A table written a block at a time: all of it, or the old file if a block fails."""
+    path = tmp_path / 'wrench.csv'
+    write_atomic(path, iter(['a,b\n', '1,2\n', '3,4\n']))
+    assert path.read_text() == 'a,b\n1,2\n3,4\n'
+
+    def pieces():
+        yield 'c,d\n'
+        raise MemoryError
+    with pytest.raises(MemoryError):
+        write_atomic(path, pieces())
+    assert path.read_text() == 'a,b\n1,2\n3,4\n'
+    assert os.listdir(tmp_path) == ['wrench.csv']
+
+
 def test_noise_columns_round_trip_and_stay_optional(tmp_path):
     path = tmp_path / 'noisy.csv'
     samples = Samples(np.array([0.0, 1.0]), np.array([0.0, 0.5]), np.zeros((2, 3)),
@@ -117,6 +134,35 @@ def test_a_journal_without_noise_columns_is_resumed_without_them(tmp_path):
         fresh.append(1.0, 0.0, (0, 0, 0), [0, 0], [1, 2, 3])
 
 
+@pytest.mark.parametrize('data', [b' \n\t\r\n', b'\x1c\x0b\n', '\u2003\n'.encode(),
+                                  b'\xef\xbb\xbf', b'\xef\xbb\xbf \n'])
+def test_a_file_of_white_space_is_empty_ascii_or_not(tmp_path, data):
+    """As str.isspace() says: ASCII files are not decoded, so their check is on the bytes."""
+    path = tmp_path / 'blank.csv'
+    path.write_bytes(data)
+    with pytest.raises(InputError, match='empty file'):
+        read_samples(path, JOINTS, SENSORS)
+
+
+def test_a_file_not_utf8_is_named_where(tmp_path):
+    path = tmp_path / 'latin1.csv'
+    path.write_bytes(f'{HEAD}\n0,0,0,0,1,2,3\n'.encode() + b'0,0,0,0,1,2,3 # Gr\xf6\xdfe\n')
+    with pytest.raises(InputError, match=r"not a CSV file \('utf-8' codec can't decode byte "
+                       r'0xf6 in position 69: invalid start byte\)'):
+        read_samples(path, JOINTS, SENSORS)
+
+
+@pytest.mark.parametrize('lead, end', [('', '\n'), ('\ufeff', '\n'), ('', ''), ('\ufeff', '')])
+def test_ascii_and_other_files_read_alike(tmp_path, lead, end):
+    """A byte-order mark makes a file non-ASCII, decoded: the same samples, or the same error."""
+    path = tmp_path / 'f.csv'
+    path.write_text(f'{lead}{HEAD},note\n0,0,0.5,0.25,1,2,3,x{end}', encoding='utf-8')
+    np.testing.assert_array_equal(read_samples(path, JOINTS, SENSORS).positions, [[0.5, 0.25]])
+    path.write_text(f'{lead}{HEAD}', encoding='utf-8')   # no line end: the last letter is lost
+    with pytest.raises(InputError, match='missing columns z:s3'):
+        read_samples(path, JOINTS, SENSORS)
+
+
 def moving_samples(m=4):
     rng = np.random.default_rng(5)
     return Samples(np.arange(m) * 0.001, np.zeros(m), np.zeros((m, 3)), rng.normal(size=(m, 2)),
@@ -143,6 +189,18 @@ def test_motion_columns_round_trip_exactly(tmp_path):
     assert back.velocities is None and back.accelerations is None
 
 
+def test_a_table_is_each_row_formatted_as_its_line_across_blocks():
+    rng = np.random.default_rng(4)
+    table = rng.normal(size=(_FORMAT_BLOCK + 3, 4)) * 10.0 ** rng.integers(-20, 20, size=4)
+    table[5] = [np.nan, np.inf, -0.0, 1e300]
+    formats = ['%r', '%.12g', '%.4g', '%.3g']
+    line = ','.join(formats) + '\n'
+    assert format_table(['a', 'b', 'c', 'd'], table, formats) == 'a,b,c,d\n' + ''.join(
+        line % tuple(row) for row in table.tolist())
+    assert format_table(['a'], np.zeros((0, 1)), ['%r']) == 'a\n'
+    assert len(list(format_blocks(['a', 'b', 'c', 'd'], table, formats))) == 3   # header, 2
+
+
 def test_the_row_reader_and_the_fast_reader_agree(tmp_path):
     """A blank line sends the file to the row reader: same numbers, rows as in the file."""
     path = tmp_path / 'moving.csv'
@@ -157,6 +215,80 @@ def test_the_row_reader_and_the_fast_reader_agree(tmp_path):
 
 
 HEAD = 'stamp,load_kg,q:a,q:b,z:s1,z:s2,z:s3'
+COLUMNS = HEAD.split(',')
+
+
+def both_readers(path):
+    """(pyarrow's table or None, the row reader's table or its error) of every column."""
+    fast = _parse_fast(path, COLUMNS, COLUMNS, set(COLUMNS))
+    try:
+        rows = _parse_rows(path, COLUMNS, COLUMNS, set(COLUMNS))
+    except InputError as e:
+        rows = str(e)
+    return fast, rows
+
+
+@pytest.mark.parametrize('value', [
+    '1.5', '+1.5', ' 1.5', '1.5 ', '.5', '5.', '1e5', '1E-5', '-0', '00012', '-.5', '+.5e-3',
+    '0.1234567890123456789012345', '1e-400', '4.9406564584124654e-324', '1_0', '\u0661\u0662',
+    '1.5\x0b', '0x1p3', '1.5f', '1d5', 'nan', 'NaN', 'inf', '-Infinity', '1e400', '', 'NA',
+    'e5', '1e', '.', '+-1', 'true',
+])
+def test_the_fast_reader_reads_a_field_as_float_or_leaves_it_to_the_rows(tmp_path, value):
+    """A number pyarrow reads is float()'s to the bit; what it cannot read, the rows name."""
+    path = tmp_path / 'one.csv'
+    path.write_text(f'{HEAD}\n0,0,0.25,0.5,1,2,3\n0,0,0,0,{value},2,3\n', encoding='utf-8')
+    fast, rows = both_readers(path)
+    if fast is not None:
+        assert not isinstance(rows, str), rows
+        assert np.array_equal(fast[0], rows[0]) and np.array_equal(fast[1], rows[1])
+        assert np.array_equal(np.signbit(fast[0]), np.signbit(rows[0]))
+    try:
+        assert np.array_equal(read_samples(path, JOINTS, SENSORS).readings, rows[0][:, 4:])
+    except InputError as e:
+        assert str(e) == rows
+
+
+def test_the_fast_reader_agrees_with_the_rows_on_many_digits(tmp_path):
+    """Shortest repr, 17 digits, 6 digits and exponents; a BOM, CR LF, no last line end."""
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=(300, 7)) * 10.0 ** rng.integers(-30, 30, size=(300, 7))
+    for k, (form, start, end, eol) in enumerate([('%r', '', '\n', '\n'),
+                                                 ('%.17g', '\ufeff', '', '\r\n'),
+                                                 ('%.6e', '', '\n', '\n')]):
+        path = tmp_path / f'{k}.csv'
+        lines = [HEAD] + [','.join(form % v for v in row) for row in values.tolist()]
+        path.write_text(start + eol.join(lines) + end, encoding='utf-8', newline='')
+        fast, rows = both_readers(path)
+        assert fast is not None, form
+        assert np.array_equal(fast[0], rows[0]) and np.array_equal(fast[1], rows[1])
+        assert np.array_equal(read_samples(path, JOINTS, SENSORS, loads=False).readings,
+                              rows[0][:, 4:])
+
+
+@pytest.mark.parametrize('body', [
+    '0,0,0,0,1,2,3\n\n0,0,0,0,1,2,3\n',       # a blank line: the rows number the lines
+    '0,0,0,0,1,2,3\n,,,,,,\n',                 # a line of commas: skipped by the rows
+    '0,0,0,0,1,2,3\n0,0,0,0,1,2\n',            # too few fields
+    '0,0,0,0,1,2,3\n0,0,0,0,1,2,3,4\n',        # too many
+    '0,0,0,0,1,2,3\n0,0,0,0,"1",2,3\n',        # quoted
+    '0,0,0,0,1,2,3\r0,0,0,0,1,2,3\n',          # a lone CR
+])
+def test_files_the_fast_reader_leaves_to_the_rows(tmp_path, body):
+    path = tmp_path / 'odd.csv'
+    path.write_text(f'{HEAD}\n{body}', newline='')
+    try:
+        expected = read_samples(path, JOINTS, SENSORS)
+    except InputError as e:
+        expected = str(e)
+    fast, rows = both_readers(path)
+    if '"' not in body and '\r' not in body:
+        assert fast is None
+    if isinstance(expected, str):
+        assert expected == rows
+    else:
+        assert np.array_equal(expected.readings, rows[0][:, 4:])
+        assert np.array_equal(expected.file_rows(), rows[1])
 
 
 @pytest.mark.parametrize('columns, row, message', [

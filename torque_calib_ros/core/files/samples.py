@@ -25,9 +25,9 @@ from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.files.atomic import write_atomic
 
 LOAD_COLUMNS = ('stamp', 'load_kg', 'load_com_x', 'load_com_y', 'load_com_z')
-# A line of blanks (and commas) is skipped: the fast reader hands such files to the row reader.
-_BLANK_LINE = re.compile(r'\n[ \t\r,]*(\n|\Z)')
 _FORMAT_BLOCK = 4096   # rows
+# The characters str.isspace() takes for white space among the ASCII ones.
+_ASCII_WHITE = re.compile(rb'[ \t\n\r\x0b\x0c\x1c-\x1f]*')
 
 
 @dataclass
@@ -111,6 +111,27 @@ def _read_text(path):
         raise InputError(f'{path}: not a CSV file ({e})') from None
 
 
+def _read_bytes(path):
+    try:
+        with open(path, 'rb') as f:
+            return f.read()
+    except OSError as e:
+        raise InputError(f'cannot read samples {path}: {e.strerror}') from None
+
+
+def _header_line(path, data):
+    """
+    Return the text of the first line of the file's bytes, None if it is all white space.
+
+    An ASCII file is its own text and is not decoded (60 MB at 100 000 rows); any other is
+    decoded whole, which says where it is not UTF-8.
+    """
+    if data.isascii():
+        return None if _ASCII_WHITE.fullmatch(data) else data[:data.find(b'\n')].decode()
+    text = _read_text(path)
+    return None if not text or text.isspace() else text[:text.find('\n')]
+
+
 def _parse_rows(path, head, columns, read):
     """
     Check every row (the error names its row and column) and return (table, file rows).
@@ -133,38 +154,52 @@ def _parse_rows(path, head, columns, read):
     return table, np.array([r for r, _ in numbered], dtype=int)
 
 
-def _plain_lines(text, width):
+def _plain(data):
     """
-    Count the lines of a plain file, or return None.
+    Say whether pyarrow's reader may take the file: no quotes, no line ends but LF and CR LF.
 
-    Plain: no quotes, no blank lines, every line `width` fields; numpy's reader takes those.
+    It reads quoted fields and lone CR line ends otherwise than csv.reader does. The bytes
+    tell as the text would: in UTF-8 no other character has an ASCII byte.
     """
-    lines = text.count('\n') + (not text.endswith('\n'))
-    if '"' in text or _BLANK_LINE.search(text, 0, max(len(text) - 1, 0)):
-        return None
-    if lines < 2 or text.count(',') != (width - 1) * lines:
-        return None
-    return lines
+    return b'"' not in data and (b'\r' not in data or data.count(b'\r') == data.count(b'\r\n'))
 
 
-def _parse_fast(path, head, columns, read, lines):
+def _parse_fast(path, head, columns, read):
     """
-    Return the table as _parse_rows does, by numpy's reader; None if the file needs the rows.
+    Return the table as _parse_rows does, by pyarrow's reader; None if the file needs the rows.
 
-    Plain files only (see _plain_lines), all finite: any other is left to _parse_rows,
-    which says what is wrong where.
+    Plain files only (see _plain) whose every line has the header's fields (no blank line)
+    and every value read is a finite number: any other is left to _parse_rows, which says
+    what is wrong where. pyarrow's numbers are correctly rounded, as float()'s are.
     """
-    index = [head.index(c) for c in columns if c in read]
+    # Imported here: the nodes import this module to append to their journal, and pyarrow is
+    # 0.1 s and 30 MB of it.
+    import pyarrow as pa
+    import pyarrow.csv as pc
+    names = [str(k) for k in range(len(head))]
+    used = sorted({names[head.index(c)] for c in read})
     try:
-        parsed = np.loadtxt(path, delimiter=',', skiprows=1, usecols=index, ndmin=2,
-                            encoding='utf-8-sig', comments=None)
-    except ValueError:
+        # From the file, not from bytes in memory: it reads a block at a time, so that the
+        # whole file is never held with its columns (60 MB less at 100 000 rows).
+        parsed = pc.read_csv(path, read_options=pc.ReadOptions(column_names=names, skip_rows=1),
+                             parse_options=pc.ParseOptions(ignore_empty_lines=False),
+                             convert_options=pc.ConvertOptions(
+                                 include_columns=used, column_types=dict.fromkeys(used,
+                                                                                  pa.float64()),
+                                 null_values=[], strings_can_be_null=False))
+    except pa.ArrowInvalid:
         return None
-    if parsed.shape[0] != lines - 1 or not np.isfinite(parsed).all():
+    table = np.zeros((parsed.num_rows, len(columns)))
+    for c, name in enumerate(columns):
+        if name in read:
+            table[:, c] = parsed.column(names[head.index(name)]).to_numpy()
+    del parsed
+    # pyarrow's allocator keeps what it freed (the file's blocks and its columns, 60 MB at
+    # 100 000 rows of 37 columns) for its next use: there is none, so give it back.
+    pa.default_memory_pool().release_unused()
+    if not np.isfinite(table).all():
         return None
-    table = np.zeros((parsed.shape[0], len(columns)))
-    table[:, [k for k, c in enumerate(columns) if c in read]] = parsed
-    return table, np.arange(2, parsed.shape[0] + 2)
+    return table, np.arange(2, len(table) + 2)
 
 
 def read_samples(path, joint_names, sensor_names, loads=True, extra=()):
@@ -174,11 +209,12 @@ def read_samples(path, joint_names, sensor_names, loads=True, extra=()):
     With loads=False (estimation) the load columns may be missing and are not used.
     `extra`: more columns, read into Samples.extra when the file has them all.
     """
-    text = _read_text(path)
-    if not text or text.isspace():   # strip() would copy the whole file
+    data = _read_bytes(path)
+    line = _header_line(path, data)
+    if line is None:
         raise InputError(f'{path}: empty file (expected a header line)')
     try:
-        head = [h.strip() for h in next(csv.reader([text[:text.find('\n')]]))]
+        head = [h.strip() for h in next(csv.reader([line]))]
     except csv.Error as e:
         raise InputError(f'{path}: not a CSV file ({e})') from None
     repeated = sorted({h for h in head if head.count(h) > 1})
@@ -206,9 +242,9 @@ def read_samples(path, joint_names, sensor_names, loads=True, extra=()):
     columns = [c for g in groups for c in g]
     # Optional columns the file lacks, and the load columns in estimation, stay 0.
     read = {c for c in columns if c in head and (loads or c not in LOAD_COLUMNS[1:])}
-    lines = _plain_lines(text, len(head))
-    del text   # the readers below read the file again, so that it is not held twice
-    table, rows = ((lines and _parse_fast(path, head, columns, read, lines))
+    plain = _plain(data)
+    del data   # the readers below read the file again, so that it is not held twice
+    table, rows = ((plain and _parse_fast(path, head, columns, read))
                    or _parse_rows(path, head, columns, read))
     parts, at = [], 0
     for g in groups:
@@ -244,17 +280,24 @@ def write_samples(path, samples, joint_names, sensor_names, extra=None):
     table = np.hstack([np.asarray(c, dtype=float) for c in columns])
     head = header(joint_names, sensor_names, noise, samples.velocities is not None,
                   samples.accelerations is not None) + list(extra)
-    write_atomic(path, format_table(head, table, ['%r'] * len(head)))
+    write_atomic(path, format_blocks(head, table, ['%r'] * len(head)))
 
 
 def format_table(head, table, formats):
     """CSV text of a header and an (M, columns) table, one %-format a column."""
+    return ''.join(format_blocks(head, table, formats))
+
+
+def format_blocks(head, table, formats):
+    """Yield format_table's text a block of rows at a time, for write_atomic to write."""
     line = ','.join(formats) + '\n'
+    yield ','.join(head) + '\n'
     # Python floats: %r of a float is its repr, the shortest text that reads back the same.
-    # A block at a time, so that the Python floats of the whole table never exist at once.
-    return ','.join(head) + '\n' + ''.join(
-        ''.join(line % tuple(row) for row in table[k:k + _FORMAT_BLOCK].tolist())
-        for k in range(0, len(table), _FORMAT_BLOCK))
+    # A block at a time, so that the Python floats of the whole table never exist at once;
+    # one % over a block's lines, not one a row: 15 % less time at 100 000 rows.
+    for k in range(0, len(table), _FORMAT_BLOCK):
+        block = table[k:k + _FORMAT_BLOCK]
+        yield (line * len(block)) % tuple(block.ravel().tolist())
 
 
 class SampleJournal:
