@@ -252,7 +252,7 @@ def test_range_is_the_calibrations_with_its_margin():
     # Range [-1, 1], span 2, margin 3 spans: [-7, 7].
     assert checks.out_of_range(np.array([6.9, -6.9, 0.0, 0.0])) is None
     out = checks.out_of_range(np.array([7.1, 0.0, -1e300, 0.0]))
-    assert out.tolist() == [True, False, True, False] and guard.absurd()
+    assert out.tolist() == [True, False, True, False] and guard.absurd_until >= guard.samples
     bad = checks.check(0.0, np.zeros(4), out, None, None, None, np.ones(4, dtype=bool))
     assert sorted(bad) == [0, 2] and 'outside the range' in bad[0]
 
