@@ -54,12 +54,18 @@ def test_fit_then_estimate_recovers_the_simulated_wrenches(data, capsys):
 
 
 def test_estimate_imports_only_what_it_uses(data):
-    """Estimate loads no scipy (identify, plan), rclpy (--bag, --causal), matplotlib, rosbags."""
+    """
+    Estimate loads no scipy.optimize (identify, plan), rclpy (--bag, --causal), matplotlib.
+
+    Nor rosbags; numba itself imports scipy.linalg's BLAS when it loads its kernels.
+    """
     script = ('import sys\n'
               'from torque_calib_ros.tools.cli import main\n'
               f'code = main({[str(a) for a in estimate_argv(data)]!r})\n'
-              "print(code, *sorted({m.split('.')[0] for m in sys.modules} & "
-              "{'scipy', 'rclpy', 'matplotlib', 'rosbags', 'sensor_msgs'}))\n")
+              'names = {".".join(m.split(".")[:k]) for m in sys.modules for k in (1, 2)}\n'
+              'print(code, *sorted(names & '
+              "{'scipy.optimize', 'scipy.stats', 'rclpy', 'matplotlib', 'rosbags', "
+              "'sensor_msgs'}))\n")
     done = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
                           timeout=120, cwd=ROOT)
     assert done.stdout.splitlines()[-1] == '0', done.stdout + done.stderr

@@ -93,9 +93,6 @@ def samples_of_bag(args, robot, sensor_names):
 
 
 def run(args, out, stage=None):
-    # scipy (0.5 s of import) is the identification's alone: the other commands build their
-    # options beside identify's and must not pay for it.
-    from torque_calib_ros.core.files.run_recording import identify_recording
     cal = read_calibration(args.calibration)
     robot = Robot.from_file(args.urdf, gravity=cal.gravity, locked_joints=cal.locked_joints)
     cal.check_robot(robot)
