@@ -11,7 +11,7 @@ from torque_calib_ros.core.calibration.link_inertia import (_unit_regressor, Gra
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.estimation.estimation_many import estimate_still
 from torque_calib_ros.core.files.samples import Samples
-from torque_calib_ros.core.model.kinematics_many import BatchLoadModel
+from torque_calib_ros.core.model.kinematics_many import BatchLoadModel, BLOCK, over_blocks
 from torque_calib_ros.core.model.robot import LoadModel, Robot
 from torque_calib_ros.core.monitoring.payload import Payload
 
@@ -89,6 +89,27 @@ def test_batch_estimates_are_the_per_sample_ones(arm, model, payload, options):
             assert many.condition[k] == pytest.approx(one.condition, rel=1e-9)
             assert many.damped[k] == one.damped
         assert many.damped.any() == ('max_condition' in options)
+
+
+def test_blocks_on_threads_are_the_blocks_one_by_one(arm):
+    """Many blocks (the first alone, the rest on a thread per core): block by block, bitwise."""
+    robot, truth_arm = arm
+    estimator = WrenchEstimator(robot, truth_arm.oracle_calibration())
+    rng = np.random.default_rng(5)
+    q, v, a = motion(rng, 3 * BLOCK + 77)
+    z = rng.uniform(-200.0, 200.0, (len(q), 8))
+    many = estimator.estimate_many(q, z, None, v, a)
+    for start in range(0, len(q), BLOCK):
+        block = slice(start, start + BLOCK)
+        alone = estimator.estimate_many(q[block], z[block], None, v[block], a[block])
+        np.testing.assert_array_equal(many.wrench[block], alone.wrench)
+        np.testing.assert_array_equal(many.covariance[block], alone.covariance)
+        np.testing.assert_array_equal(many.condition[block], alone.condition)
+    for k in rng.choice(len(q), 20, replace=False):
+        one = estimator.estimate(q[k], z[k], velocities=v[k], accelerations=a[k])
+        np.testing.assert_allclose(many.wrench[k], one.wrench, rtol=1e-9, atol=1e-9)
+    order = over_blocks(lambda block: (block.start, block.stop), 5 * BLOCK + 1)
+    assert order == [(k * BLOCK, (k + 1) * BLOCK) for k in range(6)]
 
 
 @pytest.mark.parametrize('model', ['actual_frame', 'compliance'])

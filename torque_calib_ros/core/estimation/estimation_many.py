@@ -13,7 +13,7 @@ from typing import Optional
 import numpy as np
 
 from torque_calib_ros.core.estimation.sensor_rows import gauge_part, rows_many
-from torque_calib_ros.core.model.kinematics_many import BLOCK, joined
+from torque_calib_ros.core.model.kinematics_many import joined, over_blocks
 
 
 @dataclass
@@ -80,8 +80,7 @@ def estimate_many(estimator, positions, readings, payload=None, velocities=None,
         velocities = accelerations = None
     batch = e.batch
 
-    def estimate_block(start):
-        block = slice(start, start + BLOCK)
+    def estimate_block(block):
         kin = batch.evaluate(positions[block],
                              None if velocities is None else velocities[block],
                              None if accelerations is None else accelerations[block])
@@ -93,7 +92,7 @@ def estimate_many(estimator, positions, readings, payload=None, velocities=None,
             y = y - (a @ load[..., None])[..., 0]
         return solve_block(e, kin, a, y)
 
-    return _joined([estimate_block(start) for start in range(0, len(positions), BLOCK)])
+    return _joined(over_blocks(estimate_block, len(positions)))
 
 
 def _joined(parts):
@@ -115,10 +114,9 @@ def estimate_still(estimator, kin, positions, readings, covariance=True):
     e = estimator
     positions, readings, _, _ = check_many(e, positions, readings, None, None)
 
-    def estimate_block(start):
-        block = slice(start, start + BLOCK)
+    def estimate_block(block):
         part = kin.take(block, e.usable)
         a, y = systems(e, part, readings[block])
         return solve_block(e, part, a, y, covariance)
 
-    return _joined([estimate_block(start) for start in range(0, len(positions), BLOCK)])
+    return _joined(over_blocks(estimate_block, len(positions)))

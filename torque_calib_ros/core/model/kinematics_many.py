@@ -7,7 +7,9 @@ kinematics and loads from the model's constants (joint_chain) and is what the es
 per-sample step runs too. test_load_kernel checks it against Pinocchio's rnea, placements
 and LoadModel.evaluate to 1e-10 on random arms.
 """
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
+import os
 
 import numpy as np
 
@@ -18,6 +20,24 @@ from torque_calib_ros.core.model.robot import cross_rows, point_mass_wrench, rot
 # Samples a block where a caller walks a whole file: keeps the temporaries in cache and the
 # memory flat in the length of the file.
 BLOCK = 2048
+
+
+def over_blocks(work, count):
+    """
+    Return [work(block) for each BLOCK-sized slice of range(count)], in order.
+
+    The kernels release the GIL (core.compiled), so the blocks after the first run on a
+    thread per core the process may use: the same numbers (each block is computed alone)
+    in about half the time on two cores. The first runs alone, so that its kernels are
+    loaded (or compiled) before any thread asks for them.
+    """
+    blocks = [slice(s, s + BLOCK) for s in range(0, count, BLOCK)]
+    workers = min(len(os.sched_getaffinity(0)), len(blocks) - 1)
+    if workers < 2:
+        return [work(b) for b in blocks]
+    first = work(blocks[0])
+    with ThreadPoolExecutor(workers) as pool:
+        return [first] + list(pool.map(work, blocks[1:]))
 
 
 def joined(cls, parts):
@@ -74,12 +94,12 @@ class BatchLoadModel:
 
     def theoretical_loads(self, positions, mass, com_ee):
         """LoadModel.theoretical_loads of N samples: (N, n, 6) under mass (N,) at com_ee."""
-        out = []
-        for start in range(0, len(positions), BLOCK):
-            block = slice(start, start + BLOCK)
+        def block_loads(block):
             kin = self.evaluate(positions[block])
-            out.append(kin.loads(kin.point_mass_wrench(mass[block], com_ee[block],
-                                                       self.loads.robot.gravity)))
+            return kin.loads(kin.point_mass_wrench(mass[block], com_ee[block],
+                                                   self.loads.robot.gravity))
+
+        out = over_blocks(block_loads, len(positions))
         return np.concatenate(out) if out else np.zeros((0, self.chain.sensors, 6))
 
     def evaluate(self, positions, velocities=None, accelerations=None):
@@ -98,6 +118,12 @@ class BatchLoadModel:
                              np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, sensors, 6)),
                              np.empty((n, sensors, 6)), np.empty((n, 3, 3)),
                              np.empty((n, joints, 3, 3)), np.empty((n, joints, 3)))
-        loads_many(self.chain.floats, self.chain.ints, self.chain.link_gravity, positions, v, a,
-                   moving, *(getattr(kin, f.name) for f in fields(KinematicsMany)))
+        outputs = [getattr(kin, f.name) for f in fields(KinematicsMany)]
+
+        def fill(block):
+            loads_many(self.chain.floats, self.chain.ints, self.chain.link_gravity,
+                       positions[block], v[block], a[block], moving,
+                       *(out[block] for out in outputs))
+
+        over_blocks(fill, n)
         return kin
