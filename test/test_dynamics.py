@@ -208,7 +208,7 @@ def irregular_stamps(rng):
 @pytest.mark.parametrize('zero_phase', [False, True])
 @pytest.mark.parametrize('bandwidth', [20.0, 40.0, 300.0])
 def test_array_filters_match_the_nodes_row_by_row(measured, zero_phase, bandwidth):
-    """joint_motion's block recurrence gives JointMotion's numbers (the node's, streaming)."""
+    """joint_motion's loop gives JointMotion's numbers (the node's, streaming) to the bit."""
     rng = np.random.default_rng(1)
     for t in (np.arange(0.0, 3.0, 0.001), irregular_stamps(rng)):
         q = np.sin(t[:, None] * [1.0, 2.0, 3.0]) * [0.3, 0.5, 1.0]
@@ -217,7 +217,7 @@ def test_array_filters_match_the_nodes_row_by_row(measured, zero_phase, bandwidt
         fast = joint_motion(t, q, v, bandwidth, zero_phase)
         rows = joint_motion_rows(t, q, v, bandwidth, zero_phase)
         for x, y in zip(fast, rows):
-            assert np.abs(x - y).max() < 1e-9 * np.abs(y).max()
+            np.testing.assert_array_equal(x, y)
     one = joint_motion(np.zeros(1), np.ones((1, 2)), None, bandwidth, zero_phase)
     np.testing.assert_array_equal(one[0], [[0.0, 0.0]])
 

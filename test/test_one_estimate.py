@@ -19,8 +19,9 @@ from torque_calib_ros.core.files.calibration_file import write_calibration
 from torque_calib_ros.core.model.joint_motion import joint_motion, joint_motion_rows
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
-from torque_calib_ros.core.model.segments import (IGNORED, segment_rows, Segmenter, SegmentRule,
-                                                  START)
+from torque_calib_ros.core.model.segments import (IGNORED, MAX_GAP, pair_kinds, segment_rows,
+                                                  Segmenter, SegmentRule, SPEED_MARGIN,
+                                                  stale_pairs, START, STEP_TOLERANCE)
 from torque_calib_ros.core.monitoring.payload import identify_payload, static_wrenches
 from torque_calib_ros.core.monitoring.still_periods import StillPeriods
 from torque_calib_ros.sim.faults import GaugeFault
@@ -81,6 +82,38 @@ def test_the_stream_and_the_batch_segmentation_agree():
     # Ignored: the duplicate at 101, and 700 going back.
     assert np.flatnonzero(batch.role == IGNORED).tolist() == [101, 700]
     assert batch.role[102] == batch.role[103] == START
+
+
+def test_the_compiled_pair_rule_is_the_rule_in_array_code():
+    """pair_kinds and stale_pairs against the module's rule written in numpy."""
+    rng = np.random.default_rng(4)
+    rule = SegmentRule(np.array([1.0, 2.0, 3.0, 0.5]), np.array([False, True, False, True]))
+    t = np.concatenate([[0.0], np.cumsum(rng.choice([0.0, 1e-3, 0.01, 0.6], 4000))])
+    dt = np.diff(t)
+    # Steps about the allowance, so that both sides of every joint's line are hit.
+    allowed = SPEED_MARGIN * np.outer(dt, rule.speed_limits) + STEP_TOLERANCE
+    steps = allowed * rng.uniform(0.5, 1.5, allowed.shape) * rng.choice([-1, 1], allowed.shape)
+    steps[:, rule.wraps] += 2.0 * np.pi * rng.integers(-2, 3, (len(dt), 2))
+    q = np.concatenate([np.zeros((1, 4)), np.cumsum(steps, axis=0)])
+    v = rng.choice([0.0, 0.5], (len(t), 4))
+    repeat = rng.uniform(size=len(t)) < 0.1
+    for k in np.flatnonzero(repeat)[1:]:
+        q[k], v[k] = q[k - 1], v[k - 1]
+    kinds = np.empty(len(dt), dtype=np.int8)
+    pair_kinds(t, q, rule.speed_limits, rule.wraps, kinds)
+    size = np.abs(np.diff(q, axis=0))
+    wrapped = np.mod(size[:, rule.wraps], 2.0 * np.pi)
+    size[:, rule.wraps] = np.minimum(wrapped, 2.0 * np.pi - wrapped)
+    gap = dt > MAX_GAP
+    jump = ~gap & (size > allowed).any(axis=1)
+    want = np.where(gap, 1, np.where(jump, 2, np.where(dt == 0.0, 3, 0)))
+    np.testing.assert_array_equal(kinds, want)
+    assert {0, 1, 2, 3} <= set(kinds.tolist())
+    repeats = np.empty(len(dt), dtype=bool)
+    stale_pairs(t, q, v, repeats)
+    same = (q[1:] == q[:-1]).all(axis=1) & (v[1:] == v[:-1]).all(axis=1)
+    np.testing.assert_array_equal(repeats, (dt > 0) & same & (v[1:] != 0).any(axis=1))
+    assert repeats.any()
 
 
 def test_the_filters_restart_at_jumps_row_by_row_as_in_the_node():

@@ -20,8 +20,11 @@ Nothing is differentiated across a split of the stream (core/model/segments.py: 
 position jump no joint can make): each segment starts its filters again, and a segment of
 one joint state is still (its given velocities, no acceleration).
 """
+import math
+
 import numpy as np
 
+from torque_calib_ros.core.compiled import kernel
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.model.segments import (IGNORED, segment_rows, Segmenter, SegmentRule,
                                                   START)
@@ -46,6 +49,30 @@ def derivative_delay(bandwidth):
     return 2.0 / (2.0 * np.pi * bandwidth)
 
 
+@kernel
+def filter_step(x1, x2, u0, u, dt, w, primed):
+    """
+    Advance one filter stage (x1, x2 per joint, in place) by dt from input u0 to u.
+
+    A ramp u0 + r t is followed at x1 = u - 2 r / w, x2 = r; the rest decays by e^{A dt} of
+    the critically damped pair, written out. Exact for inputs linear over the step, so no
+    staircase ripple reaches the derivative. Not primed: the stage starts on the ramp.
+    u0 becomes u.
+    """
+    e = math.exp(-w * dt)
+    for j in range(len(u)):
+        r = (u[j] - u0[j]) / dt
+        if primed:
+            h1 = x1[j] - (u0[j] - 2.0 * r / w)
+            h2 = x2[j] - r
+            x1[j] = u[j] - 2.0 * r / w + e * ((1.0 + w * dt) * h1 + dt * h2)
+            x2[j] = r + e * (-w * w * dt * h1 + (1.0 - w * dt) * h2)
+        else:
+            x1[j] = u[j] - 2.0 * r / w
+            x2[j] = r
+        u0[j] = u[j]
+
+
 class DerivativeFilter:
     """One state-variable filter stage per joint; x2 is the filtered derivative of u."""
 
@@ -66,24 +93,13 @@ class DerivativeFilter:
         if self.x1 is None:
             self.reset(u)
             return self.x2.copy()
-        w = self.w
-        u = np.array(u, dtype=float)
-        # A ramp u0 + r t is followed at x1 = u - 2 r / w, x2 = r; the rest decays by
-        # e^{A dt} of the critically damped pair, written out. Exact for inputs linear over
-        # the step, so no staircase ripple reaches the derivative.
-        r = (u - self.u) / dt
-        if not self.primed:
-            # The second sample starts the filter on its ramp: an arm already moving when
-            # the stream starts (or resumes) reads no false acceleration. Only for clean
-            # inputs (positions): a two-sample slope of a noisy one is mostly noise.
-            self.x1, self.x2, self.u, self.primed = u - 2.0 * r / w, r, u, True
-            return self.x2.copy()
-        h1 = self.x1 - (self.u - 2.0 * r / w)
-        h2 = self.x2 - r
-        e = np.exp(-w * dt)
-        self.x1 = u - 2.0 * r / w + e * ((1.0 + w * dt) * h1 + dt * h2)
-        self.x2 = r + e * (-w * w * dt * h1 + (1.0 - w * dt) * h2)
-        self.u = u
+        # The second sample of a stage that starts on its slope starts it on its ramp: an
+        # arm already moving when the stream starts (or resumes) reads no false
+        # acceleration. Only for clean inputs (positions): a two-sample slope of a noisy one
+        # is mostly noise.
+        filter_step(self.x1, self.x2, self.u, np.asarray(u, dtype=float), dt, self.w,
+                    self.primed)
+        self.primed = True
         return self.x2.copy()
 
 
@@ -158,8 +174,8 @@ def joint_motion(stamps, positions, velocities=None, bandwidth=None, zero_phase=
     (core/segments) restart every filter, backward too; segmentation: segment_rows' of these
     rows when the caller has it (else computed with `rule`).
 
-    Array code (_stage): the same per-dt recurrences as JointMotion, solved a block of rows
-    at a time; they agree with it to rounding (test/test_dynamics.py).
+    The same filter step as JointMotion (filter_step), compiled in a loop over the rows: the
+    same numbers (test/test_dynamics.py).
     """
     if bandwidth is None:
         bandwidth = DEFAULT_BANDWIDTH if zero_phase else CAUSAL_BANDWIDTH
@@ -218,61 +234,27 @@ def _stage(w, u, dt, restart, prime):
     Run DerivativeFilter.step over the rows of u (K, n): its states (x1, x2), each (K, n).
 
     dt (K,) from the previous row; restart rows reset the filter to (u, 0), prime rows start
-    it on the slope from the previous row. Every other row is the exact step, an affine map
-    s_k = A_k s_k-1 + b_k of the state whose A_k (2 x 2) depends on dt only; the recurrence
-    is run for blocks of rows side by side, then the blocks chained by their products of A.
+    it on the slope from the previous row. The stream's own step (filter_step) in a loop.
     """
-    k, n = u.shape
-    reset = restart | prime
-    safe = np.where(reset & ~prime, 1.0, dt)
-    u_prev = np.vstack([u[:1], u[:-1]])
-    r = (u - u_prev) / safe[:, None]
-    e = np.exp(-w * safe)
-    wdt = w * safe
-    a11, a12 = e * (1.0 + wdt), e * safe
-    a21, a22 = -e * w * wdt, e * (1.0 - wdt)
-    ramp = u - 2.0 * r / w
-    c1 = u_prev - 2.0 * r / w   # the state a ramp from u_prev is followed at
-    b1 = ramp - (a11[:, None] * c1 + a12[:, None] * r)
-    b2 = r - (a21[:, None] * c1 + a22[:, None] * r)
-    b1 = np.where(restart[:, None], u, np.where(prime[:, None], ramp, b1))
-    b2 = np.where(restart[:, None], 0.0, np.where(prime[:, None], r, b2))
-    for a in (a11, a12, a21, a22):
-        a[reset] = 0.0
-    size = max(16, int(np.ceil(np.sqrt(k))))
-    blocks = -(-k // size)
-    pad = blocks * size - k
+    x1, x2 = np.empty(u.shape), np.empty(u.shape)
+    stage_rows(w, np.ascontiguousarray(u, dtype=float), np.ascontiguousarray(dt),
+               np.ascontiguousarray(restart), np.ascontiguousarray(prime), x1, x2)
+    return x1, x2
 
-    def shaped(x, fill):
-        x = np.concatenate([x, np.full((pad,) + x.shape[1:], fill)])
-        return x.reshape((blocks, size) + x.shape[1:])
 
-    fills = ((a11, 1.0), (a12, 0.0), (a21, 0.0), (a22, 1.0))
-    a11, a12, a21, a22 = (shaped(a, f) for a, f in fills)
-    b1, b2 = shaped(b1, 0.0), shaped(b2, 0.0)
-    # Within each block from a zero state (s) and the product of its A so far (p).
-    s1, s2 = np.empty_like(b1), np.empty_like(b2)
-    p11, p12, p21, p22 = (np.empty_like(a11) for _ in range(4))
-    s1[:, 0], s2[:, 0] = b1[:, 0], b2[:, 0]
-    p11[:, 0], p12[:, 0], p21[:, 0], p22[:, 0] = a11[:, 0], a12[:, 0], a21[:, 0], a22[:, 0]
-    for t in range(1, size):
-        q11, q12, q21, q22 = (x[:, t, None] for x in (a11, a12, a21, a22))
-        s1[:, t] = q11 * s1[:, t - 1] + q12 * s2[:, t - 1] + b1[:, t]
-        s2[:, t] = q21 * s1[:, t - 1] + q22 * s2[:, t - 1] + b2[:, t]
-        q11, q12, q21, q22 = q11[:, 0], q12[:, 0], q21[:, 0], q22[:, 0]
-        p11[:, t], p12[:, t] = (q11 * p11[:, t - 1] + q12 * p21[:, t - 1],
-                                q11 * p12[:, t - 1] + q12 * p22[:, t - 1])
-        p21[:, t], p22[:, t] = (q21 * p11[:, t - 1] + q22 * p21[:, t - 1],
-                                q21 * p12[:, t - 1] + q22 * p22[:, t - 1])
-    # The state entering each block, block by block.
-    in1, in2 = np.zeros((blocks, n)), np.zeros((blocks, n))
-    for c in range(1, blocks):
-        last1, last2 = in1[c - 1], in2[c - 1]
-        in1[c] = s1[c - 1, -1] + p11[c - 1, -1] * last1 + p12[c - 1, -1] * last2
-        in2[c] = s2[c - 1, -1] + p21[c - 1, -1] * last1 + p22[c - 1, -1] * last2
-    x1 = s1 + p11[..., None] * in1[:, None] + p12[..., None] * in2[:, None]
-    x2 = s2 + p21[..., None] * in1[:, None] + p22[..., None] * in2[:, None]
-    return x1.reshape(-1, n)[:k], x2.reshape(-1, n)[:k]
+@kernel
+def stage_rows(w, u, dt, restart, prime, x1_out, x2_out):
+    """_stage's loop: DerivativeFilter.reset at restart rows, filter_step at the others."""
+    n = u.shape[1]
+    x1, x2, u0 = np.zeros(n), np.zeros(n), np.zeros(n)
+    for k in range(len(u)):
+        if restart[k]:
+            for j in range(n):
+                x1[j], x2[j], u0[j] = u[k, j], 0.0, u[k, j]
+        else:
+            filter_step(x1, x2, u0, u[k], dt[k], w, not prime[k])
+        x1_out[k] = x1
+        x2_out[k] = x2
 
 
 def joint_motion_rows(stamps, positions, velocities=None, bandwidth=None, zero_phase=False,

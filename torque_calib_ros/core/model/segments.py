@@ -23,8 +23,11 @@ Between consecutive joint states (the previous one: the last whose stamp did not
 - otherwise the same segment.
 """
 from dataclasses import dataclass
+import math
 
 import numpy as np
+
+from torque_calib_ros.core.compiled import kernel
 
 # A gap longer than this is a restart, not a step: the filters start again.
 MAX_GAP = 0.5   # s
@@ -53,42 +56,64 @@ class SegmentRule:
     def default(cls, joints):
         return cls(np.full(joints, DEFAULT_SPEED_LIMIT), np.zeros(joints, dtype=bool))
 
-    def jumps(self, dt, steps):
-        """Bool (K,): whether each step (K, n) over its interval dt (K,) is a jump."""
-        steps = np.abs(steps)
-        if self.wraps.any():
-            # A continuous joint's reading wraps at +-pi: its step is the short way round.
-            wrapped = np.mod(steps[:, self.wraps], 2.0 * np.pi)
-            steps[:, self.wraps] = np.minimum(wrapped, 2.0 * np.pi - wrapped)
-        allowed = SPEED_MARGIN * np.outer(dt, self.speed_limits) + STEP_TOLERANCE
-        return (steps > allowed).any(axis=1)
-
 
 # What a joint state is to its segment.
 SAME, START, IGNORED = 0, 1, 2
 # Why a segment starts, or why a state is ignored, between two consecutive states.
 _NEXT, _GAP, _JUMP, _DUPLICATE = 0, 1, 2, 3
-
-
-def _classify(rule, dt, steps):
-    """Each consecutive pair (dt >= 0, steps (K, n)) -> _NEXT, _GAP, _JUMP or _DUPLICATE."""
-    kind = np.full(len(dt), _NEXT, dtype=np.int8)
-    gap = dt > MAX_GAP
-    jump = ~gap & rule.jumps(dt, steps)
-    kind[gap] = _GAP
-    kind[jump] = _JUMP
-    kind[~gap & ~jump & (dt == 0.0)] = _DUPLICATE
-    return kind
-
-
 _ROLE = np.array([SAME, START, START, IGNORED], dtype=np.int8)
+_TURN = 2.0 * math.pi
 
 
-def _stale(dt, positions, previous_positions, velocities, previous_velocities):
-    """Bool (K,): a later stamp repeating the positions and non-zero velocities exactly."""
-    same = (np.all(positions == previous_positions, axis=1)
-            & np.all(velocities == previous_velocities, axis=1))
-    return (dt > 0.0) & same & np.any(velocities != 0.0, axis=1)
+@kernel
+def pair_kind(dt, positions, previous, speed_limits, wraps):
+    """
+    One consecutive pair of joint states (dt >= 0) -> _NEXT, _GAP, _JUMP or _DUPLICATE.
+
+    A jump: some joint moved more than SPEED_MARGIN x its limit x dt + STEP_TOLERANCE; a
+    continuous joint's reading wraps at +-pi, so its step is the short way round. The
+    stream's decision (Segmenter) and the recordings' (pair_kinds) alike.
+    """
+    if dt > MAX_GAP:
+        return _GAP
+    for j in range(len(positions)):
+        step = abs(positions[j] - previous[j])
+        if wraps[j]:
+            wrapped = step % _TURN
+            step = wrapped if wrapped < _TURN - wrapped else _TURN - wrapped
+        if step > SPEED_MARGIN * (dt * speed_limits[j]) + STEP_TOLERANCE:
+            return _JUMP
+    return _DUPLICATE if dt == 0.0 else _NEXT
+
+
+@kernel
+def pair_kinds(stamps, positions, speed_limits, wraps, kinds):
+    """pair_kind of each consecutive pair of rows into kinds (K - 1,)."""
+    for k in range(len(kinds)):
+        kinds[k] = pair_kind(stamps[k + 1] - stamps[k], positions[k + 1], positions[k],
+                             speed_limits, wraps)
+
+
+@kernel
+def stale(dt, positions, previous_positions, velocities, previous_velocities):
+    """Whether a later stamp (dt > 0) repeats the positions and non-zero velocities exactly."""
+    if not dt > 0.0:
+        return False
+    moving = False
+    for j in range(len(positions)):
+        if (positions[j] != previous_positions[j]
+                or velocities[j] != previous_velocities[j]):
+            return False
+        moving = moving or velocities[j] != 0.0
+    return moving
+
+
+@kernel
+def stale_pairs(stamps, positions, velocities, repeats):
+    """Whether each consecutive pair of rows is stale (see stale) into repeats (K - 1,)."""
+    for k in range(len(repeats)):
+        repeats[k] = stale(stamps[k + 1] - stamps[k], positions[k + 1], positions[k],
+                           velocities[k + 1], velocities[k])
 
 
 class Segmenter:
@@ -119,12 +144,12 @@ class Segmenter:
         dt = stamp - self._stamp
         if dt < 0.0:
             return IGNORED
-        if velocities is not None and self._velocities is not None and _stale(
-                np.array([dt]), positions[None], self._positions[None], velocities[None],
-                self._velocities[None])[0]:
+        if velocities is not None and self._velocities is not None and stale(
+                dt, positions, self._positions, velocities, self._velocities):
             self.stale += 1
             return IGNORED
-        kind = int(_classify(self.rule, np.array([dt]), (positions - self._positions)[None])[0])
+        kind = pair_kind(dt, positions, self._positions, self.rule.speed_limits,
+                         self.rule.wraps)
         self._stamp, self._positions, self._velocities = stamp, positions, velocities
         self.gaps += kind == _GAP
         self.jumps += kind == _JUMP
@@ -182,18 +207,19 @@ def segment_rows(rule, stamps, positions, velocities=None):
     considered = np.ones(n, dtype=bool)
     considered[1:] = stamps[1:] >= np.maximum.accumulate(stamps)[:-1]
     rows = np.flatnonzero(considered)
-    stale = 0
+    repeated = 0
     if velocities is not None:
         # A stale row repeats the row before it, so comparing neighbours finds each one;
         # dropped, they leave the chain the stream compares along.
-        v = np.asarray(velocities, dtype=float)[rows]
-        p = positions[rows]
-        repeats = _stale(np.diff(stamps[rows]), p[1:], p[:-1], v[1:], v[:-1])
-        stale = int(repeats.sum())
+        repeats = np.empty(len(rows) - 1, dtype=np.bool_)
+        stale_pairs(stamps[rows], positions[rows],
+                    np.asarray(velocities, dtype=float)[rows], repeats)
+        repeated = int(repeats.sum())
         rows = rows[np.concatenate([[True], ~repeats])]
-    kind = _classify(rule, np.diff(stamps[rows]), np.diff(positions[rows], axis=0))
+    kind = np.empty(len(rows) - 1, dtype=np.int8)
+    pair_kinds(stamps[rows], positions[rows], rule.speed_limits, rule.wraps, kind)
     role[rows[0]] = START
     role[rows[1:]] = _ROLE[kind]
     segment = np.cumsum(role == START) - 1
     return Segmentation(role, segment, int(np.sum(kind == _JUMP)), int(np.sum(kind == _GAP)),
-                        stale)
+                        repeated)
