@@ -90,3 +90,66 @@ def test_numba_cache_dir_is_the_users_choice(tmp_path):
     assert pathlib.Path(location) == chosen
     assert text == f'compiled kernels cached in {chosen}'
     assert any(name.endswith('.nbi') for _, _, names in os.walk(chosen) for name in names)
+
+
+# A fresh process: the estimator's warm-up and the stream's rehearsal, then a real stream
+# (joint states with and without velocities, a held pose, a jump, a fault): prints every
+# kernel that had to compile (or load) a signature after the rehearsal.
+FIRST_MESSAGES = """
+import numba, numpy as np, sys
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.estimation.pairing import PairingBuffer
+from torque_calib_ros.core.estimation.stream import PUBLISHED, StreamEstimate
+from torque_calib_ros.core.model.joint_motion import CAUSAL_BANDWIDTH
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.core.model.segments import SegmentRule
+from torque_calib_ros.core.monitoring.fault_monitor import FaultMonitor, MonitorSettings
+from torque_calib_ros.sim import truth
+robot = Robot.from_file('urdf/arm6.urdf', gravity=(0.0, 3.354, -9.215))
+arm = truth.TruthArm(robot, load_layout('config/sensors.yaml'), truth.table1_sensors())
+cal = arm.oracle_calibration()
+estimator = WrenchEstimator(robot, cal)
+estimator.warm_up(calls=0)
+
+def stream():
+    return StreamEstimate(estimator, FaultMonitor(estimator, cal, MonitorSettings()),
+                          SegmentRule.of(robot), CAUSAL_BANDWIDTH, PairingBuffer(0.005, 0.1),
+                          0.002)
+
+live = stream()
+live.rehearse(FaultMonitor(estimator, cal, MonitorSettings()))
+assert live.segments is None or live.segments.segment == -1, 'the rehearsal touched the stream'
+kernels = {name + '.' + attr: f for name, module in list(sys.modules.items())
+           if name.startswith('torque_calib_ros') for attr, f in vars(module).items()
+           if isinstance(f, numba.core.registry.CPUDispatcher)}
+before = {k: len(f.signatures) for k, f in kernels.items()}
+rng = np.random.default_rng(1)
+published = 0
+for k in range(400):
+    t = 1.0 + k * 1e-3
+    q = 0.3 * np.sin(t + np.arange(6)) + (0.5 if k >= 300 else 0.0)   # a jump at 300
+    v = 0.3 * np.cos(t + np.arange(6))
+    z = arm.readings(q, wrench_ee=np.array([1.0, 2.0, 3.0, 0.1, 0.0, 0.0]), velocities=v,
+                     accelerations=-0.3 * np.sin(t + np.arange(6)), rng=rng)
+    if k >= 350:
+        z[2] = 1e300                                                   # an absurd gauge
+    live.joint_state(t, t, q if k % 50 else q + 0.0, None if k < 200 else v)
+    published += live.gauge(z, t, t).kind == PUBLISHED
+print(published)
+print(*sorted(k for k, f in kernels.items() if len(f.signatures) != before[k]))
+for k, f in kernels.items():
+    if len(f.signatures) != before[k]:
+        print(k, f.signatures, file=sys.stderr)
+"""
+
+
+def test_no_kernel_compiles_after_the_rehearsal():
+    """The node's warm-up and rehearsal leave nothing for the first real messages to compile."""
+    done = subprocess.run([sys.executable, '-c', FIRST_MESSAGES], capture_output=True,
+                          text=True, timeout=600, cwd=ROOT,
+                          env={**os.environ, 'PYTHONPATH': str(ROOT)})
+    assert done.returncode == 0, done.stderr
+    published, compiled_after = done.stdout.splitlines()[-2:]
+    assert int(published) > 300, done.stdout
+    assert compiled_after == '', f'compiled at the first messages: {compiled_after}'

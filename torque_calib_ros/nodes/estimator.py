@@ -150,8 +150,10 @@ class EstimatorNode(EstimatorDiagnostics, DropWarnings, Node):
         self.joints = JointStateReader(robot.joint_names, robot)
         self.out.header.frame_id = cal.ee_frame if p['frame'] == 'ee' else robot.base_frame
         self.contact.start(self.estimator, self.out.header.frame_id)
-        # Compiled (or loaded from the cache) before the first message can arrive.
+        # Compiled (or loaded from the cache) before the first message can arrive: the
+        # estimator's kernels, then the whole pipeline's on a throwaway copy of the stream.
         ready, step = self.estimator.warm_up()
+        ready += self.stream.rehearse(FaultMonitor(self.estimator, cal, monitor_settings(p)))
         self.get_logger().info(
             f'{cache_text()}: ready in {ready:.2f} s; the step (kinematics, loads, solve) '
             f'{step * 1e6:.0f} us median here, {step * 1e3 * 100:.1f} % of a 1 kHz period; '

@@ -188,7 +188,8 @@ class WrenchEstimator:
         readings, motion = np.zeros(len(self.sensor_names)), np.full(len(middle), 0.1)
         start = time.perf_counter()
         self.estimate(middle, readings)
-        self.estimate(middle, readings, velocities=motion, accelerations=motion)
+        moving = self.estimate(middle, readings, velocities=motion, accelerations=motion)
+        self.reweighed(moving, moving.system)   # the fault monitor's own solve
         self.estimate_many(middle[None], readings[None])
         self.estimate_many(middle[None], readings[None], velocities=motion[None],
                            accelerations=motion[None])

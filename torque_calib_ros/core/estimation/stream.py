@@ -12,14 +12,18 @@ Output: published, withheld by the monitor, dropped (and why), or held for the j
 of its own instant. The same inputs give the same numbers on every path.
 """
 from dataclasses import dataclass
+import time
 
 import numpy as np
 
 from torque_calib_ros.core.errors import InputError, MessageError
-from torque_calib_ros.core.estimation.pairing import JointSample
+from torque_calib_ros.core.estimation.pairing import JointSample, PairingBuffer
 from torque_calib_ros.core.estimation.stamp_order import StampOrder
 from torque_calib_ros.core.model.joint_motion import JointMotion
 
+# Dummy samples a rehearsal feeds: past the fault monitor's noise warm-up (100 samples), so
+# that its residual test runs too.
+REHEARSAL_SAMPLES = 160
 # Joint motion below this (rad/s, rad/s^2) loads a sensor by far less than any gauge
 # resolves: the model's still path then gives the same wrench at a third of the cost. The
 # filters' outputs decay towards zero after a move but reach it only after many seconds.
@@ -135,6 +139,49 @@ class StreamEstimate:
         self.stamp_order.used(stamp)
         return Output(PUBLISHED, stamp, arrival, tag, fault.estimate, fault,
                       positions=positions, readings=readings)
+
+    def rehearse(self, monitor, samples=REHEARSAL_SAMPLES):
+        """
+        Feed a throwaway copy of this stream dummy samples: -> the seconds it took.
+
+        The copy has its own fault monitor (`monitor`, made as this stream's), filters,
+        pairing and stamp order, so nothing here changes; what it does is call every kernel
+        of the pipeline (the joint stream's, the step's, the monitor's) once, so that they are
+        compiled or loaded from the cache before the first real message. A node calls it
+        before it subscribes. Joint states swaying about a pose in the joint ranges, half
+        without velocities (both filter stages) and half with; gauges that agree but for the
+        calibration's noise, so that the residual test runs.
+        """
+        start = time.perf_counter()
+        motion = self.motion
+        copy = StreamEstimate(self.estimator, monitor, motion._rule, motion.bandwidth,
+                              PairingBuffer(self.pairing.max_sync_error,
+                                            self.pairing.stale_timeout),
+                              self.fault_sync_tolerance)
+        # Off the middle of the ranges, which is often a singular pose (a straight arm),
+        # where the monitor's residual test pauses.
+        estimator = self.estimator
+        lower, upper = estimator.robot.position_limits()
+        pose = np.where(np.isfinite(lower) & np.isfinite(upper), lower + 0.6 * (upper - lower),
+                        0.4)
+        rng = np.random.default_rng(0)
+        for k in range(samples):
+            t = k * 1e-3
+            q = pose + 1e-3 * np.sin(5.0 * t)
+            copy.joint_state(t, t, q, None if k < samples // 2 else np.full(len(q), 5e-3))
+            copy.gauge(self._agreeing(q, rng), t, t)
+        return time.perf_counter() - start
+
+    def _agreeing(self, positions, rng):
+        """Gauge readings of no external wrench at a still pose, with the calibration's noise."""
+        # The rows are affine in the readings: two systems give each usable gauge's reading.
+        e = self.estimator
+        z = np.zeros(len(e.sensor_names))
+        zero = e.linear_system(positions, z).y
+        z[e.usable] = 1.0
+        scale = e.linear_system(positions, z).y - zero
+        z[e.usable] = -zero / scale + rng.normal(0.0, 1.0, len(zero)) * e.gauge_noise
+        return z
 
     def velocity_source(self):
         """Where the joint velocities came from since the last call (for diagnostics)."""
