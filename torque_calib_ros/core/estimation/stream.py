@@ -74,6 +74,7 @@ class StreamEstimate:
     def __init__(self, estimator, monitor, rule, bandwidth, pairing, fault_sync_tolerance):
         self.estimator = estimator
         self.monitor = monitor
+        self.rule = rule
         self.motion = JointMotion(bandwidth, rule)
         self.pairing = pairing
         self.stamp_order = StampOrder()
@@ -153,8 +154,7 @@ class StreamEstimate:
         calibration's noise, so that the residual test runs.
         """
         start = time.perf_counter()
-        motion = self.motion
-        copy = StreamEstimate(self.estimator, monitor, motion._rule, motion.bandwidth,
+        copy = StreamEstimate(self.estimator, monitor, self.rule, self.motion.bandwidth,
                               PairingBuffer(self.pairing.max_sync_error,
                                             self.pairing.stale_timeout),
                               self.fault_sync_tolerance)
