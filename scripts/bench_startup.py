@@ -1,11 +1,10 @@
 """
-Start-up cost of the compiled kernels: the estimator node's warm-up, cold and warm cache.
+Start-up cost of the compiled kernels: an estimator made and warmed up, cold and warm cache.
 
     python scripts/bench_startup.py [--runs 3]
 Each run is a fresh process (the estimator node's start: the robot, the calibration, the
-estimator and its stream; WrenchEstimator.warm_up and StreamEstimate.rehearse) with
-NUMBA_CACHE_DIR at a new empty directory (cold: every kernel the node calls compiled) and
-then again at the same one (warm: loaded from the cache);
+estimator, WrenchEstimator.warm_up) with NUMBA_CACHE_DIR at a new empty directory (cold:
+every kernel compiled) and then again at the same one (warm: loaded from the cache);
 the floor is the same process with the kernels' first calls left out (the imports and the
 models alone). docs/performance.md quotes its output.
 """
@@ -25,27 +24,14 @@ import sys, time
 start = time.perf_counter()
 import numpy as np
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
-from torque_calib_ros.core.estimation.pairing import PairingBuffer
-from torque_calib_ros.core.estimation.stream import StreamEstimate
-from torque_calib_ros.core.model.joint_motion import CAUSAL_BANDWIDTH
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
-from torque_calib_ros.core.model.segments import SegmentRule
-from torque_calib_ros.core.monitoring.fault_monitor import FaultMonitor, MonitorSettings
 from torque_calib_ros.sim import truth
 robot = Robot.from_file('urdf/arm6.urdf')
 arm = truth.TruthArm(robot, load_layout('config/sensors.yaml'), truth.table1_sensors())
-cal = arm.oracle_calibration()
-estimator = WrenchEstimator(robot, cal)
-monitor = FaultMonitor(estimator, cal, MonitorSettings())
-stream = StreamEstimate(estimator, monitor, SegmentRule.of(robot), CAUSAL_BANDWIDTH,
-                        PairingBuffer(0.005, 0.1), 0.002)
+estimator = WrenchEstimator(robot, arm.oracle_calibration())
 made = time.perf_counter() - start
-ready = 0.0
-if sys.argv[1] == 'warm_up':
-    # As the estimator node before it subscribes.
-    ready = estimator.warm_up(calls=0)[0]
-    ready += stream.rehearse(FaultMonitor(estimator, cal, MonitorSettings()))
+ready, step = estimator.warm_up(calls=0) if sys.argv[1] == 'warm_up' else (0.0, 0.0)
 print(made, ready)
 """
 
@@ -69,7 +55,7 @@ def main():
             rows['cold cache'].append(run(cache, 'warm_up'))
             rows['warm cache'].append(run(cache, 'warm_up'))
     print(f'load average {os.getloadavg()[0]:.2f}; median of {args.runs} runs')
-    print(f'{"":<26}{"process [s]":>12}{"imports+models [s]":>20}{"warm-up [s]":>13}')
+    print(f'{"":<26}{"process [s]":>12}{"imports+models [s]":>20}{"warm_up [s]":>13}')
     for name, values in rows.items():
         total, made, ready = (statistics.median(v) for v in zip(*values))
         print(f'{name:<26}{total:>12.2f}{made:>20.2f}{ready:>13.2f}')
