@@ -7,7 +7,7 @@ import pytest
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.estimation.pairing import PairingBuffer
 from torque_calib_ros.core.estimation.stream import StreamEstimate
-from torque_calib_ros.core.model.joint_motion import CAUSAL_BANDWIDTH, joint_motion
+from torque_calib_ros.core.model.joint_motion import CAUSAL_BANDWIDTH
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.model.segments import SegmentRule
@@ -32,9 +32,7 @@ def compiled_kernels():
     Compile the kernels (core.compiled) once, before any test starts a process that uses them.
 
     A fresh clone has none cached: compiling them inside a node under test would take longer
-    than the answers its tests wait for. Compiled here, every later process loads them: the
-    node's (the estimator's warm-up and its stream's rehearsal) and the offline commands'
-    (estimate_many's loops, the recordings' segments and filters).
+    than the answers its tests wait for. Compiled here, every later process loads them.
     """
     robot = Robot.from_file(ARM_URDF, gravity=TILTED_GRAVITY)
     arm = truth.TruthArm(robot, load_layout(ROOT / 'config' / 'sensors.yaml'),
@@ -46,12 +44,6 @@ def compiled_kernels():
         stream = StreamEstimate(estimator, None, SegmentRule.of(robot), CAUSAL_BANDWIDTH,
                                 PairingBuffer(0.005, 0.1), 0.002)
         stream.rehearse(FaultMonitor(estimator, cal, MonitorSettings()))
-        q, z = np.full((1, 6), 0.3), np.zeros((1, len(cal.sensors)))
-        estimator.estimate_many(q, z)
-        estimator.estimate_many(q, z, velocities=q, accelerations=q)
-    stamps = np.arange(4) * 1e-3
-    for velocities in (None, np.full((4, 6), 0.1)):
-        joint_motion(stamps, np.full((4, 6), 0.3), velocities, zero_phase=True)
 
 
 @pytest.fixture(scope='session')

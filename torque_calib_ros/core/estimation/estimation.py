@@ -113,7 +113,7 @@ class WrenchEstimator:
                              else np.array(self.usable))
         self.all_rows = np.ones(len(self.usable), dtype=bool)
         self._checks = SampleChecks(robot, len(self.sensor_names), self.usable_index)
-        self._frame = SolutionFrame(frame, moment_about)
+        self._frame = SolutionFrame(frame, moment_about, force_only)
         kin = self.loads.evaluate(robot.configuration(np.zeros(len(robot.joint_names))))
         self._solve = WeightedSolve(column_scale(kin, force_only), max_condition)
 
@@ -178,11 +178,10 @@ class WrenchEstimator:
         Run the step before the first real sample: -> (seconds to be ready, step's median).
 
         The first call of each kernel compiles it, or loads it from the cache
-        (core.compiled): a node calls this before it subscribes, so that no message waits
-        for it (its stream's rehearsal, stream.StreamEstimate.rehearse, covers the rest of
-        the pipeline; the batch paths, estimate_many's loops, are not a node's). Then
-        `calls` steps (kinematics and loads, solve) of a moving sample at the middle of the
-        joint ranges give the step's median cost [s].
+        (core.compiled), the batch paths' loops included: a node calls this before it
+        subscribes, so that no message waits for it. Then `calls` steps (kinematics and
+        loads, solve) of a moving sample at the middle of the joint ranges give the step's
+        median cost [s].
         """
         lower, upper = self.robot.position_limits()
         middle = np.where(np.isfinite(lower) & np.isfinite(upper), (lower + upper) / 2, 0.0)
@@ -191,6 +190,9 @@ class WrenchEstimator:
         self.estimate(middle, readings)
         moving = self.estimate(middle, readings, velocities=motion, accelerations=motion)
         self.reweighed(moving, moving.system)   # the fault monitor's own solve
+        self.estimate_many(middle[None], readings[None])
+        self.estimate_many(middle[None], readings[None], velocities=motion[None],
+                           accelerations=motion[None])
         ready = time.perf_counter() - start
         times = np.empty(calls)
         for k in range(calls):

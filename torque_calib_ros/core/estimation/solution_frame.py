@@ -48,7 +48,8 @@ def in_frame_many(change, ee_rot, ee_pos, x, x_cov, wrench, cov):
 class SolutionFrame:
     """frame 'ee': ee axes; 'base' with moment_about 'frame': about the base origin."""
 
-    def __init__(self, frame, moment_about):
+    def __init__(self, frame, moment_about, force_only):
+        self.force_only = force_only
         # 'frame' is the moment about the origin of the output frame, as a ROS WrenchStamped
         # in that frame_id means it: the same as 'ee' for frame='ee'.
         self.change = (ROTATE if frame == 'ee' else

@@ -74,7 +74,6 @@ class StreamEstimate:
     def __init__(self, estimator, monitor, rule, bandwidth, pairing, fault_sync_tolerance):
         self.estimator = estimator
         self.monitor = monitor
-        self.rule = rule
         self.motion = JointMotion(bandwidth, rule)
         self.pairing = pairing
         self.stamp_order = StampOrder()
@@ -154,7 +153,8 @@ class StreamEstimate:
         calibration's noise, so that the residual test runs.
         """
         start = time.perf_counter()
-        copy = StreamEstimate(self.estimator, monitor, self.rule, self.motion.bandwidth,
+        motion = self.motion
+        copy = StreamEstimate(self.estimator, monitor, motion._rule, motion.bandwidth,
                               PairingBuffer(self.pairing.max_sync_error,
                                             self.pairing.stale_timeout),
                               self.fault_sync_tolerance)
