@@ -266,7 +266,7 @@ def test_a_missed_peak_is_scaled_down_and_said(tmp_path):
     (['--home', '0,-3,0,0,0,0', '--limits', 'shoulder_lift_joint=-2,0'], 'is not inside'),
     (['--rate', 1e6], 'points: at most 1000000'),
     (['--out-yaml', '{out}'], 'is --out: give the YAML another name'),
-    (['--out-yaml', '{tmp}/missing/t.yaml'], 'is not a writable folder'),
+    (['--out-yaml', '{tmp}/missing/t.yaml'], 'missing does not exist'),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, extra, message):
     out = tmp_path / 't.csv'

@@ -29,7 +29,11 @@ def dynamics_document(dynamics):
         'source': 'identified',
         'terms': list(dynamics.terms),
         'note': dynamics.note,
+        # Written with --force: what the run did not excite (the estimate is not to be trusted
+        # beyond what it did).
+        'warnings': list(dynamics.warnings),
         'data': dynamics.data,
+        'report': dynamics.report,
         'held_out_force_rms': {k: float(v) for k, v in dynamics.held_out_force_rms.items()},
         'friction_velocity': float(dynamics.friction_velocity),
         'parameters': list(PARAMETER_NAMES),
@@ -90,4 +94,5 @@ def read_dynamics(doc, where):
         held_out_force_rms={str(k): finite_number(held, k, f'{where}: held_out_force_rms')
                             for k in held},
         friction_velocity=width, weak=[str(w) for w in section.get('undetermined') or []],
-        note=section.get('note'))
+        note=section.get('note'), warnings=[str(w) for w in section.get('warnings') or []],
+        report=expect_mapping(section.get('report') or {}, f'{where}: report'))

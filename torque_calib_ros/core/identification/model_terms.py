@@ -1,13 +1,18 @@
 """
 Identify the arm's dynamics from a run, with the model's terms chosen by held-out error.
 
-The candidates (inertials alone, with offsets, with friction, with both) are each fitted
-on 60 % of the run and judged on the other 40 %, both ways round (first 60 % then last
-60 %): the judge is the estimator's own wrench (WrenchEstimator.estimate_many, the one
-definition of it) with nothing touching the tool, so the score is the phantom force a user
-would see. The URDF's model (the calibration as it is) is scored the same way; the
-candidate with the lowest held-out phantom is fitted again on the whole run. When none
-beats the URDF, the URDF's model is kept and the output says so.
+A run that does not excite the dynamics (excitation_check.py) is refused before any fit,
+or, forced, written with a warning. The candidates (inertials alone, with offsets, with
+friction, with both) are each fitted on 60 % of the selection set and judged on the other
+40 %, both ways round (first 60 % then last 60 %): the judge is the estimator's own wrench
+(WrenchEstimator.estimate_many, the one definition of it) with nothing touching the tool,
+so the score is the phantom force a user would see. The URDF's model (the calibration as
+it is) is scored the same way; the candidate with the lowest held-out phantom is fitted
+again on the whole run. When none beats the URDF, the URDF's model is kept and the output
+says so. The selection set is the whole run when a second run validates it, else all but
+the run's last block; the report set (held_out.py) is that second run or that block, which
+neither fitted nor chose the model: its phantom force and each sensor's torque RMS [N m]
+are the figures reported.
 """
 from dataclasses import dataclass, replace
 
@@ -18,6 +23,8 @@ from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.estimation.estimation_many import force_rms
 from torque_calib_ros.core.identification.dynamics_fit import (fit_bodies, reduce_rows,
                                                                weak_directions)
+from torque_calib_ros.core.identification.excitation_check import check_excitation
+from torque_calib_ros.core.identification.held_out import report_set, REPORT_SHARE, URDF
 from torque_calib_ros.core.identification.regressor import PARAMETERS, ReadingRegressor
 from torque_calib_ros.core.model.robot import body_name
 from torque_calib_ros.core.model.stillness import STILL_VELOCITY
@@ -30,7 +37,6 @@ CANDIDATES = (('inertia',), ('inertia', 'offsets'), ('inertia', 'friction'),
 # The Coulomb term's smoothing widths tried [rad/s] (a joint's friction turns over within
 # some such speed; which one is the run's to say), on the best candidate with friction.
 FRICTION_WIDTHS = (0.005, 0.01, 0.02, 0.05)
-URDF = model_name((), FRICTION_VELOCITY)
 TRAIN_SHARE = 0.6
 # Rows a fit uses, evenly spaced over its part of the run: a 1 kHz run's neighbours say the
 # same, and what it holds above ~20 Hz no model of smoothed accelerations predicts.
@@ -135,27 +141,55 @@ class _Fitter:
         return DynamicsModel(list(terms), bodies, sensors, {}, {}, friction_velocity=width,
                              weak=weak)
 
-    def phantom(self, dynamics, within):
-        """Return the phantom force (N, 3) of the run's rows `within` under `dynamics`."""
+    def phantom(self, dynamics, within, run=None):
+        """Return the phantom force (N, 3) of rows `within` of `run` (default this one's)."""
         cal = self.base if dynamics is None else replace(self.base, dynamics=dynamics)
-        part = self.run.part(within)
+        part = (run or self.run).part(within)
         est = WrenchEstimator(self.robot, cal, dynamics='full').estimate_many(
             part.positions, part.readings, velocities=part.velocities,
             accelerations=part.accelerations)
         return est.wrench[:, :3]
+
+    def torque_rms(self, dynamics, run):
+        """Return {sensor: RMS of its reading's residual on `run` [N m]} under `dynamics`."""
+        rows = np.unique(np.linspace(0, len(run) - 1, min(len(run), MAX_ROWS)).astype(int))
+        width = FRICTION_VELOCITY if dynamics is None else dynamics.friction_velocity
+        a, y = self.regressor.rows(run.positions[rows], run.velocities[rows],
+                                   run.accelerations[rows], run.readings[rows], width)
+        # A row's units over its torque gain: N m about the sensor's axis, whatever the model.
+        gain = np.linalg.norm(self.estimator.rows[:, 3:], axis=1)
+        residual = (y - a @ self.vector(dynamics)) / gain
+        names = [s.name for s in self.estimator.loads.layout.sensors]
+        return {n: float(v) for n, v in zip(names, np.sqrt(np.mean(residual**2, axis=0)))}
+
+    def vector(self, dynamics):
+        """Return the regressor's unknowns x of `dynamics` (None: the URDF's, nothing else)."""
+        c, x = self.regressor.columns, np.zeros(self.regressor.size)
+        x[c.inertial] = (np.concatenate([b.parameters for b in dynamics.bodies])
+                         if dynamics is not None and dynamics.bodies else self.regressor.urdf)
+        if dynamics is not None:
+            terms = [dynamics.sensors.get(s.name, SensorTerms())
+                     for s in self.estimator.loads.layout.sensors]
+            x[c.offsets] = [t.offset for t in terms]
+            x[c.viscous] = [terms[k].viscous for k in c.friction_sensors]
+            x[c.coulomb] = [terms[k].coulomb for k in c.friction_sensors]
+        return x
 
 
 def _rms(forces):
     return force_rms(np.concatenate(forces))
 
 
-def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None):
+def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None,
+                      validate=None, force=False):
     """
     Identify the dynamics of `run` (Run) on top of `calibration`: an Identification.
 
     terms: a tuple of TERMS to use without choosing (inertia always), or None to choose by
     held-out error. data: what the run came from (file, sha256, ...), kept in the output.
-    stage: a callable told each stage (progress on a terminal), or None.
+    stage: a callable told each stage (progress on a terminal), or None. validate: (Run,
+    what it came from) of a second run, the report set; None: the run's last block.
+    force: write a run that does not excite the dynamics, with a warning, not refuse it.
     """
     say = stage or (lambda text: None)
     if len(run) < 50:
@@ -164,6 +198,9 @@ def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None
     if float(np.max(np.abs(run.velocities))) <= STILL_VELOCITY:
         raise InputError('the arm does not move in this run: identification needs it moving '
                          '(plan --excitation writes a trajectory to play)')
+    check = check_excitation(robot, run.positions, run.velocities, run.accelerations)
+    if not check.ok and not force:
+        raise InputError(f'{check.text()}; identify --force writes it anyway, with a warning')
     replaced = []
     if calibration.dynamics is not None:
         # A new run replaces the old identification: it starts again from the static part.
@@ -173,9 +210,10 @@ def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None
         calibration = replace(calibration, dynamics=None)
     fitter = _Fitter(robot, calibration, run)
     n = len(run)
-    cut_first, cut_last = int(TRAIN_SHARE * n), n - int(TRAIN_SHARE * n)
-    folds = ((slice(0, cut_first), slice(cut_first, n)),
-             (slice(cut_last, n), slice(0, cut_last)))
+    chosen_on = n if validate is not None else n - int(REPORT_SHARE * n)
+    cut_first, cut_last = int(TRAIN_SHARE * chosen_on), chosen_on - int(TRAIN_SHARE * chosen_on)
+    folds = ((slice(0, cut_first), slice(cut_first, chosen_on)),
+             (slice(cut_last, chosen_on), slice(0, cut_last)))
     held, per_fold = {}, {}
 
     def judge(cand, width=FRICTION_VELOCITY):
@@ -194,15 +232,21 @@ def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None
                               if w != FRICTION_VELOCITY] + [min(scored)])
     chosen = model_name(best, width)
     improved = held[chosen] < held[URDF]
-    lines = replaced + [f'held-out phantom force RMS (fit on 60 %, judged on 40 %, both ways '
-                        f'round; {n} rows):']
+    part = ('the run' if validate is not None else
+            f'the first {100 * (1 - REPORT_SHARE):.0f} % of the run')
+    lines = replaced + [
+        check.text(),
+        f'selection: held-out phantom force RMS (fit on 60 % of {part}, judged on 40 %, both '
+        f'ways round; {chosen_on} of {n} rows):']
     for name, value in held.items():
         first, last = (_rms([f]) for f in per_fold[name])
         lines.append(f'  {name:<44} {value:8.3f} N  (last 40 %: {first:.3f} N, first 40 %: '
                      f'{last:.3f} N)')
+    say(f'fitting {chosen} on the whole run')
+    # Written when it beats the URDF; judged on a second run whether or not.
+    fitted = fitter.fit(best, slice(0, n), width) if improved or validate is not None else None
     if improved:
-        say(f'fitting {chosen} on the whole run')
-        dynamics = fitter.fit(best, slice(0, n), width)
+        dynamics = fitted
         lines.append(f'chosen: {chosen} ({held[chosen]:.3f} N held out, the URDF '
                      f'{held[URDF]:.3f} N)')
     else:
@@ -210,11 +254,19 @@ def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None
                                  'held-out data: the calibration keeps the URDF model')
         lines.append(f'warning: {dynamics.note} ({held[URDF]:.3f} N against '
                      f'{held[chosen]:.3f} N for {chosen})')
+    say(f'judging {chosen} on the report set')
+    report, report_lines = report_set(fitter, best, width, chosen_on,
+                                      fitted if validate is not None else None, validate)
+    lines += report_lines
     dynamics.held_out_force_rms = held
+    dynamics.report = report
+    if not check.ok:
+        dynamics.warnings = [f'written with --force: {check.text()}']
+        lines.append(f'warning: {dynamics.warnings[0]}')
     # Where the run went: beyond it, an estimate extrapolates the identified model.
     ranges = {name: [float(lo), float(hi)] for name, lo, hi in zip(
         robot.joint_names, run.positions.min(axis=0), run.positions.max(axis=0))}
     dynamics.data = dict(data or {}, rows=n, rows_fitted=int(len(fitter.rows)),
-                         joint_range=ranges)
+                         joint_range=ranges, excitation=check.document())
     lines += [f'  {w}' for w in dynamics.weak]
     return Identification(dynamics, replace(calibration, dynamics=dynamics), lines, improved)

@@ -86,6 +86,10 @@ class DynamicsModel:
     friction_velocity: float = FRICTION_VELOCITY
     weak: List[str] = field(default_factory=list)   # directions kept at the URDF prior
     note: Optional[str] = None
+    # What the run did not excite, when it was written anyway (identify --force).
+    warnings: List[str] = field(default_factory=list)
+    # The held-out figures on data that neither fitted nor chose the model (the report set).
+    report: dict = field(default_factory=dict)
 
     def beyond_run(self, positions, joint_names):
         """
@@ -94,25 +98,68 @@ class DynamicsModel:
         positions (N, joints). -> (rows beyond by more than RANGE_MARGIN, the joints that
         go beyond), or None when nothing does (or the run's ranges are not recorded).
         """
-        ranges = self.data.get('joint_range') if self.bodies else None
-        if not ranges:
-            return None
-        positions = np.atleast_2d(np.asarray(positions, dtype=float))
-        beyond = np.zeros(positions.shape, dtype=bool)
-        for k, name in enumerate(joint_names):
-            if name in ranges:
-                lo, hi = ranges[name]
-                beyond[:, k] = ((positions[:, k] < lo - RANGE_MARGIN)
-                                | (positions[:, k] > hi + RANGE_MARGIN))
-        rows = int(np.sum(beyond.any(axis=1)))
-        if not rows:
-            return None
-        return rows, [joint_names[k] for k in np.flatnonzero(beyond.any(axis=0))]
+        check = RangeCheck(self, joint_names)
+        check.update_many(positions)
+        return (check.beyond, check.joints()) if check.beyond else None
 
     @property
     def name(self):
         """Return its name among the candidates (held_out_force_rms's key)."""
         return model_name(self.terms, self.friction_velocity)
+
+
+class RangeCheck:
+    """
+    Count the joint states beyond the joint ranges of the run a DynamicsModel came from.
+
+    The one definition for a file (update_many: estimate) and a stream (update, a joint
+    state at a time: the estimator node, estimate --bag): a joint more than RANGE_MARGIN
+    outside what the run covered is beyond the data, where the identified model
+    extrapolates. Without identified bodies or recorded ranges nothing is ever beyond.
+    """
+
+    def __init__(self, dynamics, joint_names):
+        ranges = (dynamics.data.get('joint_range') or {}) if (
+            dynamics is not None and dynamics.bodies) else {}
+        self.joint_names = list(joint_names)
+        self._index = np.array([k for k, n in enumerate(self.joint_names) if n in ranges],
+                               dtype=int)
+        known = [ranges[self.joint_names[k]] for k in self._index]
+        self._lower = np.array([lo for lo, _ in known], dtype=float) - RANGE_MARGIN
+        self._upper = np.array([hi for _, hi in known], dtype=float) + RANGE_MARGIN
+        self.total = self.beyond = 0
+        self.per_joint = np.zeros(len(self.joint_names), dtype=int)
+
+    def update_many(self, positions):
+        """Count rows of positions (N, joints): -> (N,) bool, True where beyond."""
+        p = np.atleast_2d(np.asarray(positions, dtype=float))[:, self._index]
+        out = (p < self._lower) | (p > self._upper)
+        rows = out.any(axis=1)
+        self.total += len(p)
+        self.beyond += int(np.sum(rows))
+        self.per_joint[self._index] += np.sum(out, axis=0)
+        return rows
+
+    def update(self, positions):
+        """Count one joint state's positions (joints,): True when it is beyond."""
+        return bool(self.update_many(positions)[0])
+
+    def joints(self):
+        """Return the joints that went beyond, in the robot's order."""
+        return [self.joint_names[k] for k in np.flatnonzero(self.per_joint)]
+
+    def counts(self):
+        """Return {joint: joint states beyond} of the joints that went beyond."""
+        return {self.joint_names[k]: int(self.per_joint[k])
+                for k in np.flatnonzero(self.per_joint)}
+
+    def text(self):
+        """Say how many joint states went beyond, and where, or None when none did."""
+        if not self.beyond:
+            return None
+        return (f'{self.beyond} of {self.total} joint states go beyond the joint ranges of the '
+                f"run the dynamics were identified on ({', '.join(self.joints())}): the "
+                'identified model extrapolates there (record a run that covers them)')
 
 
 def model_name(terms, friction_velocity):
@@ -128,6 +175,7 @@ class ReadingTerms:
 
     def __init__(self, dynamics, used, joint_names):
         m = len(used)
+        self.dynamics = dynamics        # what they came from (its run's ranges: RangeCheck)
         self.offsets = np.zeros(m)
         self.viscous, self.coulomb = np.zeros(m), np.zeros(m)
         self.joint = np.zeros(m, dtype=int)
