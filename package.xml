@@ -40,9 +40,11 @@
        confirmed, and an unknown key would make every `rosdep install` fail. Only that option
        imports it. -->
   <!-- Reading samples CSV files (fit, estimate, identify: core/files/samples.py) with pyarrow's
-       CSV reader, a seventh of numpy's time on 100 000 rows. Installed with pip from
-       requirements.txt, as rosbags: no rosdep key for it could be confirmed (Debian 12 has no
-       python3-pyarrow). Imported only when a samples file is read. -->
+       CSV reader, a seventh of numpy's time on 100 000 rows. Optional: installed with pip
+       from requirements.txt, as rosbags: no rosdep key for it could be confirmed (Debian 12
+       has no python3-pyarrow). Without it (a colcon and rosdep install) the files are read
+       by the row reader, the same numbers, slower. Imported only when a samples file is
+       read. -->
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>

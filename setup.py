@@ -35,18 +35,20 @@ setup(
                 'and external wrench estimation.',
     license='Apache-2.0',
     tests_require=['pytest'],
+    # Every executable through torque_calib_ros/__main__.py: BLAS pinned for the offline
+    # commands, a missing numba one line.
     entry_points={
         'console_scripts': [
-            'fit = torque_calib_ros.tools.cli:fit_main',
-            'estimate = torque_calib_ros.tools.cli:estimate_main',
-            'nominal = torque_calib_ros.tools.cli:nominal_main',
-            'calibrate = torque_calib_ros.nodes.calibrate:main',
-            'estimator = torque_calib_ros.nodes.estimator:main',
-            'sim = torque_calib_ros.nodes.sim:main',
-            'demo = torque_calib_ros.tools.demo:main',
-            'plan = torque_calib_ros.tools.cli:plan_main',
-            'identify = torque_calib_ros.tools.cli:identify_main',
-            'report = torque_calib_ros.tools.cli:report_main',
+            'fit = torque_calib_ros.__main__:fit_main',
+            'estimate = torque_calib_ros.__main__:estimate_main',
+            'nominal = torque_calib_ros.__main__:nominal_main',
+            'calibrate = torque_calib_ros.__main__:calibrate_main',
+            'estimator = torque_calib_ros.__main__:estimator_main',
+            'sim = torque_calib_ros.__main__:sim_main',
+            'demo = torque_calib_ros.__main__:demo_main',
+            'plan = torque_calib_ros.__main__:plan_main',
+            'identify = torque_calib_ros.__main__:identify_main',
+            'report = torque_calib_ros.__main__:report_main',
         ],
     },
 )

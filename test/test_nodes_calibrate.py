@@ -4,6 +4,7 @@ import re
 import signal
 
 from conftest import ARM_URDF, SENSORS
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 import pytest
 from rcl_interfaces.srv import SetParameters
@@ -219,3 +220,63 @@ def test_a_journal_for_other_sensors_is_left_alone(tmp_path):
         assert f'journal {other} was written for other joints or sensors' in node.log()
         assert 'Traceback' not in node.log()
     assert other.read_bytes() == content
+
+
+def test_recording_failures_fail_the_call_or_go_to_diagnostics(operator, tmp_path):
+    """
+    A recording path that cannot be written fails ~/record_excitation with the reason.
+
+    One that fails later (a full disk: /dev/full) stops the recording, an ERROR on
+    /diagnostics and in the log, with no exception in a callback; joint states without
+    velocities in a run with them are counted and said.
+    """
+    statuses = []    # the node's dynamics status: (level, message, {key: value})
+    operator.session.node.create_subscription(
+        DiagnosticArray, '/diagnostics', lambda m: statuses.extend(
+            (s.level, s.message, {v.key: v.value for v in s.values})
+            for s in m.status if s.name == '/calibrate: dynamics'), 10)
+    record = operator.session.node.create_client(Trigger, '/calibrate/record_excitation')
+    run = tmp_path / 'run.csv'
+    (tmp_path / 'a_folder').mkdir()
+    run.symlink_to(tmp_path / 'a_folder')
+    with start(tmp_path, excitation_file=str(run), auto_capture=False) as node:
+        operator.connected()
+        answer = operator.session.call(record, Trigger.Request(), WAIT)
+        assert not answer.success, answer.message
+        assert answer.message == f'cannot record into {run}: Is a directory'
+
+        run.unlink()
+        run.symlink_to('/dev/full')
+        answer = operator.session.call(record, Trigger.Request(), WAIT)
+        assert answer.success, answer.message
+        operator.stream(0.5, target=operator.q + 0.05)
+        operator.session.spin_until(lambda: any(level == DiagnosticStatus.ERROR
+                                                for level, _, _ in statuses), WAIT,
+                                    'an ERROR on /diagnostics')
+        message = next(m for level, m, _ in statuses if level == DiagnosticStatus.ERROR)
+        assert message.startswith(f'~/record_excitation stopped: cannot write {run}: No space '
+                                  'left on device'), message
+        node.wait_for_log('~/record_excitation stopped: cannot write', WAIT)
+
+        run.unlink()      # a regular file now: the next recording works
+        answer = operator.session.call(record, Trigger.Request(), WAIT)
+        assert answer.success, answer.message
+        statuses.clear()
+        for k in range(40):     # moving, one joint state in four without velocities
+            operator.q = operator.q + 0.002
+            msg = JointState(name=operator.robot.joint_names, position=operator.q.tolist(),
+                             velocity=[] if k % 4 == 3 else [0.4] * len(operator.q))
+            msg.header.stamp = time_message(clock_seconds(operator.session.node.get_clock()))
+            operator.js.publish(msg)
+            operator.gauge_pub.publish(Float64MultiArray(data=operator.arm.readings(
+                operator.q, rng=operator.noise).tolist()))
+            operator.session.spin_for(1.0 / RATE)
+        statuses.clear()
+        operator.session.spin_until(lambda: statuses, WAIT, 'a status after the stream')
+        level, message, values = statuses[-1]
+        assert level == DiagnosticStatus.WARN and 'without velocities left out' in message
+        # Best-effort topics: most of the 30 with velocities and of the 10 without arrive.
+        assert values['recording'] == 'True' and 20 <= int(values['rows']) <= 30, values
+        assert 5 <= int(values['rows_without_velocities']) <= 10, values
+        assert 'Traceback' not in node.log()
+        assert node.alive()

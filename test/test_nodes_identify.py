@@ -1,8 +1,10 @@
 """The calibrate node's ~/record_excitation and ~/identify_dynamics over DDS, end to end."""
 from dataclasses import replace
 import re
+import time
 
 from conftest import ARM_URDF, SENSORS
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 import pytest
 from rclpy.qos import qos_profile_sensor_data
@@ -29,6 +31,9 @@ RATE = 200.0          # Hz
 SECONDS = 10.0
 GRAVITY = list(mount_gravity(20.0))
 OFFSET_NM = 2.0
+# The identification runs off the executor: the call answers at once, diagnostics go on.
+ANSWER_WAIT = 2.0     # s
+DYNAMICS_STATUS = '/calibrate: dynamics'
 
 
 def test_a_recorded_run_identifies_the_arms_dynamics(tmp_path):
@@ -70,11 +75,31 @@ def test_a_recorded_run_identifies_the_arms_dynamics(tmp_path):
             gauges.publish(Float64MultiArray(data=arm.readings(
                 q[k], rng=rng, velocities=v[k], accelerations=a[k]).tolist()))
             session.spin_for(1.0 / RATE)
-        answer = session.call(calls['identify_dynamics'], Trigger.Request(), IDENTIFY_WAIT)
-        assert answer.success, answer.message
+        statuses = []     # (arrival, {key: value}) of the node's dynamics status
+        session.node.create_subscription(
+            DiagnosticArray, '/diagnostics', lambda m: statuses.extend(
+                (time.monotonic(), {'level': s.level, **{v.key: v.value for v in s.values}})
+                for s in m.status if s.name == DYNAMICS_STATUS), 10)
+        start = time.monotonic()
+        answer = session.call(calls['identify_dynamics'], Trigger.Request(), ANSWER_WAIT)
+        answered = time.monotonic() - start
+        assert answer.success and answer.message.startswith('started'), answer.message
+        again = session.call(calls['identify_dynamics'], Trigger.Request(), ANSWER_WAIT)
+        assert not again.success and again.message.startswith('already identifying')
+        session.spin_until(lambda: any(s['identification'] in ('done', 'failed')
+                                       for _, s in statuses),
+                           IDENTIFY_WAIT, 'the identification to end')
+        done = next(s for _, s in statuses if s['identification'] in ('done', 'failed'))
+        running = [t for t, s in statuses if s['identification'] == 'running']
+        result = done['identification_result']
+        assert done['level'] == DiagnosticStatus.OK and done['identification'] == 'done', result
+        # Measured: answered in about 0.01 s; 1 Hz diagnostics throughout the 10-25 s.
+        assert answered < ANSWER_WAIT
+        assert len(running) >= 3 and np.max(np.diff(running)) < 2.5, running
+        assert re.search(r'identify_dynamics done after [\d.]+ s', node.log())
         chosen = re.search(r'chosen: inertia\+offsets\S* \(([\d.]+) N held out, the URDF '
-                           r'([\d.]+) N\)', answer.message)
-        assert chosen, answer.message
+                           r'([\d.]+) N\)', result)
+        assert chosen, result
         assert float(chosen[1]) < 0.2 * float(chosen[2])
         assert node.alive()
     recorded = read_samples(tmp_path / 'calibration.excitation.csv', robot.joint_names,

@@ -1,6 +1,9 @@
 """Samples CSV and the journal: crash safety, and errors that name the column."""
 import dataclasses
 import os
+import pathlib
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -11,6 +14,7 @@ from torque_calib_ros.core.files.samples import (_FORMAT_BLOCK, _parse_fast, _pa
                                                  format_blocks, format_table, read_samples,
                                                  SampleJournal, Samples, write_samples)
 
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 JOINTS = ['a', 'b']
 SENSORS = ['s1', 's2', 's3']
 
@@ -304,3 +308,53 @@ def test_bad_motion_columns_are_named(tmp_path, columns, row, message):
     path.write_text(f'{HEAD}{columns}\n{good}\n0,0,0,0,1,2,3{row}\n')
     with pytest.raises(InputError, match=message):
         read_samples(path, JOINTS, SENSORS)
+
+
+def hidden_module(folder, name):
+    """Make a folder to put first on PYTHONPATH in which `import name` fails, as if absent."""
+    package = folder / name
+    package.mkdir(parents=True)
+    (package / '__init__.py').write_text(
+        f'raise ModuleNotFoundError("No module named {name!r}", name={name!r})\n')
+    return folder
+
+
+def test_without_pyarrow_the_numbers_are_the_same_to_the_bit(tmp_path):
+    """A ROS install has no pyarrow: the row reader's samples equal pyarrow's, bit for bit."""
+    rng = np.random.default_rng(8)
+    values = rng.normal(size=(200, 12)) * 10.0 ** rng.integers(-30, 30, size=(200, 12))
+    values[3, 2] = -0.0
+    head = ('stamp,load_kg,q:a,q:b,v:a,v:b,a:a,a:b,z:s1,z:s2,z:s3,Gewicht_\u00df')
+    files = {}
+    for k, (form, start, eol) in enumerate([('%r', '', '\n'), ('%.17g', '\ufeff', '\r\n'),
+                                            ('%.6e', '', '\n')]):
+        lines = [head] + [','.join(form % v for v in row) for row in values.tolist()]
+        files[k] = tmp_path / f'{k}.csv'
+        files[k].write_text(start + eol.join(lines) + eol, encoding='utf-8', newline='')
+    quoted = tmp_path / 'quoted.csv'   # quoted fields, non-ASCII text: the rows either way
+    quoted.write_text(f'{head}\n' + ''.join(
+        ','.join(f'"{v!r}"' if c % 3 == 0 else repr(v) for c, v in enumerate(row[:-1]))
+        + ',"Gr\u00f6\u00dfe, 1 kg"\n' for row in values[:20].tolist()), encoding='utf-8')
+    files['quoted'] = quoted
+    fields = ('stamp', 'positions', 'velocities', 'accelerations', 'readings')
+    script = ('import sys\nimport numpy as np\n'
+              'from torque_calib_ros.core.files import samples\n'
+              'assert "pyarrow" not in sys.modules\n'
+              'for path, out in zip(sys.argv[1::2], sys.argv[2::2]):\n'
+              f'    s = samples.read_samples(path, {JOINTS!r}, {SENSORS!r}, loads=False)\n'
+              f'    np.savez(out, **{{f: getattr(s, f) for f in {fields!r}}})\n'
+              'print(samples._parse_fast(sys.argv[1], ["stamp"], ["stamp"], {"stamp"}))\n')
+    argv = [x for k, path in files.items() for x in (str(path), str(tmp_path / f'{k}.npz'))]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(hidden_module(tmp_path / 'hidden', 'pyarrow')), str(ROOT)]))
+    done = subprocess.run([sys.executable, '-c', script, *argv], capture_output=True,
+                          text=True, timeout=120, cwd=ROOT, env=env)
+    assert done.returncode == 0 and done.stdout == 'None\n', done.stdout + done.stderr
+    for k, path in files.items():
+        if k != 'quoted':
+            assert _parse_fast(path, head.split(','), ['stamp'], {'stamp'}) is not None
+        mine = read_samples(path, JOINTS, SENSORS, loads=False)
+        theirs = np.load(tmp_path / f'{k}.npz')
+        for field in fields:
+            a, b = getattr(mine, field), theirs[field]
+            assert np.array_equal(a, b) and np.array_equal(np.signbit(a), np.signbit(b)), field

@@ -4,7 +4,8 @@ calibrate: collect static samples of a known weight, fit the sensors, write the 
 Auto-captures one averaged sample per still period of the joints, appending it to the
 samples journal (crash safe, resumed on restart), and reports after each sample how many
 sensors the data already identify. Services ~/capture, ~/compute, ~/reset, ~/drop_last
-(std_srvs/Trigger).
+(std_srvs/Trigger); ~/record_excitation and ~/identify_dynamics for the arm's dynamics,
+reported on /diagnostics (nodes/calibrate_services.py).
 """
 import math
 import sys
@@ -24,7 +25,7 @@ from torque_calib_ros.core.model.robot import LoadModel, Robot
 from torque_calib_ros.core.model.segments import SegmentRule
 from torque_calib_ros.nodes.calibrate_parameters import (check_changed_parameter, check_load_com,
                                                          parameters)
-from torque_calib_ros.nodes.calibrate_services import CalibrateServices
+from torque_calib_ros.nodes.calibrate_services import CalibrateServices, DynamicsServices
 from torque_calib_ros.nodes.plumbing.drops import DropCounter
 from torque_calib_ros.nodes.plumbing.messages import GaugeReader, JointStateReader
 from torque_calib_ros.nodes.plumbing.paired_inputs import PairedInputs
@@ -39,7 +40,7 @@ DESCRIPTION = __doc__.strip().splitlines()[0]
 CAPTURE_POLL_PERIOD = 0.02
 
 
-class CalibrateNode(CalibrateServices, PairedInputs, Node):
+class CalibrateNode(CalibrateServices, DynamicsServices, PairedInputs, Node):
 
     def __init__(self):
         super().__init__(NAME)
@@ -64,6 +65,7 @@ class CalibrateNode(CalibrateServices, PairedInputs, Node):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._create_services()
+        self._create_dynamics()
         self.robot_description = RobotDescription(
             self, p['robot_description'], p['urdf_file'], self._start)
 
@@ -72,6 +74,7 @@ class CalibrateNode(CalibrateServices, PairedInputs, Node):
         self.exit_code = EXIT_INPUT_ERROR
 
     def _start(self, urdf):
+        self.urdf = urdf
         self.robot = Robot(urdf, gravity=self.p['gravity'],
                            locked_joints=dict(self.layout.locked_joints))
         self.joints = JointStateReader(self.robot.joint_names, self.robot)

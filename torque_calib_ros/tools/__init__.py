@@ -7,3 +7,6 @@ and `--bag`: the node's pipeline offline), bag.py and fit_bag.py (reading bags),
 (starting node processes on a private ROS domain, bounded waits; used by the demo, the
 harnesses and the DDS tests). May import core/, sim/ and nodes/; never harness/.
 """
+
+# Exit code of a bad input (an argument, a file, a missing dependency): one line on stderr.
+EXIT_INPUT = 2

@@ -38,16 +38,18 @@ from torque_calib_ros.core.model.segments import segment_rows, SegmentRule
 from torque_calib_ros.core.sensor_model.calibration import DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR
 from torque_calib_ros.core.sensor_model.nominal import DEFAULT_NOISE, nominal_calibration
 from torque_calib_ros.sim import motion, truth
+from torque_calib_ros.tools import EXIT_INPUT
 from torque_calib_ros.tools import identify as identify_tool
 from torque_calib_ros.tools import plan as plan_tool
 from torque_calib_ros.tools import report as report_tool
-from torque_calib_ros.tools.arguments import finite_triple, robot_and_layout
+from torque_calib_ros.tools.arguments import (finite_triple, OneLineParser, output_file,
+                                              positive_count, random_seed, robot_and_layout,
+                                              writing)
 from torque_calib_ros.tools.bag import GAUGE_TYPES, read_messages
 from torque_calib_ros.tools.fit_bag import add_bag_arguments, samples_from_bag
 from torque_calib_ros.tools.fit_report import print_goodness, print_link_table
 from torque_calib_ros.tools.validation import TRUTH_COLUMNS, WRENCH_COLUMNS
 
-EXIT_INPUT = 2
 ESTIMATE_HELP = """\
 Estimate the wrench ON the tool for each sample of a file, or replay a bag as the node.
 
@@ -143,7 +145,8 @@ def run_fit(args, out):
                           model=args.model, link_inertia=args.link_inertia,
                           mass_prior=args.mass_prior, com_prior=args.com_prior,
                           stage=terminal_stages('fit'))
-    write_calibration(args.out, cal)
+    with writing('--out', args.out):
+        write_calibration(args.out, cal)
     print_fit_table(cal, out)
     print_link_table(cal, out)
     print_goodness(cal, out)
@@ -215,8 +218,9 @@ def run_estimate(args, out):
         out.write(line + '\n')
     head = ['stamp', *WRENCH_COLUMNS, 'cond', *(f'std_{c}' for c in WRENCH_COLUMNS)]
     # Twelve digits: the file holds the node's wrench to 1e-9 N (estimate --bag).
-    write_atomic(args.out, format_blocks(head, table, ['%r'] + ['%.12g'] * 6 + ['%.4g']
-                                         + ['%.3g'] * 6))
+    with writing('--out', args.out):
+        write_atomic(args.out, format_blocks(head, table, ['%r'] + ['%.12g'] * 6 + ['%.4g']
+                                             + ['%.3g'] * 6))
     about = (f'the {cal.ee_frame} origin' if args.frame == 'ee' or not args.bag
              else f'the {robot.base_frame} origin (as the node publishes it)')
     out.write(f'wrote {args.out}: {len(table)} wrenches ON the tool, model {estimator.model}, '
@@ -254,7 +258,8 @@ def run_nominal(args, out):
     """Write the nominal calibration: each gauge is sign times its nominal torque [N m]."""
     robot, layout = robot_and_layout(args.urdf, args.sensors, args.gravity)
     cal = nominal_calibration(robot, layout, noise=args.noise)
-    write_calibration(args.out, cal)
+    with writing('--out', args.out):
+        write_calibration(args.out, cal)
     signs = [s.spec.name for s in cal.sensors if s.spec.sign < 0]
     out.write(f'{len(cal.sensors)} sensors, each gauge = sign x the torque about its nominal '
               f'axis [N m] (sign -1: {", ".join(signs) or "none"}); noise {args.noise:g} N m; '
@@ -292,7 +297,8 @@ def run_simulate(args, out):
     if args.kind == 'calibration':
         loads = [(0.0, (0.0, 0.0, 0.0))] + [(args.load_kg, com) for com in truth.CALIBRATION_BAR]
         samples = truth.calibration_samples(arm, positions, loads, rng)
-        write_samples(args.out, samples, robot.joint_names, layout.names)
+        with writing('--out', args.out):
+            write_samples(args.out, samples, robot.joint_names, layout.names)
         out.write(f'wrote {args.out}: {len(samples)} calibration samples\n')
         return
     wrenches = truth.random_wrenches(args.poses, rng, max_force=args.max_force)
@@ -300,8 +306,9 @@ def run_simulate(args, out):
                          for q, w in zip(positions, wrenches)])
     samples = Samples(np.arange(args.poses, dtype=float), np.zeros(args.poses),
                       np.zeros((args.poses, 3)), positions, readings)
-    write_samples(args.out, samples, robot.joint_names, layout.names,
-                  extra={c: wrenches[:, k] for k, c in enumerate(TRUTH_COLUMNS)})
+    with writing('--out', args.out):
+        write_samples(args.out, samples, robot.joint_names, layout.names,
+                      extra={c: wrenches[:, k] for k, c in enumerate(TRUTH_COLUMNS)})
     out.write(f'wrote {args.out}: {args.poses} validation samples with true_* wrench columns\n')
 
 
@@ -334,8 +341,9 @@ def simulate_motion(args, robot, layout, arm, rng, out):
                       motion.encoder(positions, rng, args.encoder_step, args.encoder_noise),
                       readings, velocities=velocities if columns else None,
                       accelerations=accelerations if columns else None)
-    write_samples(args.out, samples, robot.joint_names, layout.names,
-                  extra={c: wrenches[:, k] for k, c in enumerate(TRUTH_COLUMNS)})
+    with writing('--out', args.out):
+        write_samples(args.out, samples, robot.joint_names, layout.names,
+                      extra={c: wrenches[:, k] for k, c in enumerate(TRUTH_COLUMNS)})
     terms = (f', offsets {args.offset_nm:g} N m, friction {args.viscous_nm:g} N m s/rad + '
              f'{args.coulomb_nm:g} N m' if args.offset_nm or args.viscous_nm
              or args.coulomb_nm else '')
@@ -364,16 +372,9 @@ def not_negative(text):
     return value
 
 
-class _Parser(argparse.ArgumentParser):
-    """Usage errors as one line, like every other bad input."""
-
-    def error(self, message):
-        self.exit(EXIT_INPUT, f'error: {message} (see --help)\n')
-
-
 def _parser():
-    p = _Parser(prog='torque_calib_ros', description=__doc__.split('\n')[0])
-    sub = p.add_subparsers(dest='command', required=True, parser_class=_Parser)
+    p = OneLineParser(prog='torque_calib_ros', description=__doc__.split('\n')[0])
+    sub = p.add_subparsers(dest='command', required=True, parser_class=OneLineParser)
     fit = sub.add_parser('fit', help='calibrate from static samples under a known weight')
     fit.add_argument('--urdf', required=True, help='robot URDF file')
     fit.add_argument('--sensors', required=True, help='sensor layout YAML')
@@ -381,7 +382,7 @@ def _parser():
     source.add_argument('--samples', help='samples CSV')
     source.add_argument('--bag', help='ROS 2 bag (mcap or sqlite3 directory) to take the '
                         'samples from')
-    fit.add_argument('--out', required=True, help='calibration YAML to write')
+    fit.add_argument('--out', required=True, type=output_file, help='calibration YAML to write')
     fit.add_argument('--gravity', type=gravity_vector, default=STANDARD_GRAVITY,
                      help='gravity in base coordinates, gx,gy,gz [m/s^2] (tilted mounts)')
     fit.add_argument('--model', choices=('auto',) + MODELS, default='auto')
@@ -415,7 +416,7 @@ def _parser():
                      help="with --bag: as the node's gauge_type parameter")
     est.add_argument('--keep-faulty', action='store_true',
                      help='with --causal or --bag: as the node with exclude_faulty false')
-    est.add_argument('--out', required=True, help='wrench CSV to write')
+    est.add_argument('--out', required=True, type=output_file, help='wrench CSV to write')
     est.add_argument('--frame', choices=FRAMES, default='ee',
                      help='axes of the output; the moment is about the ee origin in both')
     est.add_argument('--model', choices=MODELS + (NOMINAL,), default=None,
@@ -444,7 +445,7 @@ def _parser():
     nom.add_argument('--sensors', required=True,
                      help="sensor layout YAML (sign: -1 for drivers that report the joint's "
                      "torque, e.g. Franka's tau_J)")
-    nom.add_argument('--out', required=True, help='calibration YAML to write')
+    nom.add_argument('--out', required=True, type=output_file, help='calibration YAML to write')
     nom.add_argument('--gravity', type=gravity_vector, default=STANDARD_GRAVITY,
                      help='gravity in base coordinates, gx,gy,gz [m/s^2] (tilted mounts)')
     nom.add_argument('--noise', type=positive, default=DEFAULT_NOISE,
@@ -456,8 +457,8 @@ def _parser():
     sim.add_argument('--sensors', required=True)
     sim.add_argument('--kind', choices=('calibration', 'validation', 'motion'), required=True,
                      help='motion: a time series of joint sinusoids with pushes on the tool')
-    sim.add_argument('--out', required=True)
-    sim.add_argument('--poses', type=int, default=100,
+    sim.add_argument('--out', required=True, type=output_file, help='samples CSV to write')
+    sim.add_argument('--poses', type=positive_count, default=100,
                      help='poses, or with --kind motion ticks (default %(default)s)')
     sim.add_argument('--max-force', type=not_negative, default=5.0,
                      help='validation and motion: pushes of 0 to this many N')
@@ -479,9 +480,10 @@ def _parser():
                      help="motion: each joint's viscous friction on its sensor [N m s/rad]")
     sim.add_argument('--coulomb-nm', type=not_negative, default=0.0,
                      help="motion: each joint's Coulomb friction on its sensor [N m]")
-    sim.add_argument('--load-kg', type=float, default=0.5)
+    sim.add_argument('--load-kg', type=not_negative, default=0.5,
+                     help='the calibration weight [kg] (default %(default)s)')
     sim.add_argument('--gravity', type=gravity_vector, default=STANDARD_GRAVITY)
-    sim.add_argument('--seed', type=int, default=1)
+    sim.add_argument('--seed', type=random_seed, default=1)
     sim.set_defaults(run=run_simulate)
     plan = sub.add_parser('plan', help='choose static calibration poses before taking data')
     plan_tool.add_arguments(plan, gravity_vector, STANDARD_GRAVITY)
@@ -507,16 +509,7 @@ def main(argv=None, out=None):
     return 0
 
 
-def _entry(command):
-    def run():
-        from rclpy.utilities import remove_ros_args
-        return main([command] + remove_ros_args(sys.argv)[1:])
-    return run
-
-
-fit_main = _entry('fit')
-estimate_main = _entry('estimate')
-nominal_main = _entry('nominal')
-plan_main = _entry('plan')
-identify_main = _entry('identify')
-report_main = _entry('report')
+def command_main(command):
+    """Run one command as its console script (`ros2 run torque_calib_ros fit ...`)."""
+    from rclpy.utilities import remove_ros_args   # ros2 run may append --ros-args
+    return main([command] + remove_ros_args(sys.argv)[1:])

@@ -3,6 +3,7 @@ from torque_calib_ros.core.files.samples import write_samples
 from torque_calib_ros.core.model.segments import SegmentRule
 from torque_calib_ros.nodes.calibrate_parameters import parameters as calibrate_parameters
 from torque_calib_ros.nodes.plumbing.parameters import SYNC_PARAMETERS
+from torque_calib_ros.tools.arguments import output_file, writing
 from torque_calib_ros.tools.bag import GAUGE_TYPES, read_bag_samples
 
 
@@ -24,7 +25,8 @@ def add_bag_arguments(fit):
                      'the calibrate node recorded on /parameter_events)')
     bag.add_argument('--calibrate-node', default='/calibrate',
                      help='whose parameter events give the loads (default %(default)s)')
-    bag.add_argument('--samples-out', help='also write the extracted samples CSV')
+    bag.add_argument('--samples-out', type=output_file,
+                     help='also write the extracted samples CSV')
     for name, unit in (('still_velocity', 'rad/s'), ('still_time', 's'),
                        ('average_window', 's'), ('max_sync_error', 's')):
         bag.add_argument('--' + name.replace('_', '-'), type=float, default=_node_default(name),
@@ -44,6 +46,7 @@ def samples_from_bag(args, robot, layout, out):
               + (f', {found.unknown} before the first recorded load' if found.unknown else '')
               + (f'; unusable messages: {drops}' if drops else '') + '\n')
     if args.samples_out:
-        write_samples(args.samples_out, found.samples, robot.joint_names, layout.names)
+        with writing('--samples-out', args.samples_out):
+            write_samples(args.samples_out, found.samples, robot.joint_names, layout.names)
         out.write(f'wrote {args.samples_out} ({len(found.samples)} samples)\n')
     return found.samples

@@ -2,7 +2,8 @@
 identify: the arm's dynamics from a run of it moving, written into a calibration.
 
     python -m torque_calib_ros identify --urdf U --calibration CAL.yaml --samples RUN.csv
-        --out CAL_DYN.yaml [--terms auto|inertia,offsets,friction]
+        --out CAL_DYN.yaml [--terms auto|inertia,offsets,friction] [--validate RUN2.csv]
+        [--force]
     python -m torque_calib_ros identify --urdf U --calibration CAL.yaml --bag BAG --out ...
 
 The run is a recording of the arm moving with nothing touching the tool (plan --excitation
@@ -10,7 +11,10 @@ writes a trajectory to play). Its joint motion is what estimate would use of the
 (the v: and a: columns, or the positions differentiated within segments, zero phase);
 from a bag, each gauge sample is paired with the joint state of its instant as the nodes
 pair them. The output is the input calibration with a `dynamics` section that records the
-data and the held-out figures; estimate and the estimator node read it.
+data and the held-out figures; estimate and the estimator node read it. A run that does
+not excite the dynamics is refused with what to move (--force writes it, with a warning);
+the figures reported come from data that neither fitted nor chose the model: --validate's
+second run, or the run's last block.
 """
 import argparse
 
@@ -23,6 +27,7 @@ from torque_calib_ros.core.files.samples import read_samples, Samples
 from torque_calib_ros.core.model.joint_motion import DEFAULT_BANDWIDTH
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.sensor_model.dynamics_model import TERMS
+from torque_calib_ros.tools.arguments import output_file, writing
 from torque_calib_ros.tools.bag import GAUGE_TYPES, read_messages
 
 # As the estimator node pairs a gauge sample with its joint state (its default).
@@ -51,10 +56,18 @@ def add_arguments(p, bandwidth_type):
     p.add_argument('--gauges-topic', default='/gauges', help='with --bag')
     p.add_argument('--gauge-type', choices=tuple(GAUGE_TYPES), default='array',
                    help='with --bag')
-    p.add_argument('--out', required=True, help='calibration YAML to write')
+    p.add_argument('--out', required=True, type=output_file, help='calibration YAML to write')
     p.add_argument('--terms', type=terms_option, default=None, metavar='auto|TERMS',
                    help='model terms, comma separated, of: inertia (always), offsets, '
                    'friction; default auto: chosen by held-out error on this run')
+    p.add_argument('--validate', metavar='RUN.csv',
+                   help='samples CSV of a second run (another motion, nothing touching) that '
+                   'the reported held-out figures come from; default: the last 20 %% of the '
+                   'run, said when it repeats the rest (a periodic excitation)')
+    p.add_argument('--force', action='store_true',
+                   help='write a run that does not excite the dynamics (too little range, '
+                   'speed or independence of the joints) instead of refusing it, with a '
+                   'warning in the file')
     p.add_argument('--differentiation-bandwidth', type=bandwidth_type, default=None,
                    help='Hz, when the joint motion is differentiated from the positions '
                    f'(default {DEFAULT_BANDWIDTH:g})')
@@ -105,11 +118,14 @@ def run(args, out, stage=None):
     # Imported here: it loads scipy.optimize (about 1 s), which no other command of the
     # command line needs and each would pay at start-up.
     from torque_calib_ros.core.files.run_recording import identify_recording
+    validate = None if not args.validate else (
+        read_samples(args.validate, robot.joint_names, names, loads=False), args.validate)
     result, motion = identify_recording(robot, cal, samples, source,
                                         args.differentiation_bandwidth or DEFAULT_BANDWIDTH,
-                                        args.terms, stage)
+                                        args.terms, stage, validate, args.force)
     for line in motion.lines() + result.lines:
         out.write(line + '\n')
-    write_calibration(args.out, result.calibration)
+    with writing('--out', args.out):
+        write_calibration(args.out, result.calibration)
     out.write(f'wrote {args.out} ({len(samples)} rows, '
               f'{result.dynamics.data["seconds"]:.1f} s of motion)\n')

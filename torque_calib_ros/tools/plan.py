@@ -32,7 +32,9 @@ from torque_calib_ros.core.files.poses_file import DEG, MM, write_poses
 from torque_calib_ros.core.files.samples import format_table
 from torque_calib_ros.core.identification import excitation
 from torque_calib_ros.core.model.robot import Robot
-from torque_calib_ros.tools.arguments import finite_triple, robot_and_layout
+from torque_calib_ros.tools.arguments import (count_or_zero, finite_triple, output_file,
+                                              output_problem, positive_count, random_seed,
+                                              robot_and_layout, writing)
 
 DEFAULT_POSES = 40
 DEFAULT_LOAD_KG = 0.5
@@ -62,9 +64,9 @@ def add_arguments(p, gravity_type, default_gravity):
     p.add_argument('--urdf', required=True, help='robot URDF file')
     p.add_argument('--sensors', help='sensor layout YAML (required for static poses; with '
                    '--excitation optional, for the joints it locks)')
-    p.add_argument('--out', required=True,
+    p.add_argument('--out', required=True, type=output_file,
                    help='poses YAML to write (with --excitation: the trajectory CSV)')
-    p.add_argument('-n', '--poses', type=int, default=DEFAULT_POSES,
+    p.add_argument('-n', '--poses', type=positive_count, default=DEFAULT_POSES,
                    help='number of static samples (pose and load) (default %(default)s)')
     p.add_argument('--gravity', type=gravity_type, default=default_gravity,
                    help='gravity in base coordinates, gx,gy,gz [m/s^2] (tilted mounts)')
@@ -79,18 +81,18 @@ def add_arguments(p, gravity_type, default_gravity):
     p.add_argument('--noise', type=float, default=DEFAULT_NOISE_TORQUE,
                    help='gauge noise, one sigma, as torque about the sensing axis [N m] '
                    '(default %(default)s)')
-    p.add_argument('--seed', type=int, default=0,
+    p.add_argument('--seed', type=random_seed, default=0,
                    help='seed of the candidate poses (of the random starts with --excitation)')
-    p.add_argument('--compare-random', type=int, default=0, metavar='M',
+    p.add_argument('--compare-random', type=count_or_zero, default=0, metavar='M',
                    help='also print how the plan compares with M random poses')
     add_excitation_arguments(p)
 
 
 # Option -> (type, default, help); None until given, so that static poses can refuse them.
 EXCITATION_OPTIONS = {
-    '--out-yaml': (str, None, 'the JointTrajectory YAML (default: --out with .yaml)'),
+    '--out-yaml': (output_file, None, 'the JointTrajectory YAML (default: --out with .yaml)'),
     '--period': (float, excitation.DEFAULT_PERIOD, 'period of the Fourier series [s]'),
-    '--harmonics': (int, excitation.DEFAULT_HARMONICS, 'harmonics per joint'),
+    '--harmonics': (positive_count, excitation.DEFAULT_HARMONICS, 'harmonics per joint'),
     '--duration': (float, None, 'length [s], whole periods (default '
                    f'{excitation.DEFAULT_PERIODS} periods)'),
     '--rate': (float, 100.0, 'sample rate of the written trajectory [Hz]'),
@@ -144,7 +146,8 @@ def run(args, out):
     limits = dict(args.limits)
     plan = plan_poses(robot, layout, args.poses, args.load_kg, coms, limits=limits,
                       noise_torque=args.noise, seed=args.seed)
-    write_poses(args.out, plan, robot, args.load_kg)
+    with writing('--out', args.out):
+        write_poses(args.out, plan, robot, args.load_kg)
     groups = {}
     for p in plan.poses:
         groups[(p.load_kg, p.load_com)] = groups.get((p.load_kg, p.load_com), 0) + 1
@@ -207,18 +210,11 @@ def _output_paths(args):
     paths = [args.out, args.out_yaml or os.path.splitext(args.out)[0] + '.yaml']
     if os.path.abspath(paths[0]) == os.path.abspath(paths[1]):
         raise InputError(f'--out-yaml {paths[1]} is --out: give the YAML another name')
-    for path in paths:
-        folder = os.path.dirname(os.path.abspath(path))
-        if not (os.path.isdir(folder) and os.access(folder, os.W_OK)):
-            raise InputError(f'cannot write {path}: {folder} is not a writable folder')
+    # --out and a given --out-yaml were checked as arguments; the YAML named after --out not.
+    problem = None if args.out_yaml else output_problem(paths[1])
+    if problem:
+        raise InputError(f'--out-yaml (default: --out with .yaml): {problem}')
     return paths
-
-
-def _write(path, text):
-    try:
-        write_atomic(path, text)
-    except OSError as e:
-        raise InputError(f'cannot write {path}: {e.strerror}') from None
 
 
 def _yaml_numbers(values):
@@ -255,8 +251,9 @@ def run_excitation(args, out):
     q, v, a = plan.trajectory.evaluate(times)
     head = (['stamp'] + [f'q:{n}' for n in names] + [f'v:{n}' for n in names]
             + [f'a:{n}' for n in names])
-    _write(csv_path, format_table(head, np.hstack([times[:, None], q, v, a]),
-                                  ['%r'] * len(head)))
+    with writing('--out', csv_path):
+        write_atomic(csv_path, format_table(head, np.hstack([times[:, None], q, v, a]),
+                                            ['%r'] * len(head)))
     rate = (len(times) - 1) / times[-1]
     condition = (f'condition number {plan.condition:.4g} (a random trajectory within the same '
                  f'limits: {plan.random_condition:.4g}); {plan.base_parameters} base '
@@ -270,7 +267,8 @@ def run_excitation(args, out):
               f'positions [rad]: {ranges}',
               'speed: ' + ', '.join(f'{s:.4g}' for s in limits.speed)
               + f' rad/s; acceleration {limits.acceleration[0]:g} rad/s^2', condition]
-    _write(yaml_path, trajectory_yaml(names, times, q, v, a, header))
+    with writing('--out-yaml', yaml_path):
+        write_atomic(yaml_path, trajectory_yaml(names, times, q, v, a, header))
     periods = round(times[-1] / basis.period)
     out.write(f'wrote {csv_path} and {yaml_path}: {times[-1]:g} s ({periods} periods of '
               f'{basis.period:g} s, {basis.harmonics} harmonics), {len(times)} points at '

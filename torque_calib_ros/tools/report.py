@@ -12,6 +12,7 @@ from torque_calib_ros.core.files.calibration_file import read_calibration
 from torque_calib_ros.core.files.report import write_report
 from torque_calib_ros.core.files.samples import read_samples
 from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.tools.arguments import output_file, writing
 from torque_calib_ros.tools.validation import truth_columns
 
 
@@ -19,7 +20,7 @@ def add_arguments(p):
     p.add_argument('--urdf', required=True, help='robot URDF file')
     p.add_argument('--calibration', required=True, help='calibration YAML from fit')
     p.add_argument('--samples', required=True, help='the calibration samples CSV')
-    p.add_argument('--out', required=True, help='PNG to write')
+    p.add_argument('--out', required=True, type=output_file, help='PNG to write')
     p.add_argument('--validation', help='samples CSV with true_* wrench columns (ee axes)')
 
 
@@ -36,6 +37,7 @@ def run(args, out):
                              'on the tool, ee axes) to validate against')
         validation = (read_samples(args.validation, robot.joint_names, cal.sensor_names,
                                    loads=False), truth)
-    force_rms = write_report(args.out, robot, cal, samples, validation)
+    with writing('--out', args.out):
+        force_rms = write_report(args.out, robot, cal, samples, validation)
     checked = '' if force_rms is None else f' (validation force RMS error {force_rms:.4f} N)'
     out.write(f'wrote {args.out}{checked}\n')

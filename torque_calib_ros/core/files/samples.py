@@ -168,14 +168,21 @@ def _parse_fast(path, head, columns, read):
     """
     Return the table as _parse_rows does, by pyarrow's reader; None if the file needs the rows.
 
+    None too without pyarrow.
+
     Plain files only (see _plain) whose every line has the header's fields (no blank line)
     and every value read is a finite number: any other is left to _parse_rows, which says
     what is wrong where. pyarrow's numbers are correctly rounded, as float()'s are.
     """
     # Imported here: the nodes import this module to append to their journal, and pyarrow is
-    # 0.1 s and 30 MB of it.
-    import pyarrow as pa
-    import pyarrow.csv as pc
+    # 0.1 s and 30 MB of it. Optional: a ROS install (colcon and rosdep) has none, there being
+    # no rosdep key for it; csv.reader and float() then give the same numbers, a few times
+    # slower (test_samples.py compares the two bit for bit).
+    try:
+        import pyarrow as pa
+        import pyarrow.csv as pc
+    except ImportError:
+        return None
     names = [str(k) for k in range(len(head))]
     used = sorted({names[head.index(c)] for c in read})
     try:
