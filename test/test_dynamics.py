@@ -176,6 +176,7 @@ def test_an_arm_already_moving_starts_on_its_slope():
 
 
 def test_joint_motion_holds_on_repeated_stamps_and_restarts_after_a_gap_or_jump():
+    """A stamp that does not advance is a stale read whatever its pose; a gap restarts."""
     motion = JointMotion(10.0)
     motion.update(0.0, [0.0])
     v1, _ = motion.update(0.01, [0.01])
@@ -186,10 +187,13 @@ def test_joint_motion_holds_on_repeated_stamps_and_restarts_after_a_gap_or_jump(
     np.testing.assert_array_equal(v3, [0.0])
     np.testing.assert_array_equal(a3, [0.0])
     # The same stamp with another pose: no joint moves in no time, a jump restarts too.
-    motion.update(3.01, [1.01])
-    v4, a4 = motion.update(3.01, [5.0])
-    np.testing.assert_array_equal(v4, [0.0])
-    np.testing.assert_array_equal(a4, [0.0])
+    # The same stamp with another pose: a driver's read that missed the new cycle, not a
+    # jump and not a move in no time: dropped, counted, the estimate held.
+    v4, a4 = motion.update(3.01, [1.01])
+    v5, a5 = motion.update(3.01, [5.0])
+    np.testing.assert_array_equal(v5, v4)
+    np.testing.assert_array_equal(a5, a4)
+    assert motion.segments.jumps == 0 and motion.segments.repeated == 2
 
 
 def irregular_stamps(rng):

@@ -193,16 +193,23 @@ def test_bad_gauge_messages_are_dropped_with_a_warning(arm, stamped, what, names
     assert not [m for m in feed.out if m.header.stamp in bad_stamps]
 
 
-def test_joint_states_missing_a_joint_are_dropped(arm, stamped):
-    node, feed = stamped
-    names = arm.robot.joint_names[:-1]
+def test_a_second_publisher_of_some_joints_is_merged_not_dropped(arm, stamped):
+    """
+    Messages of a joint subset (a second publisher on /joint_states) update those joints.
 
-    def warned():
-        stamp = feed.now()
-        feed.joints(stamp, POSE[:-1], names)
-        feed.session.spin_for(0.05)
-        return 'joints missing: wrist_3_joint' in node.log()
-    feed.session.spin_until(warned, WAIT, 'the missing-joint warning')
+    After full joint states they make no state of their own (the arm's driver drives) and
+    are no drop: the estimate stays right (core/model/joint_states.py; every case of the
+    merge in test_nodes_messages.py).
+    """
+    node, feed = stamped
+    names = arm.robot.joint_names[-2:]
+    before = node.log().count('dropped joint state')
+    for _ in range(5):
+        feed.joints(feed.now(), POSE[-2:] + 0.3, names)
+        feed.session.spin_for(0.01)
+    good = feed.wrench_for(arm.gauges([0.0, 1.0, 0.0, 0.0, 0.0, 0.0]))
+    assert force(good) == pytest.approx([0.0, 1.0, 0.0], abs=TOLERANCE)
+    assert node.log().count('dropped joint state') == before
 
 
 def test_no_output_on_stale_joint_states(arm, stamped):

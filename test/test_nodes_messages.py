@@ -67,12 +67,20 @@ def test_unknown_gauge_type_is_a_user_error():
         GaugeReader(SENSORS, 'float')
 
 
+def read(reader, msg):
+    """-> (positions, velocities) as lists (NaN for an unknown velocity), or None."""
+    state = reader.read(msg)
+    if state is None:
+        return None
+    return list(state[0]), None if state[1] is None else list(state[1])
+
+
 def test_joint_states_by_name_extra_joints_ignored():
     reader = JointStateReader(JOINTS)
     msg = joint_state(['gripper', 'b', 'a'], [9.0, 2.0, 1.0])
     msg.velocity = [0.0, 0.2, 0.1]
-    assert reader.read(msg) == ([1.0, 2.0], [0.1, 0.2])
-    assert reader.read(joint_state(JOINTS, [1.0, 2.0])) == ([1.0, 2.0], None)
+    assert read(reader, msg) == ([1.0, 2.0], [0.1, 0.2])
+    assert read(reader, joint_state(JOINTS, [1.0, 2.0])) == ([1.0, 2.0], None)
 
 
 def test_joint_states_missing_joint_reported():
@@ -81,7 +89,40 @@ def test_joint_states_missing_joint_reported():
     assert e.value.kind == 'missing names'
 
 
-def test_non_finite_velocities_are_ignored_not_fatal():
+def test_a_message_of_none_of_the_joints_is_refused_by_name():
+    with pytest.raises(MessageError, match="none of the robot's joints") as e:
+        JointStateReader(JOINTS).read(joint_state(['gripper'], [0.04]))
+    assert e.value.kind == 'missing names'
+
+
+def test_a_non_finite_velocity_is_unknown_for_that_joint_only():
     msg = joint_state(JOINTS, [1.0, 2.0])
-    msg.velocity = [math.nan, 0.0]
-    assert JointStateReader(JOINTS).read(msg) == ([1.0, 2.0], None)
+    msg.velocity = [math.nan, 0.5]
+    positions, velocities = read(JointStateReader(JOINTS), msg)
+    assert positions == [1.0, 2.0]
+    assert math.isnan(velocities[0]) and velocities[1] == 0.5
+    msg.velocity = [math.nan, math.inf]
+    assert read(JointStateReader(JOINTS), msg) == ([1.0, 2.0], None)
+
+
+def test_two_publishers_share_the_topic_the_larger_drives_the_smaller_is_held():
+    """An arm driver (a, b with velocities) and a gripper publisher (g, none) on one topic."""
+    reader = JointStateReader(['a', 'b', 'g'])
+    arm = joint_state(['a', 'b'], [1.0, 2.0])
+    arm.velocity = [0.1, 0.2]
+    # Before the gripper's first message its joint is unknown: refused, by name.
+    with pytest.raises(MessageError, match='joints missing: g'):
+        reader.read(arm)
+    # The gripper's message alone makes no state of the arm (its joints would stand still).
+    assert read(reader, joint_state(['g'], [0.04])) is None
+    positions, velocities = read(reader, arm)
+    assert positions == [1.0, 2.0, 0.04]
+    assert velocities[:2] == [0.1, 0.2] and math.isnan(velocities[2])
+    assert read(reader, joint_state(['g'], [0.03])) is None
+    assert reader.states.absorbed == 2
+    arm.position = [1.5, 2.5]
+    assert read(reader, arm)[0] == [1.5, 2.5, 0.03]
+    # Another device's joints only, once the robot's have come: nothing of ours, no drop.
+    assert read(reader, joint_state(['finger'], [0.01])) is None
+    # A message of every joint drives too.
+    assert read(reader, joint_state(['g', 'b', 'a'], [0.0, 3.0, 4.0]))[0] == [4.0, 3.0, 0.0]

@@ -19,9 +19,9 @@ from torque_calib_ros.core.files.calibration_file import write_calibration
 from torque_calib_ros.core.model.joint_motion import joint_motion, joint_motion_rows
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
-from torque_calib_ros.core.model.segments import (IGNORED, MAX_GAP, pair_kinds, segment_rows,
-                                                  Segmenter, SegmentRule, SPEED_MARGIN,
-                                                  stale_pairs, START, STEP_TOLERANCE)
+from torque_calib_ros.core.model.segments import (IGNORED, MAX_GAP, pair_kind, RESET_JUMP,
+                                                  segment_rows, Segmenter, SegmentRule,
+                                                  SPEED_MARGIN, stale, STEP_TOLERANCE)
 from torque_calib_ros.core.monitoring.payload import identify_payload, static_wrenches
 from torque_calib_ros.core.monitoring.still_periods import StillPeriods
 from torque_calib_ros.sim.faults import GaugeFault
@@ -69,29 +69,42 @@ def test_the_stream_and_the_batch_segmentation_agree():
     t[101:104] = t[100]                  # repeated stamps
     t[700] = t[699] - 0.01               # one going back
     t[2000:] += 0.8                      # a gap
+    t[2500:] -= 100.0                    # a new time base (a simulation restarted): a gap
     q = np.cumsum(rng.normal(0.0, 3e-4, (3000, 3)), axis=0)
     q[[300, 301, 1500], :] += [0.5, 0.0, 0.0]        # jumps there and back: 4
-    q[102, 1] += 0.3                     # a jump at a repeated stamp, and back: 2
+    q[102, 1] += 0.3                     # a step at a repeated stamp: dropped, no jump
     q[900:, 2] += 2.0 * np.pi            # a continuous joint wraps: no jump
     segments = Segmenter(rule)
     stream = [segments.update(a, b) for a, b in zip(t, q)]
     batch = segment_rows(rule, t, q)
     np.testing.assert_array_equal(batch.role, stream)
-    assert (batch.jumps, batch.gaps) == (segments.jumps, segments.gaps) == (6, 1)
-    assert batch.count == segments.segment + 1 == 8
-    # Ignored: the duplicate at 101, and 700 going back.
-    assert np.flatnonzero(batch.role == IGNORED).tolist() == [101, 700]
-    assert batch.role[102] == batch.role[103] == START
+    assert (batch.jumps, batch.gaps) == (segments.jumps, segments.gaps) == (4, 2)
+    assert batch.count == segments.segment + 1 == 7
+    # The continuous joint unwrapped: no 2 pi step, the stream's positions to the bit.
+    segments = Segmenter(rule)
+    unwrapped = []
+    for a, b in zip(t, q):
+        if segments.update(a, b) != IGNORED:
+            unwrapped.append(segments.unwrapped)
+    np.testing.assert_array_equal(batch.unwrapped[batch.role != IGNORED], unwrapped)
+    kept = batch.unwrapped[batch.role != IGNORED]
+    assert np.abs(np.diff(kept[:, 2])).max() < 0.01
+    np.testing.assert_allclose(np.mod(kept[:, 2] - q[batch.role != IGNORED, 2] + np.pi,
+                                      2 * np.pi), np.pi, atol=1e-9)
+    # Ignored: the repeated stamps at 101-103 (whatever their pose), and 700 going back.
+    assert np.flatnonzero(batch.role == IGNORED).tolist() == [101, 102, 103, 700]
+    assert segments.repeated == 4
 
 
 def test_the_compiled_pair_rule_is_the_rule_in_array_code():
-    """pair_kinds and stale_pairs against the module's rule written in numpy."""
+    """pair_kind and stale, pair by pair, against the module's rule written in numpy."""
     rng = np.random.default_rng(4)
     rule = SegmentRule(np.array([1.0, 2.0, 3.0, 0.5]), np.array([False, True, False, True]))
-    t = np.concatenate([[0.0], np.cumsum(rng.choice([0.0, 1e-3, 0.01, 0.6], 4000))])
+    t = np.concatenate([[0.0], np.cumsum(rng.choice([0.0, 1e-3, 0.01, 0.6, -0.1, -2.0], 4000,
+                                                    p=[0.2, 0.3, 0.3, 0.1, 0.05, 0.05]))])
     dt = np.diff(t)
     # Steps about the allowance, so that both sides of every joint's line are hit.
-    allowed = SPEED_MARGIN * np.outer(dt, rule.speed_limits) + STEP_TOLERANCE
+    allowed = SPEED_MARGIN * np.outer(np.abs(dt), rule.speed_limits) + STEP_TOLERANCE
     steps = allowed * rng.uniform(0.5, 1.5, allowed.shape) * rng.choice([-1, 1], allowed.shape)
     steps[:, rule.wraps] += 2.0 * np.pi * rng.integers(-2, 3, (len(dt), 2))
     q = np.concatenate([np.zeros((1, 4)), np.cumsum(steps, axis=0)])
@@ -99,21 +112,22 @@ def test_the_compiled_pair_rule_is_the_rule_in_array_code():
     repeat = rng.uniform(size=len(t)) < 0.1
     for k in np.flatnonzero(repeat)[1:]:
         q[k], v[k] = q[k - 1], v[k - 1]
-    kinds = np.empty(len(dt), dtype=np.int8)
-    pair_kinds(t, q, rule.speed_limits, rule.wraps, kinds)
+    kinds = [pair_kind(d, q[k + 1], q[k], rule.speed_limits, rule.wraps)
+             for k, d in enumerate(dt)]
     size = np.abs(np.diff(q, axis=0))
     wrapped = np.mod(size[:, rule.wraps], 2.0 * np.pi)
     size[:, rule.wraps] = np.minimum(wrapped, 2.0 * np.pi - wrapped)
-    gap = dt > MAX_GAP
-    jump = ~gap & (size > allowed).any(axis=1)
-    want = np.where(gap, 1, np.where(jump, 2, np.where(dt == 0.0, 3, 0)))
+    duplicate = (dt >= -RESET_JUMP) & (dt <= 0.0)
+    gap = ~duplicate & ((dt > MAX_GAP) | (dt < -RESET_JUMP))
+    jump = ~duplicate & ~gap & (size > allowed).any(axis=1)
+    want = np.where(duplicate, 3, np.where(gap, 1, np.where(jump, 2, 0)))
     np.testing.assert_array_equal(kinds, want)
-    assert {0, 1, 2, 3} <= set(kinds.tolist())
-    repeats = np.empty(len(dt), dtype=bool)
-    stale_pairs(t, q, v, repeats)
+    assert {0, 1, 2, 3} <= set(kinds)
+    assert (gap & (dt < 0)).any() and (duplicate & (dt < 0)).any()
+    repeats = [stale(d, q[k + 1], q[k], v[k + 1], v[k]) for k, d in enumerate(dt)]
     same = (q[1:] == q[:-1]).all(axis=1) & (v[1:] == v[:-1]).all(axis=1)
     np.testing.assert_array_equal(repeats, (dt > 0) & same & (v[1:] != 0).any(axis=1))
-    assert repeats.any()
+    assert any(repeats)
 
 
 def test_the_filters_restart_at_jumps_row_by_row_as_in_the_node():

@@ -7,8 +7,14 @@ Inputs built the way users build them, not only the simulator's smooth trajector
   next one), JointState velocities zero, which is true while held;
 - two smooth recordings joined (stamps continuous, one jump in position);
 each with noisy gauges of a truth arm and the true wrench, and optionally a gauge fault.
+
+And a moving arm's /joint_states as drivers send them (driver_messages): some messages
+without velocities (a second publisher, a driver that leaves them out), stamps repeated
+(a read that missed the new cycle), a gripper publishing its own joint at its own rate,
+continuous joints wrapped to (-pi, pi].
 """
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -92,3 +98,60 @@ def force_rms(estimated, truth, rows=slice(None)):
     """Force RMS error [N] of (N, 6) estimates against the truth, over `rows`."""
     error = np.asarray(estimated)[rows, :3] - np.asarray(truth)[rows, :3]
     return float(np.sqrt(np.mean(error**2)))
+
+
+def smooth_run(arm, seconds, rate, rng, peak_speed=1.0, centre=None):
+    """
+    One smooth recording of a moving arm: every joint swaying, the tool pushed.
+
+    centre: where some joints sway about (NaN: the random centre), e.g. a continuous
+    joint about pi, through its wrap.
+    """
+    t = np.arange(int(seconds * rate)) / rate
+    q, v, a = motion.sinusoids(arm.robot, t, peak_speed, rng)
+    if centre is not None:
+        shift = np.where(np.isnan(centre), 0.0, np.asarray(centre) - q.mean(axis=0))
+        q = q + shift
+    w = motion.pushes(t, rng)
+    return Stream(t, q, v, _gauges(arm, q, w, rng, v, a), w)
+
+
+def wrapped(positions, wraps):
+    """Positions as a driver reports continuous joints: wrapped to [-pi, pi)."""
+    out = np.array(positions, dtype=float)
+    out[:, wraps] = np.mod(out[:, wraps] + np.pi, 2.0 * np.pi) - np.pi
+    return out
+
+
+def joint_state_message(names, positions, velocities=(), stamp=None):
+    """Make a sensor_msgs/JointState as the readers see it (names, arrays, stamp)."""
+    return SimpleNamespace(name=list(names), position=list(positions),
+                           velocity=list(velocities), effort=[], stamp=stamp)
+
+
+def driver_messages(stream, joint_names, no_velocity_every=0, repeat_stamp_every=0,
+                    gripper_rate=0.0, wraps=None, with_velocities=True):
+    """
+    Give a stream's ticks as a driver publishes them: [(kind, stamp, message or readings)].
+
+    no_velocity_every: every k-th joint state has no velocity array; repeat_stamp_every:
+    every k-th repeats the stamp of the one before (its positions are the new ones);
+    gripper_rate: a second publisher of a joint the arm model leaves out ('gripper_finger',
+    no velocities) at that rate; wraps: joints reported wrapped to (-pi, pi]. The gauge
+    message of every tick carries the tick's true stamp.
+    """
+    positions = stream.positions if wraps is None else wrapped(stream.positions, wraps)
+    out, next_gripper = [], 0.0
+    for k, t in enumerate(stream.stamps):
+        if gripper_rate and t >= next_gripper:
+            out.append(('joint_state', t, joint_state_message(['gripper_finger'], [0.02])))
+            next_gripper += 1.0 / gripper_rate
+        stamp = stream.stamps[k - 1] if repeat_stamp_every and k and \
+            k % repeat_stamp_every == 0 else t
+        velocities = () if not with_velocities or (
+            no_velocity_every and k % no_velocity_every == no_velocity_every - 1) \
+            else stream.velocities[k]
+        out.append(('joint_state', float(stamp),
+                    joint_state_message(joint_names, positions[k], velocities)))
+        out.append(('gauge', float(t), stream.readings[k]))
+    return out

@@ -46,5 +46,13 @@ def dynamics_status(dynamics, stream, bandwidth):
         # A jump or a gap restarts the filters and ends a still period (core/model/segments.py).
         'joint_stream_segments': segments.segment + 1,
         'pose_jumps': segments.jumps,
-        'time_gaps': segments.gaps})
+        'time_gaps': segments.gaps,
+        # Dropped, never differentiated (core/model/segments.py): a stamp that did not
+        # advance, and a driver's stale read.
+        'joint_states_stamp_not_advancing': segments.repeated,
+        'joint_states_stale_reads': segments.stale,
+        # Where the identified model extrapolates (core/sensor_model/dynamics_model.py).
+        'beyond_identification_range': stream.ranges.beyond,
+        'beyond_identification_range_by_joint': ', '.join(
+            f'{j}: {n}' for j, n in stream.ranges.counts().items()) or 'none'})
     return values

@@ -181,8 +181,11 @@ class EstimatorNode(EstimatorDiagnostics, DropWarnings, Node):
         if read is None:
             return
         now, stamp, positions, velocities = read
-        held = self.stream.joint_state(stamp, now, positions, velocities, self.contact.payload)
-        self.contact.joint_state(now, positions, velocities, self.stream.segments.last_role)
+        stream = self.stream
+        held = stream.joint_state(stamp, now, positions, velocities, self.contact.payload)
+        # Unwrapped, as the stream keeps them: a continuous joint at +-pi stands still.
+        self.contact.joint_state(now, stream.motion.positions, velocities,
+                                 stream.segments.last_role)
         if held is not None:
             self._use(held)
 

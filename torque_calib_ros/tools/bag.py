@@ -179,9 +179,10 @@ def read_messages(path, joint_names, sensor_names, joint_topic, gauge_topic, gau
                 if conn in event_conns:
                     events.append((msg.stamp.sec + msg.stamp.nanosec * NS, msg))
                 elif conn in joint_conns:
-                    positions, velocities = joints_reader.read(msg)
-                    messages.append(('joint_state', _stamp(msg.header, log_time),
-                                     log_time * NS, positions, velocities))
+                    state = joints_reader.read(msg)
+                    if state is not None:   # None: it only updated some joints
+                        messages.append(('joint_state', _stamp(msg.header, log_time),
+                                         log_time * NS) + state)
                 else:
                     readings, stamp = gauge_reader.read(msg)
                     messages.append(('gauge', stamp, log_time * NS, readings, None))

@@ -55,6 +55,8 @@ from torque_calib_ros.nodes.sim import (parse_phase, PHASE_QOS, PHASE_TOPIC, ROU
                                         TRUE_WRENCH_TOPIC)
 from torque_calib_ros.sim.routine import mount_gravity, MOVING, STILL
 from torque_calib_ros.sim.truth import CALIBRATION_BAR
+from torque_calib_ros.tools.arguments import (OneLineParser, output_folder, positive_count,
+                                              random_seed)
 from torque_calib_ros.tools.orchestrate import (claim_domain, NodeProcess, private_domain, Session,
                                                 Timeout)
 from torque_calib_ros.tools.validation import phase_errors, Phases
@@ -131,8 +133,10 @@ class Recorder:
 
     def _joint_state(self, msg):
         if self.recording:
-            key = self._key(msg.header.stamp)
-            self.positions[key], self.velocities[key] = self.joints.read(msg)
+            read = self.joints.read(msg)
+            if read is not None:   # None: a message that only updated some joints
+                key = self._key(msg.header.stamp)
+                self.positions[key], self.velocities[key] = read
 
     def _gauge(self, msg):
         if self.recording:
@@ -465,20 +469,19 @@ def format_table(result):
 
 def parse_args(argv):
     doc = __doc__.strip().splitlines()
-    parser = argparse.ArgumentParser(prog='demo', description=doc[0],
-                                     epilog='\n'.join(doc[2:]),
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--out', help='directory for the calibration, journal and logs '
-                        '(default: a new temporary directory, kept)')
-    parser.add_argument('--poses-per-load', type=int, default=POSES_PER_LOAD,
+    parser = OneLineParser(prog='demo', description=doc[0], epilog='\n'.join(doc[2:]),
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--out', type=output_folder, help='directory for the calibration, '
+                        'journal and logs (default: a new temporary directory, kept)')
+    parser.add_argument('--poses-per-load', type=positive_count, default=POSES_PER_LOAD,
                         help='calibration poses per load: the plan has three times as many '
                         '(default %(default)s)')
-    parser.add_argument('--validation-poses', type=int, default=VALIDATION_POSES,
+    parser.add_argument('--validation-poses', type=positive_count, default=VALIDATION_POSES,
                         help='validation pushes on the still arm (default %(default)s)')
-    parser.add_argument('--moving-poses', type=int, default=MOVING_POSES,
+    parser.add_argument('--moving-poses', type=positive_count, default=MOVING_POSES,
                         help='validation pushes while the arm sways, per speed (default '
                         '%(default)s)')
-    parser.add_argument('--seed', type=int, default=0, help='sim random seed')
+    parser.add_argument('--seed', type=random_seed, default=0, help='sim random seed')
     parser.add_argument('--time-limit', type=float, default=TIME_LIMIT,
                         help='give up after this many seconds (default %(default)s)')
     parser.add_argument('--domain-id', type=int,

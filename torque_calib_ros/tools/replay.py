@@ -8,7 +8,9 @@ A samples file is fed row by row (each row a joint state and the gauge sample of
 stamp); a bag of /joint_states and the gauge topic in the order the recorder heard them,
 with its receive times as the arrival times. Every gauge sample gives a row: the wrench
 when the node would publish it, NaN when it would withhold or drop it (counted, and the
-fault monitor's findings said, on the output).
+fault monitor's findings said, on the output). The joint states of a bag beyond the ranges
+of the run the dynamics were identified on are counted as the node counts them (RangeCheck);
+a samples file's rows estimate counts itself, --causal or not.
 """
 from dataclasses import dataclass, field
 
@@ -18,6 +20,7 @@ from torque_calib_ros.core.estimation.pairing import PairingBuffer
 from torque_calib_ros.core.estimation.stream import HELD, PUBLISHED, StreamEstimate
 from torque_calib_ros.core.model.segments import SegmentRule
 from torque_calib_ros.core.monitoring.fault_monitor import FaultMonitor
+from torque_calib_ros.core.sensor_model.dynamics_model import RangeCheck
 from torque_calib_ros.nodes.estimator import parameters as estimator_parameters
 from torque_calib_ros.nodes.fault_status import monitor_settings
 
@@ -51,6 +54,7 @@ class Replay:
     counts: dict = field(default_factory=dict)    # output kind or drop reason -> count
     findings: list = field(default_factory=list)  # the fault monitor's changes, in words
     changes: int = 0
+    ranges: RangeCheck = None   # joint states beyond the identification run's (the stream's)
 
     def add(self, result):
         if result is None or result.kind == HELD:
@@ -89,7 +93,8 @@ class Replay:
         out += self.findings
         if self.changes > len(self.findings):
             out.append(f'... {self.changes - len(self.findings)} more fault monitor changes')
-        return out
+        beyond = self.ranges.text() if self.ranges is not None else None
+        return out + ([beyond] if beyond else [])
 
 
 def replay_samples(stream, samples):
@@ -104,7 +109,7 @@ def replay_samples(stream, samples):
 
 def replay_messages(stream, messages):
     """Feed (kind, stamp, arrival, values, velocities) events, in arrival order."""
-    replay = Replay()
+    replay = Replay(ranges=stream.ranges)
     for kind, stamp, arrival, values, velocities in messages:
         if kind == 'joint_state':
             replay.add(stream.joint_state(stamp, arrival, values, velocities))

@@ -97,10 +97,14 @@ class AutoCapture:
         """One joint state, arrived at t (the clock of poll) with its header stamp."""
         if self.segments is None:
             self.segments = Segmenter(SegmentRule.default(len(positions)))
-        self.still.update(t, positions, velocities,
-                          self.segments.update(stamp, positions, velocities))
+        role = self.segments.update(stamp, positions, velocities)
+        # A continuous joint's still pose at +-pi reads either sign: unwrapped, it averages.
+        self.still.update(t, self.segments.unwrapped, velocities, role)
 
     def gauge(self, t, stamp, positions, readings):
+        """One gauge sample with the joint positions paired with it."""
+        if self.segments is not None:
+            positions = self.segments.unwrap(positions)
         self.window.add(t, stamp, positions, readings, self.still.speed)
 
     def load_changed(self, t):

@@ -1,12 +1,10 @@
 """Gauge stamps that must not reach the output: repeated, going back, or far in the future."""
 from torque_calib_ros.core.errors import MessageError
+from torque_calib_ros.core.model.segments import RESET_JUMP
 
 # A stamp further ahead of the node's clock than this is a broken clock, not a sample: were
 # it published, every later (correct) sample would look older than it.
 MAX_LEAD = 1.0   # s
-# Stamps going back by more than this are a new time base (a restarted simulation, a bag
-# played again), taken as it comes rather than refused until it catches up.
-RESET_JUMP = 1.0   # s
 
 
 class StampOrder:

@@ -20,6 +20,8 @@ from torque_calib_ros.core.errors import InputError, MessageError
 from torque_calib_ros.core.estimation.pairing import JointSample, PairingBuffer
 from torque_calib_ros.core.estimation.stamp_order import StampOrder
 from torque_calib_ros.core.model.joint_motion import JointMotion
+from torque_calib_ros.core.model.segments import IGNORED
+from torque_calib_ros.core.sensor_model.dynamics_model import RangeCheck
 
 # Dummy samples a rehearsal feeds: past the fault monitor's noise warm-up (100 samples), so
 # that its residual test runs too.
@@ -79,24 +81,33 @@ class StreamEstimate:
         self.stamp_order = StampOrder()
         self.fault_sync_tolerance = fault_sync_tolerance
         self.measured = self.differentiated = 0   # joint states by velocity source
+        # Joint states beyond the ranges of the run the dynamics were identified on.
+        self.ranges = RangeCheck(estimator.terms.dynamics, estimator.robot.joint_names)
         self._last_positions = None   # of the last sample the monitor saw
 
     def joint_state(self, stamp, arrival, positions, velocities=None, payload=None):
         """
         One joint state (stamp: its header's, or the arrival time without one).
 
+        velocities: measured, per joint (NaN where this state has none), or None. A state
+        whose stamp does not advance, or a driver's stale read (core/model/segments.py), is
+        dropped and counted there: it is never paired with a gauge.
         -> the Output of a gauge sample that was held for it, else None.
         """
-        if velocities is None:
-            self.differentiated += 1
-        else:
+        # As reported: the identification run's ranges are of the positions it recorded.
+        self.ranges.update(positions)
+        motion = self.motion
+        v, a = motion.update(stamp, positions, velocities)
+        if motion.segments.last_role == IGNORED:
+            return None
+        if motion.measured:
             self.measured += 1
-        # The accelerations lag by one filter stage, two when differentiated twice.
-        self.monitor.settings.motion_delay = self.motion.delay * (
-            1 if velocities is not None else 2)
-        v, a = self.motion.update(stamp, positions, velocities)
-        held = self.pairing.add(JointSample(stamp, arrival, positions, v, a,
-                                            self.motion.segment))
+        else:
+            self.differentiated += 1
+        # The accelerations lag by one filter stage, two where a velocity is differentiated.
+        self.monitor.settings.motion_delay = motion.delay * (1 if motion.measured else 2)
+        held = self.pairing.add(JointSample(stamp, arrival, motion.positions, v, a,
+                                            motion.segment))
         return None if held is None else self.gauge(*held, payload=payload, may_hold=False)
 
     @property
@@ -154,7 +165,7 @@ class StreamEstimate:
         """
         start = time.perf_counter()
         motion = self.motion
-        copy = StreamEstimate(self.estimator, monitor, motion._rule, motion.bandwidth,
+        copy = StreamEstimate(self.estimator, monitor, motion.rule, motion.bandwidth,
                               PairingBuffer(self.pairing.max_sync_error,
                                             self.pairing.stale_timeout),
                               self.fault_sync_tolerance)

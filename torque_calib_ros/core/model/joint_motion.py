@@ -11,14 +11,21 @@ off at 40 dB per decade. It is discretised exactly for each step's own dt with u
 linear between samples (first-order hold), so irregular or dropped stamps cost nothing and
 the input's steps between samples put no ripple into the derivative.
 
-With measured velocities (JointState.velocity) they are used as they come and the
-acceleration is the filter's derivative of them. With positions only, a first filter gives
-the velocity and a second one, on that velocity, the acceleration: twice the delay. The
-trade-off is in docs/dynamics.md.
+The velocity stage always runs on the positions, so no filter state is ever older than the
+last joint state, whatever the messages carry. Where a joint state has a measured velocity
+(JointState.velocity; per joint, NaN where a message has none) it is used as it comes, and
+the acceleration is the filter's derivative of the velocities used: one stage of delay. A
+joint whose velocity comes and goes (two publishers on /joint_states, a driver that leaves
+some out) is bridged: at each change of source the velocity continues from the last one by
+the differentiated change, and the offset between the sources decays at the filter's rate,
+so neither the velocity nor the acceleration steps at the seam. With positions only, the
+velocity stage's output is the velocity and the acceleration stage follows it: twice the
+delay. The trade-off is in docs/dynamics.md.
 
 Nothing is differentiated across a split of the stream (core/model/segments.py: a time gap, or a
 position jump no joint can make): each segment starts its filters again, and a segment of
-one joint state is still (its given velocities, no acceleration).
+one joint state is still (its given velocities, no acceleration). A continuous joint is
+differentiated unwrapped (segments.py).
 """
 import math
 
@@ -74,33 +81,111 @@ def filter_step(x1, x2, u0, u, dt, w, primed):
 
 
 class DerivativeFilter:
-    """One state-variable filter stage per joint; x2 is the filtered derivative of u."""
+    """
+    One state-variable filter stage per joint; x2 is the filtered derivative of u.
 
-    def __init__(self, bandwidth, start_on_slope=False):
+    The reference the compiled loops are checked against (the zero-phase backward pass is
+    its x1 run backward in time: _lowpass_back_rows).
+    """
+
+    def __init__(self, bandwidth):
         self.w = 2.0 * np.pi * check_bandwidth(bandwidth)
         self.x1 = self.x2 = self.u = None
-        self.start_on_slope = start_on_slope
-        self.primed = False
 
     def reset(self, u):
         self.u = np.array(u, dtype=float)
         self.x1 = self.u.copy()
         self.x2 = np.zeros_like(self.x1)
-        self.primed = not self.start_on_slope
 
     def step(self, u, dt):
         """Advance by dt [s] with u ramping from the last input; return the derivative."""
         if self.x1 is None:
             self.reset(u)
             return self.x2.copy()
-        # The second sample of a stage that starts on its slope starts it on its ramp: an
-        # arm already moving when the stream starts (or resumes) reads no false
-        # acceleration. Only for clean inputs (positions): a two-sample slope of a noisy one
-        # is mostly noise.
-        filter_step(self.x1, self.x2, self.u, np.asarray(u, dtype=float), dt, self.w,
-                    self.primed)
-        self.primed = True
+        filter_step(self.x1, self.x2, self.u, np.asarray(u, dtype=float), dt, self.w, True)
         return self.x2.copy()
+
+
+# The rows of a JointMotion's state (motion_step): the velocity stage on the positions, the
+# acceleration stage, the bridge between velocity sources, and what the last step used.
+VX1, VX2, VU, AX1, AX2, AU, OFFSET, LAST_U, LAST_VD, WAS_MEASURED = range(10)
+# Its flags: each stage has a state; the velocity stage has its slope; the last step's
+# differentiated velocity was a real one (primed).
+V_HAS, V_PRIMED, A_HAS, VD_VALID = range(4)
+
+
+@kernel
+def motion_step(state, flags, q, measured, dt, w, start, v_out, a_out):
+    """
+    One joint state's velocities and accelerations into v_out, a_out (see the module).
+
+    state (10, n) and flags (4,): the filters' and the bridge's (rows VX1.., flags V_HAS..),
+    in place. q: the positions (unwrapped), measured: the measured velocities, NaN where
+    none; dt from the last state kept (0 at a start); start: the first of a segment.
+    """
+    n = len(q)
+    if start:
+        flags[V_HAS] = flags[A_HAS] = 0
+    if not flags[V_HAS]:
+        for j in range(n):
+            state[VX1, j], state[VX2, j], state[VU, j] = q[j], 0.0, q[j]
+        flags[V_HAS], flags[V_PRIMED] = 1, 0
+    else:
+        # The second state of a segment starts the stage on its ramp: an arm already
+        # moving when the stream starts (or resumes) reads no false acceleration.
+        filter_step(state[VX1], state[VX2], state[VU], q, dt, w, flags[V_PRIMED] != 0)
+        flags[V_PRIMED] = 1
+    unmeasured = False
+    for j in range(n):
+        unmeasured = unmeasured or not math.isfinite(measured[j])
+    if unmeasured and not flags[V_PRIMED]:
+        # No slope yet for a joint without a measured velocity: still, and the
+        # acceleration stage starts on the first real velocity.
+        for j in range(n):
+            v_out[j] = measured[j] if math.isfinite(measured[j]) else 0.0
+            a_out[j] = 0.0
+        flags[A_HAS] = 0
+    else:
+        decay = math.exp(-w * dt)
+        for j in range(n):
+            m = math.isfinite(measured[j])
+            vd = state[VX2, j]
+            source = measured[j] if m else vd
+            if start:
+                offset = 0.0
+            elif m != (state[WAS_MEASURED, j] != 0.0):
+                # A change of source: continue from the last velocity by the change the
+                # positions show (none when they showed nothing yet).
+                offset = (state[LAST_U, j] + (vd - state[LAST_VD, j]) - source
+                          if flags[VD_VALID] else 0.0)
+            else:
+                offset = state[OFFSET, j] * decay
+            state[OFFSET, j] = offset
+            v_out[j] = source + offset
+        if not flags[A_HAS]:
+            for j in range(n):
+                state[AX1, j], state[AX2, j], state[AU, j] = v_out[j], 0.0, v_out[j]
+                a_out[j] = 0.0
+            flags[A_HAS] = 1
+        else:
+            filter_step(state[AX1], state[AX2], state[AU], v_out, dt, w, True)
+            for j in range(n):
+                a_out[j] = state[AX2, j]
+    for j in range(n):
+        state[LAST_U, j] = v_out[j]
+        state[LAST_VD, j] = state[VX2, j]
+        state[WAS_MEASURED, j] = 1.0 if math.isfinite(measured[j]) else 0.0
+    flags[VD_VALID] = flags[V_PRIMED]
+
+
+@kernel
+def motion_rows(w, q, measured, dt, restart, v_out, a_out):
+    """motion_step down the rows (K, n) of a recording: restart rows start a segment."""
+    n = q.shape[1]
+    state = np.zeros((10, n))
+    flags = np.zeros(4, dtype=np.int8)
+    for k in range(len(q)):
+        motion_step(state, flags, q[k], measured[k], dt[k], w, restart[k], v_out[k], a_out[k])
 
 
 class JointMotion:
@@ -108,20 +193,26 @@ class JointMotion:
     Streaming velocities and accelerations of the joints from stamped positions.
 
     update() takes each joint state in stamp order; one that its segment ignores (a stamp
-    back, a duplicate) leaves the estimate as it was; the first of a segment (core/segments:
-    after a gap or a jump) restarts the filters: the velocity from the slope of the first
-    two positions, the acceleration from zero. rule: the robot's SegmentRule (None: every
-    joint at DEFAULT_SPEED_LIMIT).
+    that does not advance, a stale read) leaves the estimate as it was; the first of a
+    segment (core/segments: after a gap or a jump) restarts the filters: the velocity from
+    the slope of the first two positions, the acceleration from zero. rule: the robot's
+    SegmentRule (None: every joint at DEFAULT_SPEED_LIMIT, none continuous).
     """
 
     def __init__(self, bandwidth=CAUSAL_BANDWIDTH, rule=None):
         self.bandwidth = check_bandwidth(bandwidth)
-        self._velocity = DerivativeFilter(bandwidth, start_on_slope=True)
-        self._acceleration = DerivativeFilter(bandwidth)
+        self._w = 2.0 * np.pi * self.bandwidth
         self._rule = rule
         self.segments = None if rule is None else Segmenter(rule)
         self._stamp = None
+        self._state = self._flags = self._unknown = None
         self.velocities = self.accelerations = None
+        self.measured = True    # every joint's velocity was measured in the last state
+
+    @property
+    def rule(self):
+        """Return the SegmentRule the stream is split by (None: the default one)."""
+        return self._rule
 
     @property
     def delay(self):
@@ -133,33 +224,38 @@ class JointMotion:
         """Return the current segment's number (-1 before the first joint state)."""
         return -1 if self.segments is None else self.segments.segment
 
+    @property
+    def positions(self):
+        """Return the last kept state's positions, continuous joints unwrapped (or None)."""
+        return None if self.segments is None else self.segments.unwrapped
+
     def update(self, stamp, positions, velocities=None):
-        """Return (velocities, accelerations) after the joint state at `stamp` [s]."""
+        """
+        Return (velocities, accelerations) after the joint state at `stamp` [s].
+
+        velocities: measured, per joint (NaN where this state has none), or None.
+        """
         positions = np.asarray(positions, dtype=float)
         if self.segments is None:
             self.segments = Segmenter(self._rule or SegmentRule.default(len(positions)))
         role = self.segments.update(stamp, positions, velocities)
         if role == IGNORED:
             return self.velocities, self.accelerations
-        if role == START:
-            self._velocity.x1 = self._acceleration.x1 = None
-            dt = 0.0
-        else:
-            dt = stamp - self._stamp
+        n = len(positions)
+        if self._state is None:
+            self._state = np.zeros((10, n))
+            self._flags = np.zeros(4, dtype=np.int8)
+            self._unknown = np.full(n, np.nan)
+        dt = 0.0 if role == START else stamp - self._stamp
         self._stamp = stamp
-        if velocities is None:
-            velocities = self._velocity.step(positions, dt)
-            if not self._velocity.primed:
-                # No slope yet: the acceleration stage starts on the first real velocity.
-                self._acceleration.x1 = None
-                self.velocities = velocities
-                self.accelerations = np.zeros_like(velocities)
-                return self.velocities, self.accelerations
-        else:
-            velocities = np.array(velocities, dtype=float)
-        self.velocities = velocities
-        self.accelerations = self._acceleration.step(velocities, dt)
-        return self.velocities, self.accelerations
+        measured = (self._unknown if velocities is None
+                    else np.asarray(velocities, dtype=float))
+        self.measured = velocities is not None and bool(np.isfinite(measured).all())
+        v, a = np.empty(n), np.empty(n)
+        motion_step(self._state, self._flags, self.segments.unwrapped, measured, dt, self._w,
+                    role == START, v, a)
+        self.velocities, self.accelerations = v, a
+        return v, a
 
 
 def joint_motion(stamps, positions, velocities=None, bandwidth=None, zero_phase=False,
@@ -188,16 +284,12 @@ def joint_motion(stamps, positions, velocities=None, bandwidth=None, zero_phase=
         segmentation = segment_rows(rule or SegmentRule.default(positions.shape[1]), stamps,
                                     positions, velocities)
     kept, row, dt, restart = _advancing(stamps, segmentation)
-    if velocities is None:
-        # The velocity stage starts on the slope of the first two positions after each
-        # restart; the acceleration stage starts on that first real velocity (0 before).
-        prime = np.zeros_like(restart)
-        prime[1:] = restart[:-1] & ~restart[1:]
-        v = _stage(w, positions[kept], dt, restart, prime)[1]
-        a = _stage(w, v, dt, restart | prime, np.zeros_like(restart))[1]
-    else:
-        v = np.asarray(velocities, dtype=float)[kept]
-        a = _stage(w, v, dt, restart, np.zeros_like(restart))[1]
+    q = segmentation.unwrapped if segmentation.unwrapped is not None else positions
+    measured = (np.full((len(kept), positions.shape[1]), np.nan) if velocities is None
+                else np.asarray(velocities, dtype=float)[kept])
+    v, a = np.empty(measured.shape), np.empty(measured.shape)
+    motion_rows(w, np.ascontiguousarray(q[kept]), np.ascontiguousarray(measured),
+                np.ascontiguousarray(dt), np.ascontiguousarray(restart), v, a)
     if zero_phase:
         v, a = _backward(lambda x: _lowpass_back(w, x, dt, restart), v, a, velocities is None)
     return v[row], a[row]
@@ -226,25 +318,19 @@ def _lowpass_back(w, values, dt, restart):
     back_dt[1:] = dt[::-1][:-1]
     back_restart = np.ones_like(restart)
     back_restart[1:] = restart[::-1][:-1]
-    return _stage(w, values[::-1], back_dt, back_restart, np.zeros_like(restart))[0][::-1]
-
-
-def _stage(w, u, dt, restart, prime):
-    """
-    Run DerivativeFilter.step over the rows of u (K, n): its states (x1, x2), each (K, n).
-
-    dt (K,) from the previous row; restart rows reset the filter to (u, 0), prime rows start
-    it on the slope from the previous row. The stream's own step (filter_step) in a loop.
-    """
-    x1, x2 = np.empty(u.shape), np.empty(u.shape)
-    stage_rows(w, np.ascontiguousarray(u, dtype=float), np.ascontiguousarray(dt),
-               np.ascontiguousarray(restart), np.ascontiguousarray(prime), x1, x2)
-    return x1, x2
+    x1 = np.empty(values.shape)
+    lowpass_rows(w, np.ascontiguousarray(values[::-1]), back_dt, back_restart, x1)
+    return x1[::-1]
 
 
 @kernel
-def stage_rows(w, u, dt, restart, prime, x1_out, x2_out):
-    """_stage's loop: DerivativeFilter.reset at restart rows, filter_step at the others."""
+def lowpass_rows(w, u, dt, restart, x1_out):
+    """
+    Run DerivativeFilter's x1 down the rows of u (K, n) into x1_out: its low-pass.
+
+    dt (K,) from the previous row; restart rows reset the filter to (u, 0), the others take
+    filter_step.
+    """
     n = u.shape[1]
     x1, x2, u0 = np.zeros(n), np.zeros(n), np.zeros(n)
     for k in range(len(u)):
@@ -252,9 +338,8 @@ def stage_rows(w, u, dt, restart, prime, x1_out, x2_out):
             for j in range(n):
                 x1[j], x2[j], u0[j] = u[k, j], 0.0, u[k, j]
         else:
-            filter_step(x1, x2, u0, u[k], dt[k], w, not prime[k])
+            filter_step(x1, x2, u0, u[k], dt[k], w, True)
         x1_out[k] = x1
-        x2_out[k] = x2
 
 
 def joint_motion_rows(stamps, positions, velocities=None, bandwidth=None, zero_phase=False,

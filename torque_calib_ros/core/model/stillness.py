@@ -5,6 +5,8 @@ Still means every joint slower than `still_velocity` since the joints last moved
 segment of the joint stream at another pose (core/model/segments.py: a jump) ends a still period
 even when the velocities never move, as when a rig holds one pose and reports the next.
 """
+import math
+
 import numpy as np
 
 from torque_calib_ros.core.model.segments import IGNORED, SAME, STEP_TOLERANCE
@@ -18,8 +20,9 @@ class StillDetector:
     Joints are still when every speed stays below `still_velocity` within a segment.
 
     Speeds come from the joint state's velocities, or from position differences within
-    the segment when the message has none (the first state of a segment: still, until the
-    next one says otherwise).
+    the segment when the message lacks one (the first state of a segment: still, until the
+    next one says otherwise). Positions come unwrapped (core/model/segments.py), so a
+    continuous joint standing at +-pi is still.
     """
 
     def __init__(self, still_velocity):
@@ -34,7 +37,7 @@ class StillDetector:
             return
         positions = np.asarray(positions, dtype=float)
         previous, self._previous = self._previous, (t, positions)
-        if velocities is not None:
+        if velocities is not None and all(map(math.isfinite, velocities)):
             # A few joints: Python's max beats numpy's call overhead on every joint state.
             self.speed = float(max(map(abs, velocities), default=0.0))
         elif role != SAME:

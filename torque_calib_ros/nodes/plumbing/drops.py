@@ -65,4 +65,11 @@ class DropWarnings:
         if read is None:
             return None
         stamp = stamp_seconds(msg.header.stamp)
+        if stamp is None and not getattr(self, '_unstamped_warned', False):
+            # Said once: the times the filters differentiate over are then DDS's delivery
+            # times, which come in bursts.
+            self._unstamped_warned = True
+            self.get_logger().warning('joint states carry no header stamp: their arrival '
+                                      'times are used, and DDS delivers in bursts; stamp '
+                                      'them for the motion to be right')
         return (now, now if stamp is None else stamp) + read

@@ -5,11 +5,11 @@ Plain classes that need no DDS to test: matching names, checking lengths and fin
 """
 import math
 
-import numpy as np
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from torque_calib_ros.core.errors import InputError, MessageError
+from torque_calib_ros.core.model.joint_states import JointStates
 from torque_calib_ros.nodes.plumbing.stamps import stamp_seconds
 
 GAUGE_TYPES = ('array', 'joint_state')
@@ -52,31 +52,30 @@ class NameIndex:
 
 
 class JointStateReader:
-    """Joint positions (and velocities when given) in model order, matched by name."""
+    """
+    Joint positions (and velocities) in model order from messages of any joint subset.
+
+    The merge is core/model/joint_states.py's (several publishers on one topic); extra
+    joints are ignored.
+    """
 
     def __init__(self, joint_names, robot=None):
-        self.names = NameIndex(joint_names, 'joints')
+        self.states = JointStates(joint_names)
         self.robot = robot   # when given, positions far outside the URDF limits are refused
 
     def read(self, msg):
-        """-> (positions, velocities or None); extra joints are ignored."""
-        if len(msg.position) != len(msg.name):
-            raise MessageError('wrong length', f'joint state has {len(msg.name)} names and '
-                               f'{len(msg.position)} positions')
-        index = self.names.index(list(msg.name), allow_extra=True)
-        positions = [msg.position[k] for k in index]
-        _check_finite(positions, self.names.wanted, 'joint positions')
-        if self.robot is not None:
+        """
+        -> (positions, velocities: per joint, NaN where the message gave none; or None).
+
+        None (instead of the pair) when the message only updated some joints.
+        """
+        state = self.states.update(msg.name, msg.position, msg.velocity)
+        if state is not None and self.robot is not None:
             try:
-                self.robot.check_positions(np.asarray(positions))
+                self.robot.check_positions(state[0])
             except InputError as e:
                 raise MessageError('out of limits', str(e)) from None
-        velocities = None
-        if len(msg.velocity) == len(msg.name):
-            velocities = [msg.velocity[k] for k in index]
-            if not all(map(math.isfinite, velocities)):
-                velocities = None   # still usable: stillness falls back to position change
-        return positions, velocities
+        return state
 
 
 class GaugeReader:
