@@ -81,8 +81,9 @@
     # samples summed by the residual chi-square test (50 = 0.1 s at 500 Hz). (range 2..100000,
     # read only)
     fault_window: 50
-    # an excluded sensor is re-admitted after agreeing with the others this long [s]. (range
-    # 0.0..3600.0, read only)
+    # an excluded sensor is re-admitted after being in the consistent set (its own residual
+    # clear) this long; sooner, after one window, when its own fault was seen to end and the
+    # rest need it [s]. (range 0.0..3600.0, read only)
     fault_hold_time: 1.0
     # a gauge unchanged this long while the others change is stuck [s]. (range 0.001..60.0, read
     # only)

@@ -2,16 +2,13 @@
 import dataclasses
 import math
 
-from conftest import ARM_URDF, SENSORS
+from fault_inputs import simulated_arm
 import numpy as np
 import pytest
 
-from torque_calib_ros.core.calibration.fit import fit_calibration
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.model.joint_motion import JointMotion
-from torque_calib_ros.core.model.layout import load_layout
-from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.monitoring.fault_monitor import FaultMonitor, MonitorSettings
 from torque_calib_ros.core.monitoring.residual_test import chi2_threshold
 from torque_calib_ros.sim import motion, routine, truth
@@ -26,16 +23,7 @@ FAULT_AT = 1.5   # s
 
 @pytest.fixture(scope='module')
 def setup():
-    robot = Robot.from_file(ARM_URDF, gravity=routine.mount_gravity(20))
-    layout = load_layout(SENSORS)
-    rng = np.random.default_rng(0)
-    arm = truth.TruthArm(robot, layout, truth.table1_sensors(0.005, rng))
-    loads = [(0.0, (0, 0, 0))] + [(0.5, c) for c in truth.CALIBRATION_BAR]
-    samples = truth.calibration_samples(arm, truth.random_positions(robot, 100, rng), loads,
-                                        rng)
-    cal = fit_calibration(robot, layout, samples)
-    steps = routine.validation_steps(robot, rng, 40, 5.0, 1.0, 1.0)
-    return robot, arm, cal, steps
+    return simulated_arm()
 
 
 def play(setup, seconds, fault=None, settings=None, force_only=False, seed=1):

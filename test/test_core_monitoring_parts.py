@@ -6,6 +6,7 @@ import pytest
 
 from torque_calib_ros.core.monitoring.exclusion import Exclusion
 from torque_calib_ros.core.monitoring.fault_monitor import MonitorSettings
+from torque_calib_ros.core.monitoring.isolation import explain
 from torque_calib_ros.core.monitoring.live_noise import LiveNoise, NOISE_SAMPLES
 from torque_calib_ros.core.monitoring.monitor_result import monitor_result
 from torque_calib_ros.core.monitoring.residual_test import chi2_threshold, ResidualWindow
@@ -91,9 +92,15 @@ def synthetic(rng, m=8, fault=None, size=20.0, active=None):
     y = a.dot(rng.normal(0.0, 1.0, 3)) + rng.normal(0.0, sigma)
     if fault is not None:
         y[fault] += size * sigma[fault]
-    x, cov = weighted_solve(a, y, sigma, active)
     system = SimpleNamespace(a=a, y=y, sigma=sigma)
-    return SimpleNamespace(system=system, active=active, solution=x, solution_covariance=cov)
+    return synthetic_solve(SimpleNamespace(system=system, active=active))
+
+
+def synthetic_solve(est):
+    """Solve a synthetic estimate's system again on its active rows (after a change)."""
+    s = est.system
+    est.solution, est.solution_covariance = weighted_solve(s.a, s.y, s.sigma, est.active)
+    return est
 
 
 def chi2(est, active):
@@ -103,76 +110,93 @@ def chi2(est, active):
     return float(np.sum(((s.y - s.a.dot(x)) / s.sigma)[active]**2))
 
 
-def test_residual_stats_are_the_chi_square_of_each_leave_one_out_solve():
+def test_residual_stats_are_the_chi_square_of_each_hypothesis_solve():
     rng = np.random.default_rng(7)
-    window = ResidualWindow(8, 10)
+    window = ResidualWindow(8, 10, 3)   # 5 redundant rows: pairs are tested too
     est = synthetic(rng, fault=2)
     all_rows = np.ones(8, dtype=bool)
-    total, leave_out, agree = window.stats(est, all_rows)
+    total, single, double, drop = window.stats(est)
     assert total == pytest.approx(chi2(est, all_rows), rel=1e-9)
     for k in range(8):
         without = all_rows.copy()
         without[k] = False
-        assert leave_out[k] == pytest.approx(chi2(est, without), rel=1e-9)
-    assert agree is window.no_error
+        assert single[k] == pytest.approx(chi2(est, without), rel=1e-9)
+        for j in range(k + 1, 8):
+            pair = without.copy()
+            pair[j] = False
+            assert double[k, j] == pytest.approx(chi2(est, pair), rel=1e-9, abs=1e-9)
+    np.testing.assert_allclose(drop, total - single, rtol=1e-9)
     # The faulty row's removal leaves the least.
-    assert int(np.argmin(leave_out)) == 2
+    assert int(np.argmin(single)) == 2
 
 
-def test_an_excluded_rows_error_is_its_prediction_from_the_others():
+def test_hypotheses_keeping_a_row_out_of_the_solve_are_inconsistent():
+    # Row 5 is out of range (absurd): the tests' solve is of the others.
     rng = np.random.default_rng(8)
-    active = np.ones(8, dtype=bool)
-    active[5] = False
-    est = synthetic(rng, fault=5, active=active)
-    total, leave_out, agree = ResidualWindow(8, 10).stats(est, None)
-    s = est.system
-    assert total == pytest.approx(chi2(est, active), rel=1e-9)
-    assert leave_out[5] == 0.0 and (agree[active] == 0.0).all()
-    a5 = s.a[5]
-    predicted = (s.y[5] - a5.dot(est.solution))**2 / (
-        s.sigma[5]**2 + a5.dot(est.solution_covariance).dot(a5))
-    assert agree[5] == pytest.approx(predicted, rel=1e-9)
+    trusted = np.ones(8, dtype=bool)
+    trusted[5] = False
+    est = synthetic(rng, fault=5, active=trusted)
+    total, single, double, drop = ResidualWindow(8, 10, 3).stats(est)
+    assert total == np.inf
+    assert single[5] == pytest.approx(chi2(est, trusted), rel=1e-9)
+    assert np.isinf(np.delete(single, 5)).all()
+    for k in range(8):
+        if k != 5:
+            both = trusted.copy()
+            both[k] = False
+            assert double[min(k, 5), max(k, 5)] == pytest.approx(chi2(est, both), rel=1e-9)
+    assert double[0, 1] == np.inf and drop[5] == np.inf
 
 
 def run_window(fault, samples=50, m=8, window=50, seed=9):
     """Capped statistics of a moving arm's samples in a window; -> it and the last count."""
     rng = np.random.default_rng(seed)
-    rows = ResidualWindow(m, window)
-    dof = m - 3
+    rows = ResidualWindow(m, window, 3)
     count = 0
     for _ in range(samples):
-        count = rows.add(*rows.capped(dof, *rows.stats(synthetic(rng, m, fault), None)))
-    return rows, dof, count
+        count = rows.add(*rows.capped(*rows.stats(synthetic(rng, m, fault))))
+    return rows, count
 
 
 def test_one_unexplained_sample_cannot_trip_the_window_alone():
-    rows, dof, count = run_window(fault=4, samples=1)
+    rows, count = run_window(fault=4, samples=1)
     assert count == 1
     # A 20-sigma row is far beyond the single-sample threshold: capped at it, and passes.
-    assert rows.total(1) == pytest.approx(chi2_threshold(dof))
-    assert not rows.inconsistent(dof, count)
+    assert rows.total(1) == pytest.approx(chi2_threshold(rows.dof))
+    assert rows.consistent(count)
 
 
 def test_a_persistent_fault_fails_the_window_and_names_its_sensor():
-    rows, dof, count = run_window(fault=4)
-    assert count == 50 and rows.inconsistent(dof, count)
-    assert rows.candidates(np.ones(8, dtype=bool), dof, count) == [4]
-    # An excluded candidate cannot be named.
-    active = np.ones(8, dtype=bool)
-    active[4] = False
-    assert rows.candidates(active, dof, count) == []
+    rows, count = run_window(fault=4)
+    assert count == 50 and not rows.consistent(count)
+    assert rows.passing(1, count) == [(4,)]
+    found = explain(rows, count, np.zeros(8, dtype=bool), 'abcdefgh')
+    assert found.left_out == found.named == (4,)
+
+
+def test_a_second_fault_is_named_as_a_pair_with_three_redundant_rows():
+    rng = np.random.default_rng(10)
+    rows = ResidualWindow(8, 50, 3)
+    for _ in range(50):
+        est = synthetic(rng, fault=4)
+        est.system.y[1] += 20.0 * est.system.sigma[1]
+        est = synthetic_solve(est)
+        count = rows.add(*rows.capped(*rows.stats(est)))
+    assert rows.passing(1, count) == [] and rows.passing(2, count)[0] == (1, 4)
+    found = explain(rows, count, np.zeros(8, dtype=bool), 'abcdefgh')
+    assert found.named == (1, 4) and 'two sensors' in found.message
 
 
 def test_healthy_noise_passes_the_window():
-    rows, dof, count = run_window(fault=None)
-    assert not rows.inconsistent(dof, count)
-    assert rows.total(count) == pytest.approx(dof * count, rel=0.2)   # chi-square's mean
+    rows, count = run_window(fault=None)
+    assert rows.consistent(count)
+    assert rows.total(count) == pytest.approx(rows.dof * count, rel=0.2)   # chi-square's mean
 
 
 def test_a_reset_empties_the_window():
-    rows, dof, count = run_window(fault=4)
+    rows, count = run_window(fault=4)
     rows.reset()
-    assert rows.count == 0 and not rows.inconsistent(dof, count)
+    assert rows.count == 0
 
 
 class FakeEstimator:
@@ -188,28 +212,36 @@ class FakeEstimator:
 
 
 def exclusion(m=6, exclude_faulty=True):
-    changes = []
     settings = MonitorSettings(hold_time=1.0, exclude_faulty=exclude_faulty)
-    return Exclusion(FakeEstimator(m), 3, settings, lambda: changes.append(1)), changes
+    return Exclusion(FakeEstimator(m), 3, settings)
 
 
 def test_an_excluded_sensor_is_readmitted_after_hold_time_of_agreement():
-    rows, changes = exclusion()
+    rows = exclusion()
     rows.last_bad[2] = 10.0
     rows.exclude(2)
     assert rows.active.tolist() == [True, True, False, True, True, True]
-    assert rows.used == 5 and rows.excluded('abcdef') == ('c',) and len(changes) == 1
+    assert rows.used == 5 and rows.excluded('abcdef') == ('c',) and rows.version == 1
     agree = np.ones(6, dtype=bool)
     reasons = {2: 'jumped'}
     rows.readmit(10.999, {}, reasons, agree)
-    assert not rows.active[2] and reasons == {2: 'jumped'}
+    assert not rows.active[2] and reasons == {2: 'jumped'} and rows.clear_samples[2] == 1
     rows.readmit(11.0, {}, reasons, agree)
-    assert rows.active[2] and rows.all_in() and reasons == {} and len(changes) == 2
+    assert rows.active[2] and rows.all_in() and reasons == {}
     assert rows.version == 2 and rows.excluded('abcdef') == ()
 
 
+def test_a_restart_readmits_every_sensor_and_forgets_the_holds():
+    rows = exclusion()
+    rows.last_bad[[1, 4]] = 5.0
+    rows.exclude(1)
+    rows.exclude(4)
+    rows.restart()
+    assert rows.all_in() and rows.version == 3 and np.isinf(rows.last_bad).all()
+
+
 def test_disagreement_or_a_fault_restarts_the_hold():
-    rows, _ = exclusion()
+    rows = exclusion()
     rows.last_bad[4] = 0.0
     rows.exclude(4)
     disagree = np.ones(6, dtype=bool)
@@ -225,10 +257,10 @@ def test_disagreement_or_a_fault_restarts_the_hold():
 
 
 def test_exclusion_only_when_allowed_and_no_solve_below_the_unknowns():
-    rows, changes = exclusion(exclude_faulty=False)
+    rows = exclusion(exclude_faulty=False)
     rows.exclude(1)
-    assert rows.all_in() and changes == []
-    rows, _ = exclusion(m=4)
+    assert rows.all_in() and rows.version == 0
+    rows = exclusion(m=4)
     system = object()
     assert rows.solve(system).active is None          # all rows: the estimator's own mask
     rows.exclude(0)
@@ -285,6 +317,11 @@ def test_a_lone_jump_is_named_a_shared_one_is_a_contact():
     assert list(bad) == [3] and 'jumped by 50 sigma' in bad[3]
     shared = SimpleNamespace(a=a, y=np.array([0.0, 0.07, 0.0, 0.5]), sigma=np.full(4, 0.01))
     assert checks.check(0.02, np.zeros(4), None, changed, shared, last, active) == {}
+    # A row out of the solve (faulty, or recovering from stuck) neither hides it nor jumps.
+    without = np.array([True, False, True, True])
+    assert list(checks.check(0.03, np.zeros(4), None, changed, shared, last, without)) == [3]
+    alone = SimpleNamespace(a=a, y=np.array([0.0, 0.5, 0.0, 0.0]), sigma=np.full(4, 0.01))
+    assert checks.check(0.04, np.zeros(4), None, changed, alone, last, without) == {}
 
 
 def test_the_result_names_the_suspects_and_says_what_was_done():
@@ -295,5 +332,6 @@ def test_the_result_names_the_suspects_and_says_what_was_done():
     assert result.message == 'suspect sensors still used (exclude_faulty is false)'
     result = monitor_result(est, names, {2: 'stuck'}, ('c',), False, 'all agree')
     assert result.message == 'excluded: c; the others determine the wrench'
+    assert result.used == ('a', 'b')
     result = monitor_result(None, names, {2: 'stuck'}, ('c',), True, 'too few')
     assert not result.publish and result.message == 'too few' and result.changed

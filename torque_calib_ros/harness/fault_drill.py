@@ -1,7 +1,8 @@
 """
 Fault drill over DDS: the estimator node fed a moving simulated arm at 500 Hz, gauges faulted.
 
-    python -m torque_calib_ros.harness.fault_drill [--clean 60] [--sensors 0,1,...] [--out DIR]
+    python -m torque_calib_ros.harness.fault_drill [--clean 60] [--sensors 0,1,...]
+        [--sequences 7-0,1-6] [--out DIR]
 
 The calibration is fitted here from simulated static samples of the same true sensors
 (the paper's Table 1 on the bundled arm, tilted mount). This process publishes joint
@@ -14,6 +15,12 @@ calibration range, an absurd 1e300); it reads back ee_wrench and the fault monit
 the sensor, and the force error while the sensor is excluded against the same ticks
 estimated by the core without the fault (with the accelerations the node's filter makes of
 the same joint states). The clean phase counts false alarms.
+
+Every time here is the routine's own (ticks / RATE), not the wall clock: the arm holds its
+start pose until the estimator has published a second of wrenches, then the routine starts
+at 0 and each fault has its fixed interval in it. So the faults land on the same moves and
+pushes in every run, however long DDS took to discover the estimator (a drill timed from its
+launch put them on other phases, and failed about one run in five).
 """
 import argparse
 import os
@@ -35,7 +42,7 @@ from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.nodes.plumbing.package_files import bundled_file
 from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, stamp_seconds, time_message
 from torque_calib_ros.sim import routine, truth
-from torque_calib_ros.sim.faults import GaugeFault
+from torque_calib_ros.sim.faults import FaultSequence, GaugeFault
 from torque_calib_ros.tools.orchestrate import NodeProcess, Session
 
 RATE = 500.0            # Hz, as the sim
@@ -60,6 +67,7 @@ class Drill:
     """The true arm, its fitted calibration, and the feed."""
 
     def __init__(self, folder, seed=0):
+        self.seed = seed
         self.robot = Robot.from_file(bundled_file('urdf', 'arm6.urdf'),
                                      gravity=routine.mount_gravity(20.0))
         self.layout = load_layout(bundled_file('config', 'sensors.yaml'))
@@ -81,20 +89,22 @@ class Drill:
         # The node's filter on the same joint states gives it the same accelerations.
         self.motion = JointMotion()
         self.fault = None
-        self.ticks = {}   # stamp ns -> (q, healthy z, true wrench, (v, a) as the node's)
+        # stamp ns -> (q, healthy z, true wrench, (v, a) as the node's, routine time)
+        self.ticks = {}
 
-    def tick(self, t):
+    def tick(self, t, noise=None):
         """-> (routine state, healthy z, faulty z, true wrench) at routine time t."""
         state = self.player.state(t)
         z, external = self.arm.measure(state.positions, wrench_ee=state.wrench,
-                                       rng=self.noise, velocities=state.velocities,
+                                       rng=self.noise if noise is None else noise,
+                                       velocities=state.velocities,
                                        accelerations=state.accelerations)
         faulty = z if self.fault is None else self.fault.apply(t, z)
         return state, z, faulty, external
 
-    def estimate_clean(self, q, z, motion):
+    def estimate_clean(self, q, z, motion, active=None):
         """Estimate a tick without its fault by the core, v and a as the node had them."""
-        return self.offline.estimate(q, z, velocities=motion[0],
+        return self.offline.estimate(q, z, active=active, velocities=motion[0],
                                      accelerations=motion[1]).wrench
 
 
@@ -112,21 +122,44 @@ class Feed:
                                  qos_profile_sensor_data)
         node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 100)
         self.clock = node.get_clock()
+        # Stamps advance by exactly one period a tick, as the routine does: the node's
+        # filters see the dt the gauges' motion had. Never ahead of the clock (a timer does
+        # not fire early), behind it by the ticks a loaded machine skipped.
         self.t0 = clock_seconds(self.clock)
+        self.sent = 0
+        self.ticks = None   # ticks of the routine so far; None: holding the start pose
+        # The start pose's noise has its own stream: the routine's draws are the same
+        # however many ticks the wait took.
+        self.waiting_noise = np.random.default_rng([drill.seed, 2])
         node.create_timer(1.0 / RATE, self._tick)
 
+    def start(self):
+        """Start the routine (and its clock) at the next tick."""
+        self.ticks = 0
+
     def now(self):
-        return clock_seconds(self.clock) - self.t0
+        """Return the routine time of the last tick sent: the drill's clock."""
+        return 0.0 if not self.ticks else (self.ticks - 1) / RATE
+
+    def spin_to(self, t):
+        """Spin until the routine has reached time t."""
+        self.session.spin_until(lambda: self.now() >= t, STARTUP + 3.0 * (t - self.now()),
+                                f'routine time {t:g} s')
 
     def _tick(self):
-        t = self.now()
-        state, z, faulty, external = self.drill.tick(t)
-        stamp = time_message(self.t0 + t)
+        if self.ticks is None:
+            t, noise = 0.0, self.waiting_noise
+        else:
+            t, noise = self.ticks / RATE, None
+            self.ticks += 1
+        state, z, faulty, external = self.drill.tick(t, noise)
+        self.sent += 1
+        stamp = time_message(self.t0 + self.sent / RATE)
         key = stamp.sec * NANOSECONDS + stamp.nanosec
         # The node's own conversion of the stamp: its filter sees the same dt.
         motion = self.drill.motion.update(stamp_seconds(stamp), state.positions,
                                           state.velocities)
-        self.drill.ticks[key] = (state.positions, z, external, motion)
+        self.drill.ticks[key] = (state.positions, z, external, motion, t)
         js = JointState(name=self.drill.robot.joint_names, position=state.positions.tolist(),
                         velocity=state.velocities.tolist())
         js.header.stamp = stamp
@@ -150,17 +183,16 @@ def force_rms(errors):
     return float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1)))) if errors else float('nan')
 
 
-def run_fault(feed, drill, kind, sensor):
-    """Inject one fault for FAULT_TIME, heal for HEAL_TIME; -> its figures."""
+def run_fault(feed, drill, kind, sensor, start):
+    """Inject one fault at routine time `start` for FAULT_TIME, heal for HEAL_TIME."""
     name = drill.calibration.sensor_names[sensor]
     size = {'bias': BIAS_SIGMA * drill.arm.noise[sensor],
             'saturate': drill.calibration.sensors[sensor].reading_range[1]}.get(kind, 0.0)
-    start = feed.now()
+    feed.spin_to(start - 1.0 / RATE)
     first_status = len(feed.statuses)
-    drill.fault = GaugeFault(kind, sensor, start, size)
-    feed.session.spin_for(FAULT_TIME)
+    drill.fault = GaugeFault(kind, sensor, start, size, end=start + FAULT_TIME)
+    feed.spin_to(start + FAULT_TIME + HEAL_TIME)
     drill.fault = None
-    feed.session.spin_for(HEAL_TIME)
     named = [t for t, values, _ in feed.statuses[first_status:]
              if name in values['suspect_sensors'].split(',')]
     wrong = sorted({s for _, values, _ in feed.statuses[first_status:]
@@ -168,26 +200,74 @@ def run_fault(feed, drill, kind, sensor):
     excluded = [(t, values) for t, values, _ in feed.statuses[first_status:]
                 if name in values['excluded_sensors'].split(',')]
     delay = named[0] - start if named else None
-    errors, clean = [], []
+    errors, clean, without = [], [], []
+    others = np.ones(len(drill.calibration.sensors), dtype=bool)
+    others[sensor] = False
     if named:
         begin, end = named[0], start + FAULT_TIME
         for key, (force, _) in feed.out.items():
-            t = key / NANOSECONDS - feed.t0
-            if begin <= t < end and key in drill.ticks:
-                q, z, external, motion = drill.ticks[key]
+            if key in drill.ticks and begin <= drill.ticks[key][4] < end:
+                q, z, external, motion, _ = drill.ticks[key]
                 errors.append(force - external[:3])
                 clean.append(drill.estimate_clean(q, z, motion)[:3] - external[:3])
+                without.append(drill.estimate_clean(q, z, motion, others)[:3] - external[:3])
     last = feed.statuses[-1][1]['suspect_sensors'] if feed.statuses else 'none'
     return {'kind': kind, 'sensor': name, 'named_after_s': delay, 'wrong': wrong,
             'excluded': bool(excluded), 'error_excluded': force_rms(errors),
-            'error_clean': force_rms(clean), 'ticks': len(errors), 'healed': last == 'none'}
+            'error_clean': force_rms(clean), 'error_without': force_rms(without),
+            'ticks': len(errors), 'healed': last == 'none'}
+
+
+def in_statuses(feed, first, key, name, after):
+    """Routine times from `after` on of the statuses (from index `first`) listing `name`."""
+    return [t for t, values, _ in feed.statuses[first:]
+            if t >= after and name in values[key].split(',')]
+
+
+def run_sequence(feed, drill, stuck, biased, start):
+    """
+    Gauge `stuck` stuck from `start` for FAULT_TIME; as it moves again `biased` jumps.
+
+    -> its figures: the delay to naming the second, when the first is back, the share of
+    the second fault's ticks published, and the force error from the first's return to the
+    fault's end against the core's solve of the same ticks without the biased sensor.
+    """
+    names = drill.calibration.sensor_names
+    recover, end = start + FAULT_TIME, start + 2 * FAULT_TIME
+    feed.spin_to(start - 1.0 / RATE)
+    first = len(feed.statuses)
+    drill.fault = FaultSequence((
+        GaugeFault('stuck', stuck, start, end=recover),
+        GaugeFault('bias', biased, recover, BIAS_SIGMA * drill.arm.noise[biased], end=end)))
+    feed.spin_to(end + HEAL_TIME)
+    drill.fault = None
+    named = in_statuses(feed, first, 'suspect_sensors', names[biased], recover)
+    out = in_statuses(feed, first, 'excluded_sensors', names[stuck], start)
+    back = [t for t, values, _ in feed.statuses[first:] if out and t > out[0]
+            and names[stuck] not in values['excluded_sensors'].split(',')]
+    others = np.ones(len(names), dtype=bool)
+    others[biased] = False
+    sent = [key for key, tick in drill.ticks.items() if recover <= tick[4] < end]
+    errors, without = [], []
+    for key in sent:
+        q, z, external, motion, t = drill.ticks[key]
+        if key in feed.out and back and t >= back[0]:
+            errors.append(feed.out[key][0] - external[:3])
+            without.append(drill.estimate_clean(q, z, motion, others)[:3] - external[:3])
+    return {'stuck': names[stuck], 'biased': names[biased],
+            'named_after_s': named[0] - recover if named else None,
+            'back_after_s': back[0] - recover if back else None,
+            'published': sum(key in feed.out for key in sent) / max(len(sent), 1),
+            'error': force_rms(errors), 'error_without': force_rms(without),
+            'ticks': len(errors)}
 
 
 def run_clean(feed, seconds):
-    """Clean data for `seconds`: -> (false alarms, withheld outputs, force RMS)."""
-    first, start = len(feed.statuses), feed.now()
+    """Clean data for `seconds` from the routine's start: -> (false alarms, outputs, RMS)."""
+    feed.start()
+    first, start = len(feed.statuses), 0.0
     published_before = len(feed.out)
-    feed.session.spin_for(seconds)
+    feed.spin_to(seconds)
     alarms = [values['suspect_sensors'] for _, values, level in feed.statuses[first:]
               if level != DiagnosticStatus.OK]
     errors = [force - feed.drill.ticks[key][2][:3] for key, (force, arrival) in feed.out.items()
@@ -198,8 +278,12 @@ def run_clean(feed, seconds):
             'force_rms': force_rms(errors)}
 
 
-def drill(folder, clean_seconds, kinds, sensors, log=print):
-    """Run the whole drill; -> (clean figures, list of fault figures)."""
+def drill(folder, clean_seconds, kinds, sensors, log=print, sequences=()):
+    """
+    Run the whole drill; -> (clean figures, fault figures, sequence figures).
+
+    sequences: (stuck, biased) sensor pairs for run_sequence, after the single faults.
+    """
     d = Drill(folder)
     with Session('fault_drill') as session, NodeProcess(
             'nodes.estimator', os.path.join(folder, 'estimator.log'), {
@@ -207,15 +291,22 @@ def drill(folder, clean_seconds, kinds, sensors, log=print):
                 'gauge_type': 'joint_state'}) as node:
         node.wait_for_log('wrench ON the tool', STARTUP)
         feed = Feed(session, d)
+        # The start pose held until a second of wrenches came back: then the routine runs.
         session.spin_until(lambda: len(feed.out) > RATE, STARTUP, 'the first ee_wrench')
         clean = run_clean(feed, clean_seconds)
         log(f'clean {clean_seconds:g} s: {clean}')
         faults = []
-        for kind in kinds:
-            for sensor in sensors:
-                faults.append(run_fault(feed, d, kind, sensor))
-                log(faults[-1])
-    return clean, faults
+        for k, (kind, sensor) in enumerate((k, s) for k in kinds for s in sensors):
+            faults.append(run_fault(feed, d, kind, sensor,
+                                    clean_seconds + k * (FAULT_TIME + HEAL_TIME)))
+            log(faults[-1])
+        start = clean_seconds + len(faults) * (FAULT_TIME + HEAL_TIME)
+        runs = []
+        for k, (stuck, biased) in enumerate(sequences):
+            runs.append(run_sequence(feed, d, stuck, biased,
+                                     start + k * (2 * FAULT_TIME + HEAL_TIME)))
+            log(runs[-1])
+    return clean, faults, runs
 
 
 def table(clean, faults):
@@ -223,14 +314,15 @@ def table(clean, faults):
              f'alarms, {clean["published"]} wrenches (about {clean["sent_about"]} gauge '
              f'samples sent), force RMS {clean["force_rms"]:.4f} N', '',
              '| fault | sensor | named after [s] | others named | force RMS excluded [N] | '
-             'same ticks without the fault [N] | ratio | re-admitted |',
-             '| --- | --- | --- | --- | --- | --- | --- | --- |']
+             'same ticks without the fault [N] | ratio | the others alone [N] | '
+             're-admitted |',
+             '| --- | --- | --- | --- | --- | --- | --- | --- | --- |']
     for f in faults:
         delay = 'never' if f['named_after_s'] is None else f'{f["named_after_s"]:.3f}'
         ratio = f['error_excluded'] / f['error_clean'] if f['ticks'] else float('nan')
         lines.append(f'| {f["kind"]} | {f["sensor"]} | {delay} | {",".join(f["wrong"]) or "-"}'
                      f' | {f["error_excluded"]:.4f} | {f["error_clean"]:.4f} | {ratio:.2f} | '
-                     f'{"yes" if f["healed"] else "no"} |')
+                     f'{f["error_without"]:.4f} | {"yes" if f["healed"] else "no"} |')
     return '\n'.join(lines)
 
 
@@ -240,13 +332,17 @@ def main(argv=None):
     parser.add_argument('--sensors', default='0,1,2,3,4,5,6,7',
                         help='sensor indices to fault, comma-separated')
     parser.add_argument('--kinds', default=','.join(KINDS))
+    parser.add_argument('--sequences', default='',
+                        help='stuck-biased sensor index pairs, comma-separated (1-6,6-3)')
     parser.add_argument('--out', help='keep the files in this folder')
     args = parser.parse_args(argv)
     folder = args.out or tempfile.mkdtemp(prefix='fault_drill.')
     os.makedirs(folder, exist_ok=True)
     sensors = [int(s) for s in args.sensors.split(',')]
-    clean, faults = drill(folder, args.clean, args.kinds.split(','), sensors,
-                          log=lambda s: sys.stderr.write(f'{s}\n'))
+    sequences = [tuple(int(k) for k in pair.split('-')) for pair in args.sequences.split(',')
+                 if pair]
+    clean, faults, _ = drill(folder, args.clean, args.kinds.split(','), sensors,
+                             log=lambda s: sys.stderr.write(f'{s}\n'), sequences=sequences)
     print(table(clean, faults))
     return 0
 

@@ -49,6 +49,7 @@ class ContactOutput(ContactServices):
         self.filter = LowPass(p['filter_cutoff'], pairing.stale_timeout)
         self.estimator = None
         self.zero = None
+        self.monitor = None
         self.filtered = WrenchStamped()
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._apply)
@@ -57,9 +58,11 @@ class ContactOutput(ContactServices):
         self._publish_payload()
         self._create_services(node)
 
-    def start(self, estimator, frame_id):
+    def start(self, estimator, frame_id, monitor):
+        """Take the node's estimator and its FaultMonitor (~/zero re-bases it)."""
         self.estimator = estimator
         self.zero = GaugeZero(estimator)
+        self.monitor = monitor
         self.filtered.header.frame_id = frame_id
 
     def joint_state(self, now, positions, velocities, role):

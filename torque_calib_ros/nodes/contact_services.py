@@ -17,8 +17,8 @@ class ContactServices:
     Zero the gauges at rest; identify the payload from the recent still poses (and apply it).
 
     ContactOutput sets `node`, `p` (its parameters), `pairing`, `periods` (StillPeriods),
-    `rest` (RestCheck) and `payload`, and from the robot model on `estimator` and `zero`
-    (GaugeZero; None before).
+    `rest` (RestCheck) and `payload`, and from the robot model on `estimator`, `zero`
+    (GaugeZero) and `monitor` (the node's FaultMonitor; None before).
     """
 
     def _create_services(self, node):
@@ -67,9 +67,11 @@ class ContactServices:
         except InputError as e:
             raise Refusal(str(e)) from None
         self.rest.restart()
+        # What the monitor excluded, summed and learnt was judged on the old biases.
+        self.monitor.rebase()
         return (f'zeroed on {window.count} samples over {window.end - window.start:.2f} s at '
                 f'rest, payload {self.payload.mass:g} kg modelled; offsets from the '
-                f'calibration [gauge units]: {self.zero.text()}')
+                f'calibration [gauge units]: {self.zero.text()}; fault monitor re-based')
 
     def _identify(self):
         self._check_at_rest('call it at rest, after the last still pose')

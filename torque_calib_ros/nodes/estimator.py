@@ -149,7 +149,7 @@ class EstimatorNode(EstimatorDiagnostics, DropWarnings, Node):
         self.gauges.required = self.estimator.usable
         self.joints = JointStateReader(robot.joint_names, robot)
         self.out.header.frame_id = cal.ee_frame if p['frame'] == 'ee' else robot.base_frame
-        self.contact.start(self.estimator, self.out.header.frame_id)
+        self.contact.start(self.estimator, self.out.header.frame_id, self.monitor)
         # Compiled (or loaded from the cache) before the first message can arrive: the
         # estimator's kernels, then the whole pipeline's on a throwaway copy of the stream.
         ready, step = self.estimator.warm_up()

@@ -17,7 +17,9 @@ FAULT_PARAMETERS = (
     ParameterSpec('fault_window', _DEFAULTS.window, 'samples summed by the residual '
                   'chi-square test (50 = 0.1 s at 500 Hz).', limits=(2, 100000)),
     ParameterSpec('fault_hold_time', _DEFAULTS.hold_time, 'an excluded sensor is re-admitted '
-                  'after agreeing with the others this long [s].', limits=(0.0, 3600.0)),
+                  'after being in the consistent set (its own residual clear) this long; '
+                  'sooner, after one window, when its own fault was seen to end and the '
+                  'rest need it [s].', limits=(0.0, 3600.0)),
     ParameterSpec('stuck_time', _DEFAULTS.stuck_time, 'a gauge unchanged this long while '
                   'the others change is stuck [s].', limits=(1e-3, 60.0)),
     ParameterSpec('jump_sigma', _DEFAULTS.jump_sigma, 'a one-sample change of one gauge, in '
@@ -56,6 +58,8 @@ def fault_status(name, hardware_id, result, monitor=None):
                        value=','.join(result.excluded) if result and result.excluded
                        else 'none')]
     if result is not None and result.estimate is not None:
+        # The consistent set the published wrench is solved on.
+        values.append(KeyValue(key='sensors_in_solve', value=','.join(result.used)))
         # What the solve on the sensors in use expects: with one excluded, the reduced
         # solve's own figure (its covariance, from the calibration's noise).
         cov = result.estimate.covariance

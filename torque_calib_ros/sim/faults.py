@@ -1,8 +1,10 @@
 """
 Gauge faults to inject into simulated readings: stuck, bias jump, saturation, absurd value.
 
-A fault hits one sensor from time `start` on; `apply` maps the healthy readings of a
-sample to the faulty ones. No ROS here: the fault tests and the campaign use it directly.
+A fault hits one sensor from time `start` on (until `end`, when it recovers); `apply` maps
+the healthy readings of a sample to the faulty ones. Faults come in sequences on a real arm
+(a gauge recovers as another fails): FaultSequence applies several. No ROS here: the fault
+tests, the drill and the campaign use them directly.
 """
 from dataclasses import dataclass
 
@@ -18,6 +20,7 @@ class GaugeFault:
     sensor: int
     start: float
     size: float = 0.0   # bias: the jump; saturate: the rail value (gauge units)
+    end: float = np.inf   # healthy again from this time on
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -27,7 +30,7 @@ class GaugeFault:
     def apply(self, t, readings):
         """Return the readings of time t with this fault applied (a copy)."""
         z = np.array(readings, dtype=float)
-        if t < self.start:
+        if not self.start <= t < self.end:
             return z
         k = self.sensor
         if self.kind == 'stuck':
@@ -40,4 +43,18 @@ class GaugeFault:
             z[k] = self.size
         else:
             z[k] = ABSURD_VALUE
+        return z
+
+
+@dataclass
+class FaultSequence:
+    """Several gauge faults, each with its own interval, applied in turn."""
+
+    faults: tuple
+
+    def apply(self, t, readings):
+        """Return the readings of time t with every fault applied (a copy)."""
+        z = np.array(readings, dtype=float)
+        for fault in self.faults:
+            z = fault.apply(t, z)
         return z

@@ -8,13 +8,16 @@ Two kinds of evidence, combined per sample:
   while the other gauges change (stuck), a jump far beyond the noise that no other gauge
   shares;
 - the residual test of the weighted solve (residual_test.py): the windowed chi-square sum
-  of r^T W r detects, each sample capped at what alone would fail; the leave-one-out sums
-  say which sensor's removal restores consistency, and when several do, every candidate is
-  named and none is guessed.
+  of r^T W r detects, each sample capped at what alone would fail; hypotheses over every
+  usable sensor, excluded ones included, leaving out one (or, with three redundant rows,
+  two) say which removal restores consistency (isolation.py), and when several do, every
+  candidate is named and none is guessed.
 
 A named sensor is excluded from the solve (when allowed and the rest keep it determined)
-and re-admitted after its prediction from the others has agreed for `hold_time`
-(exclusion.py).
+and re-admitted once it has been in the consistent set the window supports for
+`hold_time` (exclusion.py): a new fault on another sensor, named meanwhile, does not keep
+it out. The estimate is published when the sensors in the solve lie within a consistent
+set (or no redundant row is left to test them); `~/zero` re-bases it all (`rebase`).
 
 While the arm moves, the links' inertial loads can reach a thousand gauge sigmas, and the
 model of them errs by a few percent (inertials) and by the lag of the filtered joint
@@ -30,10 +33,23 @@ import numpy as np
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.monitoring.exclusion import Exclusion
+from torque_calib_ros.core.monitoring.isolation import explain
 from torque_calib_ros.core.monitoring.live_noise import LiveNoise, LiveWeights
 from torque_calib_ros.core.monitoring.monitor_result import monitor_result, TOO_FEW
 from torque_calib_ros.core.monitoring.residual_test import residual_test_off, ResidualWindow
 from torque_calib_ros.core.monitoring.sensor_checks import OverflowGuard, SensorChecks
+
+
+# An excluded sensor whose window is clean comes back before its hold when the solve
+# without it expects the force this many times worse than with it (issue 26: the wrench
+# within 1.25x of the solve without the faulty sensor only).
+NEEDED_RATIO = 1.25
+
+
+def force_error(est):
+    """Return the expected force error of an estimate (its covariance's), in N."""
+    cov = est.solution_covariance
+    return float(np.sqrt(max(0.0, np.trace(cov[:3, :3]))))
 
 
 @dataclass
@@ -81,11 +97,12 @@ class FaultMonitor:
         self._guard = OverflowGuard()
         self._checks = SensorChecks(estimator, calibration, self.noise, self.settings,
                                     self._guard)
-        self._window = ResidualWindow(len(self.names), self.settings.window)
-        self._rows = Exclusion(estimator, self.unknowns, self.settings, self._window.reset)
+        self._window = ResidualWindow(len(self.names), self.settings.window, self.unknowns)
+        self._rows = Exclusion(estimator, self.unknowns, self.settings)
         self._noise = LiveNoise(self.noise, self._guard)
         self._weights = LiveWeights(estimator, self.noise, self._noise, self.settings)
         self.reasons = {}
+        self._lasting = set()        # the last sample's lasting per-sensor faults
         self._solution = None
         self._test_solution = None   # the tests' solve of the last sample, when its own
         self.checked = 0             # samples the residual test used
@@ -96,6 +113,21 @@ class FaultMonitor:
     last_bad = property(lambda self: self._rows.last_bad, doc='When each was last faulty.')
     low = property(lambda self: self._checks.low, doc='Lowest plausible reading per gauge.')
     high = property(lambda self: self._checks.high, doc='Highest plausible reading.')
+
+    def rebase(self):
+        """
+        Start again on a re-based model (a new zero): exclusions, window and noise.
+
+        What was excluded or summed was judged against the old biases; after a zero that
+        corrects them, none of it holds. A gauge whose own check still fails (stuck, out of
+        range) is out again at its next sample.
+        """
+        self._rows.restart()
+        self._window.reset()
+        self._noise = LiveNoise(self.noise, self._guard)
+        self._weights = LiveWeights(self.estimator, self.noise, self._noise, self.settings)
+        self.reasons = {}
+        self._solution = self._test_solution = None
 
     def live_noise_ratio(self):
         """
@@ -118,7 +150,7 @@ class FaultMonitor:
         jump between segments, where the gauges step with the pose. held: the joint
         positions are those of the last sample (the pose is held).
         """
-        rows, window = self._rows, self._window
+        rows = self._rows
         # A copy: the last readings are kept, and the caller may reuse its array.
         z = np.array(readings, dtype=float)[self.estimator.usable_index]
         self._guard.samples += 1
@@ -135,67 +167,122 @@ class FaultMonitor:
                                  self._solution if last_test is None else last_test,
                                  rows.active)
         reasons = {k: r for k, r in self.reasons.items() if not rows.active[k] or k in bad}
+        ended = [k for k in self._lasting if k not in bad]
+        self._lasting = self._checks.lasting
+        if ended:
+            # A gauge's own fault ended (it moves again, back in range): its samples in the
+            # window fit no hypothesis that keeps it, nor, with a new fault elsewhere, any
+            # other; the window starts again on the new pattern of faults.
+            self._window.reset()
+            rows.recovered[ended] = ~rows.active[ended]
         if bad:
             rows.last_bad[list(bad)] = t
             reasons.update(bad)
             for k in bad:
                 rows.exclude(k)
-        est = rows.solve(system)
+        est, version = rows.solve(system), rows.version
+        found, message = None, None
+        if self.residual_test_off or self._window.dof < 1:
+            message = (f'residual test off: {self.residual_test_off}' if self.residual_test_off
+                       else 'no redundant sensor: residual test off')
+            rows.readmit(t, bad, reasons, None)
+        elif synchronous and self._noise.warm():
+            test = self._test_solve(est, system, tested, out)
+            if test is None:
+                message = TOO_FEW
+            elif test.damped:
+                self._window.reset()
+                message = 'near a singularity: residual test paused'
+            else:
+                found = self._isolate(t, test, bad, reasons)
+                message = found.message
+                if rows.version != version:
+                    est = rows.solve(system)
         if est is None:
             return self._result(None, reasons, before, TOO_FEW)
-        dof = rows.used - self.unknowns
-        message = 'all sensors agree' if dof else 'no redundant sensor: residual test off'
-        if self.residual_test_off:
-            message = f'residual test off: {self.residual_test_off}'
-            rows.readmit(t, bad, reasons, agree=None)
-        elif est.damped:
-            window.reset()
-            message = 'near a singularity: residual test paused'
-        elif synchronous and self._noise.warm():
-            self.checked += 1
-            test = est if tested is system else self.estimator.reweighed(est, tested)
-            self._test_solution = test.solution
-            count = window.add(*self._capped(dof, *window.stats(test,
-                                                                self.estimator.all_rows)))
-            if not rows.all_in():
-                # An excluded sensor's reading against its prediction from the others.
-                rows.readmit(t, bad, reasons, window.agreeing(count))
-            # A re-admission restarted the window: its sum is then 0 and passes.
-            if window.inconsistent(dof, count):
-                est, message = self._isolate(t, system, est, dof, count, reasons)
-        return self._result(est, reasons, before, message)
+        if found is not None:
+            # The jump check's next reference: the tests' solve of the rows in use.
+            self._test_solution = (test if test.active is est.active else est
+                                   if tested is system else
+                                   self.estimator.reweighed(est, tested)).solution
+            # Rows in use outside any consistent set, and redundant enough to be tested.
+            if (found.left_out is None and self.settings.exclude_faulty
+                    and rows.used > self.unknowns):
+                return self._result(None, reasons, before, f'{message}: nothing published')
+        return self._result(est, reasons, before, message or 'all sensors agree')
 
-    def _capped(self, dof, total, leave_out, agree):
+    def _capped(self, dof, *stats):
         """Cap one sample's statistics (ResidualWindow.capped): a seam tests replace."""
-        return self._window.capped(dof, total, leave_out, agree)
+        return self._window.capped(*stats)
 
-    def _isolate(self, t, system, est, dof, count, reasons):
+    def _test_solve(self, est, system, tested, out):
         """
-        Name the sensor(s) whose removal makes an inconsistent window consistent.
+        -> the tests' solve of every row in range (None: they do not determine the wrench).
 
-        -> (the estimate to publish or None, message). Without exclusion the estimate of
-        every sensor is still published (the operator's choice), with the finding.
+        The published solve serves when it has those rows and the tests' weights.
         """
-        names, window = self.names, self._window
-        keep = est if not self.settings.exclude_faulty else None
-        withheld = '' if keep is not None else ': nothing published'
-        if dof < 2:
-            return keep, ('the sensors disagree (one redundant row: the faulty one cannot be '
-                          f'named){withheld}')
-        candidates = window.candidates(self._rows.active, dof, count)
-        if len(candidates) != 1:
-            which = (', '.join(names[k] for k in candidates) if candidates
-                     else 'no single sensor explains it')
-            return keep, f'the sensors disagree (candidates: {which}){withheld}'
-        k = candidates[0]
-        reasons[k] = (f'disagrees with the other sensors (windowed residual '
-                      f'{window.total(count):.0f} > {window.threshold(dof, count):.0f}; '
-                      f'consistent without it)')
-        self._rows.last_bad[k] = t
-        self._rows.exclude(k)
-        est = self._rows.solve(system)
-        return est, ('a sensor disagreed and was named' if est is not None else
-                     f'{names[k]} disagreed; {TOO_FEW}')
+        if est is not None and out is None and self._rows.all_in():
+            return est if tested is system else self.estimator.reweighed(est, tested)
+        trusted = self.estimator.all_rows if out is None else ~out
+        if trusted.sum() < self.unknowns:
+            return None
+        return self.estimator.solve(tested, trusted)
+
+    def _isolate(self, t, test, bad, reasons):
+        """
+        Add one sample to the window of hypotheses; -> its Explanation, acted on.
+
+        Named sensors are excluded (the reason said); the others of the consistent set, in
+        the solve or not, are clear of the residual test (re-admitted after the hold).
+        """
+        window, rows = self._window, self._rows
+        count = window.add(*self._capped(window.dof, *window.stats(test)))
+        self.checked += 1
+        found = explain(window, count, ~rows.active, self.names)
+        for k in found.named:
+            reasons[k] = (f'disagrees with the other sensors (windowed residual '
+                          f'{window.total(count):.0f} > '
+                          f'{window.threshold(window.dof, count):.0f}; consistent without '
+                          f'{", ".join(self.names[j] for j in found.named)})')
+            rows.last_bad[k] = t
+            rows.exclude(k)
+        consistent = np.zeros(len(self.names), dtype=bool)
+        if found.left_out is not None:
+            for j in np.flatnonzero(~rows.active):
+                consistent[j] = (j not in found.left_out
+                                 and window.clears(j, found.left_out, count))
+            # Left out again: whatever it recovered from, it is faulty now.
+            rows.recovered[list(found.left_out)] = False
+        rows.readmit(t, bad, reasons, consistent)
+        self._readmit_needed(test.system, reasons)
+        return found
+
+    def _readmit_needed(self, system, reasons):
+        """
+        Re-admit before the hold the recovered sensors the solve needs (a window clean).
+
+        A gauge whose own fault was seen to end (stuck moving again, back in range) and
+        then a whole window in the consistent set has recovered; the hold only guards
+        against a fault that comes and goes. When the rest no longer determine the wrench,
+        or expect its force NEEDED_RATIO times worse than with it (a second fault has taken
+        another sensor out), waiting would withhold or degrade the wrench for the hold's
+        length on that guard alone. A sensor named by the residual test or a jump is not
+        seen to recover (a consistent window is weak evidence on a row the others barely
+        check): it waits for its hold.
+        """
+        rows = self._rows
+        ready = np.flatnonzero(~rows.active & rows.recovered
+                               & (rows.clear_samples >= self._window.window))
+        if not len(ready):
+            return
+        without = rows.solve(system)
+        for j in ready:
+            mask = rows.active.copy()
+            mask[j] = True
+            with_it = self.estimator.solve(system, mask)
+            if without is None or force_error(without) > NEEDED_RATIO * force_error(with_it):
+                rows.admit(j, reasons)
+                return
 
     def _result(self, est, reasons, before, message):
         """Keep this sample's suspects and solution for the next; -> its MonitorResult."""

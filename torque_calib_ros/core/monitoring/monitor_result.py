@@ -2,8 +2,9 @@
 What the fault monitor says of one sample: publish or not, the suspects, in words.
 
 The monitor's internal state is per usable-sensor index; the result names the sensors, says
-whether the suspects or exclusions changed at this sample (the node logs only changes), and
-states the outcome in one message an operator can act on.
+which ones the published solve uses, whether the suspects or exclusions changed at this
+sample (the node logs only changes), and states the outcome in one message an operator can
+act on.
 """
 from dataclasses import dataclass, field
 from typing import Dict, Tuple
@@ -19,6 +20,7 @@ class MonitorResult:
     excluded: Tuple[str, ...] = ()
     changed: bool = False              # suspects or exclusions changed at this sample
     message: str = 'all sensors agree'
+    used: Tuple[str, ...] = ()         # the sensors the published solve uses (none: none)
 
 
 def monitor_result(est, names, reasons, excluded, changed, message):
@@ -35,4 +37,5 @@ def monitor_result(est, names, reasons, excluded, changed, message):
         message = 'suspect sensors still used (exclude_faulty is false)'
     elif est is not None and excluded:
         message = f'excluded: {", ".join(excluded)}; the others determine the wrench'
-    return MonitorResult(est is not None, est, suspects, excluded, changed, message)
+    used = () if est is None else tuple(n for n in names if n not in excluded)
+    return MonitorResult(est is not None, est, suspects, excluded, changed, message, used)

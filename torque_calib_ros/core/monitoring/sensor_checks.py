@@ -6,8 +6,8 @@ when too few sensors are left for the residual test to name one:
 
 - range: a reading far outside the range seen in calibration (saturation, absurd values);
 - stuck: a reading that stops changing while enough trusted other gauges change;
-- jump: a row far beyond its noise off the last wrench while no other row moves with it
-  (a real contact moves several rows; a jumping gauge only its own).
+- jump: a row in the solve far beyond its noise off the last wrench while no other row in
+  the solve moves with it (a real contact moves several rows; a jumping gauge only its own).
 
 Also the guard of overflows: an absurd reading (1e300) overflows when squared, in these
 checks and in the noise and residual arithmetic, for as long as it is among the readings
@@ -64,6 +64,9 @@ class SensorChecks:
         # One test on the sample path: |z - mid| > half is outside [low, high].
         self._mid, self._half = (self.high + self.low) / 2.0, (self.high - self.low) / 2.0
         self._last_change = np.full(len(noise), np.nan)
+        # The gauges whose fault at the last check lasts while it does (out of range,
+        # stuck), unlike a jump: their end is seen, a recovery the monitor can act on.
+        self.lasting = set()
 
     def out_of_range(self, z):
         """Return the gauges outside [low, high] (bool, m), None when none is."""
@@ -89,6 +92,7 @@ class SensorChecks:
                       f'[{self.low[k]:.6g}, {self.high[k]:.6g}] (saturated or absurd)')
         if changed is None:
             self._last_change.fill(t)
+            self.lasting = set(bad)
             return bad
         if changed.all():
             # Every gauge changed: none can be stuck (the usual case with gauge noise).
@@ -96,8 +100,9 @@ class SensorChecks:
         else:
             self._last_change[changed] = t
             self._stuck(t, z, out, active, bad)
+        self.lasting = set(bad)
         if last is not None and system is not None:
-            self._jump(system, last, bad)
+            self._jump(system, last, active, bad)
         return bad
 
     def _stuck(self, t, z, out, active, bad):
@@ -116,15 +121,19 @@ class SensorChecks:
                                   f'{t - self._last_change[k]:.3f} s while {others} other '
                                   'gauges change')
 
-    def _jump(self, system, last, bad):
-        """Add the one row off the last wrench by jump_sigma while the others agree."""
+    def _jump(self, system, last, active, bad):
+        """Add the one row in the solve off the last wrench by jump_sigma, the others not."""
         # Each row against the previous wrench at this pose: the arm's motion is in the
-        # model, a real contact moves several rows, a jumping gauge only its own.
+        # model, a real contact moves several rows, a jumping gauge only its own. Rows out
+        # of the solve are faulty or recovering (a stuck gauge moving again jumps): they
+        # neither jump nor hide another's jump; the residual test judges them.
         jump_sigma = self.settings.jump_sigma
         with self._guard.quiet():
             surprise = system.y - system.a.dot(last)
             surprise /= system.sigma
             np.abs(surprise, out=surprise)
+        if not active.all():
+            surprise[~active] = 0.0
         if surprise.max() > jump_sigma:
             jumped = surprise > jump_sigma
             if jumped.sum() == 1 and np.sum(surprise > SHARED_JUMP_SIGMA) == 1:
