@@ -24,6 +24,7 @@ class EstimatorDiagnostics:
     def _create_diagnostics(self):
         self.fault = None
         self._fault_logged = -float('inf')
+        self._beyond_logged = 0   # joint states beyond the identification run's, when said
         self.pub_diagnostics = create_publisher(self, DiagnosticArray, DIAGNOSTICS_TOPIC,
                                                 DIAGNOSTICS_QOS_DEPTH)
 
@@ -32,6 +33,13 @@ class EstimatorDiagnostics:
         self.fault = fault
         if fault.changed or fault.suspects:
             self._report_fault(now)
+
+    def _warn_beyond_ranges(self):
+        """Log, when more joint states went beyond the identification run's ranges."""
+        ranges = None if self.stream is None else self.stream.ranges
+        if ranges is not None and ranges.beyond > self._beyond_logged:
+            self._beyond_logged = ranges.beyond
+            self.get_logger().warning(ranges.text())
 
     def _dynamics_status(self):
         return dynamics_status(self.p['dynamics'] if self.estimator is None else
@@ -61,6 +69,7 @@ class EstimatorDiagnostics:
             self.calibration.robot_fingerprint[:12], self.estimator is not None,
             None if latest is None else now - latest.arrival, self.pairing.stale_timeout,
             self.drops, self._dynamics_status())
+        self._warn_beyond_ranges()
         contact = self.contact.status(now, f'{self.get_fully_qualified_name()}: zero and payload')
         self.pub_diagnostics.publish(diagnostic_array([status, contact, self._fault_status()],
                                                       now))

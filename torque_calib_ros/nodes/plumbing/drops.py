@@ -18,6 +18,7 @@ class DropCounter:
         self.period = period
         self.counts = {}
         self._last_warned = {}
+        self.unstamped_joint_states = 0   # read with their arrival time as the stamp
 
     def drop(self, kind, now):
         """Count one drop; True when this kind has not been warned about for `period`."""
@@ -65,11 +66,12 @@ class DropWarnings:
         if read is None:
             return None
         stamp = stamp_seconds(msg.header.stamp)
-        if stamp is None and not getattr(self, '_unstamped_warned', False):
+        if stamp is None and not self.drops.unstamped_joint_states:
             # Said once: the times the filters differentiate over are then DDS's delivery
             # times, which come in bursts.
-            self._unstamped_warned = True
             self.get_logger().warning('joint states carry no header stamp: their arrival '
                                       'times are used, and DDS delivers in bursts; stamp '
                                       'them for the motion to be right')
+        if stamp is None:
+            self.drops.unstamped_joint_states += 1
         return (now, now if stamp is None else stamp) + read
