@@ -15,6 +15,7 @@ from numba.extending import intrinsic
 import numpy as np
 
 from torque_calib_ros.core.compiled import kernel
+from torque_calib_ros.core.model.load_kernel import cross, times_t
 
 
 @intrinsic
@@ -33,18 +34,6 @@ def _fused_dot3(a0, a1, a2, b0, b1, b2):
 
 
 @kernel
-def _cross(a0, a1, a2, g):
-    """Return a x g as robot.cross_rows forms it (no fused multiply-adds)."""
-    return a1 * g[2] - a2 * g[1], a2 * g[0] - a0 * g[2], a0 * g[1] - a1 * g[0]
-
-
-@kernel
-def _rotate(r, v0, v1, v2, row):
-    """Return row `row` of r^T v as robot.rotate_rows forms it, r a sensor's rotation."""
-    return r[0, row] * v0 + r[1, row] * v1 + r[2, row] * v2
-
-
-@kernel
 def links_into(sensor_rot, sensor_pos, body_rot, body_pos, carries, g, out):
     """
     Write link_inertia._links_along's (m, n, 6, 4 B) into out, for one gravity vector g.
@@ -57,19 +46,20 @@ def links_into(sensor_rot, sensor_pos, body_rot, body_pos, carries, g, out):
     terms = np.empty((3, 4 * bodies))
     for s in range(m):
         for b in range(bodies):
-            c = _cross(body_pos[s, b, 0], body_pos[s, b, 1], body_pos[s, b, 2], g)
+            c = cross((body_pos[s, b, 0], body_pos[s, b, 1], body_pos[s, b, 2]), g)
             for r in range(3):
                 terms[r, 4 * b] = c[r]
             for k in range(3):
-                c = _cross(body_rot[s, b, 0, k], body_rot[s, b, 1, k], body_rot[s, b, 2, k], g)
+                c = cross((body_rot[s, b, 0, k], body_rot[s, b, 1, k], body_rot[s, b, 2, k]), g)
                 for r in range(3):
                     terms[r, 4 * b + 1 + k] = c[r]
         for i in range(n):
             rot = sensor_rot[s, i]
-            lever = _cross(sensor_pos[s, i, 0], sensor_pos[s, i, 1], sensor_pos[s, i, 2], g)
+            lever = cross((sensor_pos[s, i, 0], sensor_pos[s, i, 1], sensor_pos[s, i, 2]), g)
+            # A sensor's rotation's transpose on gravity and on the lever's moment.
+            forces, shifts = times_t(rot, g), times_t(rot, lever)
             for r in range(3):
-                force = _rotate(rot, g[0], g[1], g[2], r)
-                shift = _rotate(rot, lever[0], lever[1], lever[2], r)
+                force, shift = forces[r], shifts[r]
                 for b in range(bodies):
                     carried = carries[b, i]
                     for c in range(4 * b, 4 * b + 4):

@@ -12,7 +12,7 @@ import numpy as np
 
 from torque_calib_ros.core.compiled import kernel
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.model.load_kernel import loads_one
+from torque_calib_ros.core.model.load_kernel import cross, loads_one, times
 from torque_calib_ros.core.sensor_model.actual_frame import sensing_row
 
 
@@ -74,18 +74,15 @@ def sample_rows(rows, sensor_rot, sensor_pos, ee_pos, link, inertial, z, a, y, d
     """
     for i in range(len(rows)):
         r = sensor_rot[i]
-        force_row = (r[0, 0] * rows[i, 0] + r[0, 1] * rows[i, 1] + r[0, 2] * rows[i, 2],
-                     r[1, 0] * rows[i, 0] + r[1, 1] * rows[i, 1] + r[1, 2] * rows[i, 2],
-                     r[2, 0] * rows[i, 0] + r[2, 1] * rows[i, 1] + r[2, 2] * rows[i, 2])
-        moment_row = (r[0, 0] * rows[i, 3] + r[0, 1] * rows[i, 4] + r[0, 2] * rows[i, 5],
-                      r[1, 0] * rows[i, 3] + r[1, 1] * rows[i, 4] + r[1, 2] * rows[i, 5],
-                      r[2, 0] * rows[i, 3] + r[2, 1] * rows[i, 4] + r[2, 2] * rows[i, 5])
+        force_row = times(r, rows[i, :3])
+        moment_row = times(r, rows[i, 3:])
         lever = (ee_pos[0] - sensor_pos[i, 0], ee_pos[1] - sensor_pos[i, 1],
                  ee_pos[2] - sensor_pos[i, 2])
-        # m_i = m_E + (p_E - p_i) x f: the moment row meets the force as lever x moment_row.
-        a[i, 0] = force_row[0] + moment_row[1] * lever[2] - moment_row[2] * lever[1]
-        a[i, 1] = force_row[1] + moment_row[2] * lever[0] - moment_row[0] * lever[2]
-        a[i, 2] = force_row[2] + moment_row[0] * lever[1] - moment_row[1] * lever[0]
+        # m_i = m_E + (p_E - p_i) x f: the moment row meets the force as moment_row x lever.
+        turn = cross(moment_row, lever)
+        a[i, 0] = force_row[0] + turn[0]
+        a[i, 1] = force_row[1] + turn[1]
+        a[i, 2] = force_row[2] + turn[2]
         a[i, 3], a[i, 4], a[i, 5] = moment_row
         links, moving = 0.0, 0.0
         for c in range(3):

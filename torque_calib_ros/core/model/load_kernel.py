@@ -43,12 +43,13 @@ def _scaled(s, a):
 
 
 @kernel
-def _cross(a, b):
+def cross(a, b):
+    """Return a x b of two 3-vectors (tuples or arrays), as a tuple."""
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 @kernel
-def _times(r, v):
+def times(r, v):
     """Return r @ v of a 3 x 3 and a 3-vector."""
     return (r[0, 0] * v[0] + r[0, 1] * v[1] + r[0, 2] * v[2],
             r[1, 0] * v[0] + r[1, 1] * v[1] + r[1, 2] * v[2],
@@ -56,7 +57,7 @@ def _times(r, v):
 
 
 @kernel
-def _times_t(r, v):
+def times_t(r, v):
     """Return r.T @ v."""
     return (r[0, 0] * v[0] + r[1, 0] * v[1] + r[2, 0] * v[2],
             r[0, 1] * v[0] + r[1, 1] * v[1] + r[2, 1] * v[2],
@@ -112,8 +113,8 @@ def unpack(floats, ints):
 @kernel
 def _inertia_times(mass, com, inertia, linear, angular):
     """Spatial momentum (force, torque) of a body's inertia for the motion (linear, angular)."""
-    force = _scaled(mass, _sub(linear, _cross(com, angular)))
-    return force, _add(_times(inertia, angular), _cross(com, force))
+    force = _scaled(mass, _sub(linear, cross(com, angular)))
+    return force, _add(times(inertia, angular), cross(com, force))
 
 
 @kernel
@@ -143,31 +144,31 @@ def rnea(tree, q, v, a, moving, rot, pos, vel, acc, force, local_rot, local_pos)
             p = _vec(translation[j])
         else:
             r[:] = rotation[j]
-            p = _add(_vec(translation[j]), _times(rotation[j], _scaled(q[k], _vec(linear[j]))))
+            p = _add(_vec(translation[j]), times(rotation[j], _scaled(q[k], _vec(linear[j]))))
         _put(local_pos[j], p)
         _product(rot[up], r, rot[j])
-        _put(pos[j], _add(_vec(pos[up]), _times(rot[up], p)))
+        _put(pos[j], _add(_vec(pos[up]), times(rot[up], p)))
         body = (mass[j], _vec(com[j]), inertia[j])
         # The parent's motion seen from this joint's frame: M^-1 . (linear, angular).
         up_ang = _vec(acc[up, 3:])
-        a_lin = _times_t(r, _sub(_vec(acc[up, :3]), _cross(p, up_ang)))
-        a_ang = _times_t(r, up_ang)
+        a_lin = times_t(r, _sub(_vec(acc[up, :3]), cross(p, up_ang)))
+        a_ang = times_t(r, up_ang)
         if moving:
             sv_lin, sv_ang = _scaled(v[k], _vec(linear[j])), _scaled(v[k], _vec(angular[j]))
             up_w = _vec(vel[up, 3:])
-            lin = _add(_times_t(r, _sub(_vec(vel[up, :3]), _cross(p, up_w))), sv_lin)
-            ang = _add(_times_t(r, up_w), sv_ang)
+            lin = _add(times_t(r, _sub(_vec(vel[up, :3]), cross(p, up_w))), sv_lin)
+            ang = _add(times_t(r, up_w), sv_ang)
             _put(vel[j, :3], lin)
             _put(vel[j, 3:], ang)
             # + S qdd + v x (S qd)
             a_lin = _add(_add(a_lin, _scaled(a[k], _vec(linear[j]))),
-                         _add(_cross(ang, sv_lin), _cross(lin, sv_ang)))
-            a_ang = _add(_add(a_ang, _scaled(a[k], _vec(angular[j]))), _cross(ang, sv_ang))
+                         _add(cross(ang, sv_lin), cross(lin, sv_ang)))
+            a_ang = _add(_add(a_ang, _scaled(a[k], _vec(angular[j]))), cross(ang, sv_ang))
             f, n = _inertia_times(*body, a_lin, a_ang)
             # f = I a + v x* (I v)
             h_lin, h_ang = _inertia_times(*body, lin, ang)
-            f = _add(f, _cross(ang, h_lin))
-            n = _add(n, _add(_cross(ang, h_ang), _cross(lin, h_lin)))
+            f = _add(f, cross(ang, h_lin))
+            n = _add(n, _add(cross(ang, h_ang), cross(lin, h_lin)))
         else:
             vel[j] = 0.0
             f, n = _inertia_times(*body, a_lin, a_ang)
@@ -178,8 +179,8 @@ def rnea(tree, q, v, a, moving, rot, pos, vel, acc, force, local_rot, local_pos)
     for j in range(len(parent) - 1, 0, -1):
         up = parent[j]
         if up:
-            f = _times(local_rot[j], _vec(force[j, :3]))
-            n = _add(_times(local_rot[j], _vec(force[j, 3:])), _cross(_vec(local_pos[j]), f))
+            f = times(local_rot[j], _vec(force[j, :3]))
+            n = _add(times(local_rot[j], _vec(force[j, 3:])), cross(_vec(local_pos[j]), f))
             _put(force[up, :3], _add(_vec(force[up, :3]), f))
             _put(force[up, 3:], _add(_vec(force[up, 3:]), n))
 
@@ -189,9 +190,9 @@ def _link_world(frames, rot, pos, force, sensor_pos, out):
     """Write what each sensor's subtree exerts on it (the opposite of what its joint sends)."""
     for i in range(len(frames[0])):
         j = frames[0][i]
-        link_f = _times(rot[j], _vec(force[j, :3]))
+        link_f = times(rot[j], _vec(force[j, :3]))
         lever = _sub(_vec(pos[j]), _vec(sensor_pos[i]))
-        link_n = _add(_times(rot[j], _vec(force[j, 3:])), _cross(lever, link_f))
+        link_n = _add(times(rot[j], _vec(force[j, 3:])), cross(lever, link_f))
         _put(out[i, :3], _scaled(-1.0, link_f))
         _put(out[i, 3:], _scaled(-1.0, link_n))
 
@@ -222,22 +223,22 @@ def sample_loads(tree, frames, link_gravity, q, v, a, moving, sensor_rot, sensor
     for i in range(len(sensor_joint)):
         j = sensor_joint[i]
         _product(rot[j], local_rot[i], sensor_rot[i])
-        _put(sensor_pos[i], _add(_vec(pos[j]), _times(rot[j], _vec(local_pos[i]))))
+        _put(sensor_pos[i], _add(_vec(pos[j]), times(rot[j], _vec(local_pos[i]))))
     j_rot = rot[ee_joint]
     arm = _vec(ee_local_pos)
     _product(j_rot, ee_local_rot, ee_rot)
-    _put(ee_pos, _add(_vec(pos[ee_joint]), _times(j_rot, arm)))
+    _put(ee_pos, _add(_vec(pos[ee_joint]), times(j_rot, arm)))
     ee_motion[:] = 0.0
     if moving:
         v_lin, w = _vec(vel[ee_joint, :3]), _vec(vel[ee_joint, 3:])
         alpha = _vec(acc[ee_joint, 3:])
         # a_gf carries -g as a base acceleration: take it out of the linear part.
-        linear = _add(_vec(acc[ee_joint, :3]), _times_t(j_rot, _vec(tree[11])))
-        accel = _add(_add(linear, _cross(w, v_lin)),
-                     _add(_cross(alpha, arm), _cross(w, _cross(w, arm))))
-        _put(ee_motion[0], _times(j_rot, w))
-        _put(ee_motion[1], _times(j_rot, alpha))
-        _put(ee_motion[2], _times(j_rot, accel))
+        linear = _add(_vec(acc[ee_joint, :3]), times_t(j_rot, _vec(tree[11])))
+        accel = _add(_add(linear, cross(w, v_lin)),
+                     _add(cross(alpha, arm), cross(w, cross(w, arm))))
+        _put(ee_motion[0], times(j_rot, w))
+        _put(ee_motion[1], times(j_rot, alpha))
+        _put(ee_motion[2], times(j_rot, accel))
     link[:] = 0.0
     inertial[:] = 0.0
     if link_gravity:
