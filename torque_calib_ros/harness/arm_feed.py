@@ -18,14 +18,13 @@ from sensor_msgs.msg import JointState
 from torque_calib_ros.core.calibration.fit import fit_calibration
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.core.sensor_model.nominal import DEFAULT_NOISE
 from torque_calib_ros.harness.estimator_remote import EstimatorRemote, TAIL
 from torque_calib_ros.nodes.plumbing.qos import PUBLISHER_QOS
 from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, time_message
 from torque_calib_ros.sim import truth
-from torque_calib_ros.sim.routine import Hold, mount_gravity, Move, RoutinePlayer
+from torque_calib_ros.sim.routine import Hold, mount_gravity, MOUNT_TILT, Move, RoutinePlayer
 
-MOUNT_TILT = 20.0        # deg, as the sim: every sensor sees gravity torque
-NOISE_TORQUE = 0.01      # N m, one sigma, as the sim
 CALIBRATION_POSES = 100  # per load of the offline calibration
 CALIBRATION_LOADS = [(0.0, (0.0, 0.0, 0.0)), (0.5, truth.CALIBRATION_BAR[0]),
                      (0.5, truth.CALIBRATION_BAR[1])]
@@ -64,7 +63,7 @@ class SimulatedArm:
         self.robot = Robot.from_file(urdf, gravity=mount_gravity(MOUNT_TILT))
         self.layout = load_layout(sensors)
         self.truth = truth.TruthArm(self.robot, self.layout, truth.table1_sensors(
-            NOISE_TORQUE, np.random.default_rng(seed)))
+            DEFAULT_NOISE, np.random.default_rng(seed)))
         self.rng = np.random.default_rng([seed, 1])
 
     def fit(self):

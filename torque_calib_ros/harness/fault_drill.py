@@ -69,7 +69,7 @@ class Drill:
     def __init__(self, folder, seed=0):
         self.seed = seed
         self.robot = Robot.from_file(bundled_file('urdf', 'arm6.urdf'),
-                                     gravity=routine.mount_gravity(20.0))
+                                     gravity=routine.mount_gravity(routine.MOUNT_TILT))
         self.layout = load_layout(bundled_file('config', 'sensors.yaml'))
         rng = np.random.default_rng(seed)
         self.arm = truth.TruthArm(self.robot, self.layout,

@@ -8,6 +8,7 @@ from torque_calib_ros.core.calibration.link_inertia import MODES
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.sample_checks import MODELS
 from torque_calib_ros.core.model.robot import STANDARD_GRAVITY
+from torque_calib_ros.core.model.stillness import STILL_VELOCITY
 from torque_calib_ros.core.sensor_model.calibration import DEFAULT_COM_PRIOR, DEFAULT_MASS_PRIOR
 from torque_calib_ros.nodes.plumbing.parameters import (ParameterSpec, ROBOT_SOURCE_PARAMETERS,
                                                         SYNC_PARAMETERS)
@@ -49,7 +50,7 @@ def parameters():
                       'still for still_time.', read_only=False),
         ParameterSpec('still_time', 0.5, 'joints still this long make a still period '
                       '[s].', limits=(0.0, 600.0)),
-        ParameterSpec('still_velocity', 0.01, 'joints slower than this are still '
+        ParameterSpec('still_velocity', STILL_VELOCITY, 'joints slower than this are still '
                       '[rad/s].', limits=(0.0, 100.0)),
         ParameterSpec('average_window', 0.3, 'gauges are averaged over the last this '
                       'many seconds of the still period [s].', limits=(0.001, 600.0)),

@@ -1,4 +1,5 @@
 """The estimator's parameters for zero, payload, filtered output and the at-rest check."""
+from torque_calib_ros.core.model.stillness import STILL_VELOCITY
 from torque_calib_ros.core.monitoring.payload import MAX_PAYLOAD_MASS, MIN_POSES
 from torque_calib_ros.nodes.plumbing.parameters import ParameterSpec
 
@@ -17,7 +18,7 @@ CONTACT_PARAMETERS = (
     ParameterSpec('zero_window', 0.5, '~/zero averages the last this many seconds at rest; '
                   'a still period this long counts for ~/identify_payload [s].',
                   limits=(0.01, 600.0)),
-    ParameterSpec('still_velocity', 0.01, 'joints slower than this are still [rad/s].',
+    ParameterSpec('still_velocity', STILL_VELOCITY, 'joints slower than this are still [rad/s].',
                   limits=(0.0, 100.0)),
     ParameterSpec('filter_cutoff', 10.0, 'cutoff of the first-order low-pass filter '
                   'behind ee_wrench_filtered [Hz].', read_only=False, limits=(0.01, 1e4)),

@@ -23,6 +23,7 @@ from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.files.poses_file import read_poses
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.core.sensor_model.nominal import DEFAULT_NOISE
 from torque_calib_ros.nodes.plumbing.messages import GaugeReader
 from torque_calib_ros.nodes.plumbing.package_files import bundled_file
 from torque_calib_ros.nodes.plumbing.parameters import (declare_parameters, ParameterSpec,
@@ -34,8 +35,8 @@ from torque_calib_ros.nodes.plumbing.robot_description import (ROBOT_DESCRIPTION
 from torque_calib_ros.nodes.plumbing.run import run_node
 from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, time_message
 from torque_calib_ros.nodes.remote_load import RemoteLoad
-from torque_calib_ros.sim.routine import (calibration_steps, mount_gravity, planned_steps,
-                                          RoutinePlayer, ROUTINES, SWAY_FREQUENCY,
+from torque_calib_ros.sim.routine import (calibration_steps, mount_gravity, MOUNT_TILT,
+                                          planned_steps, RoutinePlayer, ROUTINES, SWAY_FREQUENCY,
                                           validation_steps)
 from torque_calib_ros.sim.truth import CALIBRATION_BAR, table1_sensors, TruthArm
 
@@ -71,11 +72,11 @@ def parameters():
         ParameterSpec('rate', 500.0, 'publishing rate of joint_states and gauges [Hz].',
                       limits=(1.0, 5000.0)),
         SYNC_PARAMETERS[0],
-        ParameterSpec('mount_tilt', 20.0, 'the base is mounted tilted by this angle '
+        ParameterSpec('mount_tilt', MOUNT_TILT, 'the base is mounted tilted by this angle '
                       'about its x axis [deg], so gravity excites the base-yaw sensor. '
                       'Give the calibrate node the same gravity (logged at start, in '
                       'base coordinates).', limits=(-90.0, 90.0)),
-        ParameterSpec('noise_torque', 0.01, 'gauge noise, one sigma, in N m about each '
+        ParameterSpec('noise_torque', DEFAULT_NOISE, 'gauge noise, one sigma, in N m about each '
                       'sensing axis.', limits=(0.0, 10.0)),
         ParameterSpec('seed', 0, 'random seed of the sensor biases, poses and noise.',
                       limits=(0, 2**31 - 1)),

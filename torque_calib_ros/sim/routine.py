@@ -268,6 +268,11 @@ def sway(robot, q, speed, frequency, rng, peak_wrench):
                  SETTLE_TIME, f'{MOVING} {speed:g}'))
 
 
+# The simulated arm's mount [deg about base x]: gravity then excites every sensor, the
+# base-yaw one too (the sim node's default, the demo's, the harnesses').
+MOUNT_TILT = 20.0
+
+
 def mount_gravity(tilt_deg):
     """
     Gravity in base coordinates for a base mounted tilted by tilt_deg about its x axis.

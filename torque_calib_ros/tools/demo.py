@@ -53,7 +53,7 @@ from torque_calib_ros.nodes.plumbing.package_files import bundled_file
 from torque_calib_ros.nodes.plumbing.robot_description import ROBOT_DESCRIPTION_QOS
 from torque_calib_ros.nodes.sim import (parse_phase, PHASE_QOS, PHASE_TOPIC, ROUTINE_TOPIC,
                                         TRUE_WRENCH_TOPIC)
-from torque_calib_ros.sim.routine import mount_gravity, MOVING, STILL
+from torque_calib_ros.sim.routine import mount_gravity, MOUNT_TILT, MOVING, STILL
 from torque_calib_ros.sim.truth import CALIBRATION_BAR
 from torque_calib_ros.tools.arguments import (OneLineParser, output_folder, positive_count,
                                               random_seed)
@@ -61,7 +61,6 @@ from torque_calib_ros.tools.orchestrate import (claim_domain, NodeProcess, priva
                                                 Timeout)
 from torque_calib_ros.tools.validation import phase_errors, Phases
 
-MOUNT_TILT = 20.0          # deg about base x: lets gravity excite the base-yaw sensor
 POSES_PER_LOAD = 30
 LOAD_KG = 0.5
 VALIDATION_POSES = 12

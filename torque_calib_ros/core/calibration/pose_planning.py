@@ -28,8 +28,10 @@ from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.model.robot import LIMIT_MARGIN, LoadModel
 from torque_calib_ros.core.sensor_model.actual_frame import actual_frame_covariance
 from torque_calib_ros.core.sensor_model.compliance import fit_compliance, regressor
+from torque_calib_ros.core.sensor_model.nominal import DEFAULT_NOISE
 
-DEFAULT_NOISE_TORQUE = 0.01   # N m, one sigma: the sim's gauge noise
+# N m, one sigma: a typical joint torque sensor's (the sim's default too).
+DEFAULT_NOISE_TORQUE = DEFAULT_NOISE
 CANDIDATE_POSES = 1500
 EXCHANGE_PASSES = 8
 WORST_NORM = 10

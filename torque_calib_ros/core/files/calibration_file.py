@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.estimation.sample_checks import MODELS
 from torque_calib_ros.core.files.atomic import write_atomic
 from torque_calib_ros.core.files.dynamics_file import dynamics_document, read_dynamics
 from torque_calib_ros.core.files.link_inertia_file import link_inertia_document, read_link_inertia
@@ -198,8 +199,8 @@ def read_calibration(path):
     if dup:
         raise InputError(f'{where}: duplicate sensor names {dup}')
     model = r.get('model', str)
-    if model not in ('actual_frame', 'compliance'):
-        raise InputError(f'{where}: model must be actual_frame or compliance, got {model!r}')
+    if model not in MODELS:
+        raise InputError(f'{where}: model must be {" or ".join(MODELS)}, got {model!r}')
     held_out = _Reader(r.get('held_out_force_rms', dict, optional=True) or {},
                        f'{where}: held_out_force_rms')
     return Calibration(
