@@ -142,6 +142,11 @@ class RangeCheck:
 
     def update(self, positions):
         """Count one joint state's positions (joints,): True when it is beyond."""
+        if not len(self._index):
+            # Nothing known to be beyond (no identified bodies): every joint state of the
+            # node passes here, so skip the array work.
+            self.total += 1
+            return False
         return bool(self.update_many(positions)[0])
 
     def joints(self):
