@@ -4,10 +4,10 @@ import math
 import numpy as np
 import pytest
 
+from torque_calib_ros.core.contact.lowpass import LowPass
+from torque_calib_ros.core.contact.rest_check import RestCheck
+from torque_calib_ros.core.contact.still_periods import StillPeriods
 from torque_calib_ros.core.model.segments import Segmenter, SegmentRule
-from torque_calib_ros.core.monitoring.lowpass import LowPass
-from torque_calib_ros.core.monitoring.rest_check import RestCheck
-from torque_calib_ros.core.monitoring.still_periods import StillPeriods
 
 
 def test_lowpass_step_response_is_first_order_at_any_rate():

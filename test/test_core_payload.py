@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 
 from torque_calib_ros.core.calibration.fit import fit_calibration
+from torque_calib_ros.core.contact.payload import (check_payload_com, check_payload_mass,
+                                                   identify_payload, Payload, static_wrenches)
+from torque_calib_ros.core.contact.still_periods import PeriodMean
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
-from torque_calib_ros.core.monitoring.payload import (check_payload_com, check_payload_mass,
-                                                      identify_payload, Payload, static_wrenches)
-from torque_calib_ros.core.monitoring.still_periods import PeriodMean
 from torque_calib_ros.sim import truth
 
 SAMPLES_PER_PERIOD = 500   # 1 s at 500 Hz

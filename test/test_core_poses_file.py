@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from torque_calib_ros.core.calibration.pose_planning import plan_poses
+from torque_calib_ros.core.calibration.poses_file import parse_poses, read_poses, write_poses
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.files.poses_file import parse_poses, read_poses, write_poses
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
 import yaml

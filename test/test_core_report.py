@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from torque_calib_ros.core.calibration.fit import fit_calibration
-from torque_calib_ros.core.files.report import (render_report, report_data, report_path,
-                                                write_report)
+from torque_calib_ros.core.calibration.report import (render_report, report_data, report_path,
+                                                      write_report)
 from torque_calib_ros.core.files.samples import Samples
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot

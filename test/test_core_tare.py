@@ -3,11 +3,11 @@ from conftest import ARM_URDF, SENSORS, TILTED_GRAVITY
 import numpy as np
 import pytest
 
+from torque_calib_ros.core.contact.payload import Payload
+from torque_calib_ros.core.contact.tare import GaugeZero
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
-from torque_calib_ros.core.monitoring.payload import Payload
-from torque_calib_ros.core.monitoring.tare import GaugeZero
 from torque_calib_ros.sim import truth
 
 PAYLOAD = Payload(0.8, (0.03, -0.05, 0.07))

@@ -254,7 +254,7 @@ def test_full_dynamics_removes_the_phantom_force(layout):
 
 
 def test_moving_point_mass_payload_is_taken_out(layout):
-    from torque_calib_ros.core.monitoring.payload import Payload
+    from torque_calib_ros.core.contact.payload import Payload
     robot, arm = make_truth_arm(ARM_URDF, layout, TILTED_GRAVITY, seed=4)
     est = WrenchEstimator(robot, arm.oracle_calibration())
     positions, v, a = np.full(6, 0.4), np.full(6, 0.8), np.full(6, -1.5)

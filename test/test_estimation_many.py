@@ -8,12 +8,12 @@ import pytest
 
 from torque_calib_ros.core.calibration.link_inertia import (_unit_regressor, GravityRegressor,
                                                             identified_bodies)
+from torque_calib_ros.core.contact.payload import Payload
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.estimation.estimation_many import estimate_still
 from torque_calib_ros.core.files.samples import Samples
 from torque_calib_ros.core.model.kinematics_many import BatchLoadModel, BLOCK, over_blocks
 from torque_calib_ros.core.model.robot import LoadModel, Robot
-from torque_calib_ros.core.monitoring.payload import Payload
 
 FIELDS = ('sensor_rotation', 'sensor_position', 'ee_rotation', 'ee_position', 'link_world')
 

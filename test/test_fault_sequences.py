@@ -12,9 +12,9 @@ from fault_inputs import drift_of_every_gauge, RATE, replay, simulated_arm, stuc
 import numpy as np
 import pytest
 
+from torque_calib_ros.core.contact.tare import GaugeZero
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.monitoring.fault_monitor import MonitorSettings
-from torque_calib_ros.core.monitoring.tare import GaugeZero
 from torque_calib_ros.sim.routine import Hold
 
 pytestmark = pytest.mark.fault_monitor

@@ -2,8 +2,9 @@
 The layers stay apart and the rooms stack: rclpy only in nodes/, tools/ and harness/.
 
 Layers: core < sim < nodes < tools < harness. Inside core/ the rooms stack as its docstring
-says (model < sensor_model < estimation < monitoring < calibration < identification <
-files, errors.py and compiled.py beneath all); nodes/plumbing/ is plumbing below the node modules.
+says (model < sensor_model < estimation < files < monitoring < contact < calibration <
+identification < session, errors.py and compiled.py beneath all); nodes/plumbing/ is
+plumbing below the node modules.
 """
 import pathlib
 import re
@@ -20,8 +21,8 @@ MAY_IMPORT = {'core': {'core'}, 'sim': {'core', 'sim'}, 'nodes': {'core', 'sim',
               'harness': {'core', 'sim', 'nodes', 'tools', 'harness'}}
 # core's rooms, bottom first: each may import errors.py, compiled.py (how its kernels are
 # compiled), itself and the rooms before it.
-CORE_ROOMS = ('model', 'sensor_model', 'estimation', 'monitoring', 'calibration',
-              'identification', 'files')
+CORE_ROOMS = ('model', 'sensor_model', 'estimation', 'files', 'monitoring', 'contact',
+              'calibration', 'identification', 'session')
 IMPORTS_ROOM = re.compile(r'^\s*(?:from|import) torque_calib_ros\.(\w+)\.(\w+)', re.M)
 # A folder a reader can take in at a glance.
 MAX_MODULES = 12

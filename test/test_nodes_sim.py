@@ -12,7 +12,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
 from torque_calib_ros.core.calibration.pose_planning import plan_poses
-from torque_calib_ros.core.files.poses_file import write_poses
+from torque_calib_ros.core.calibration.poses_file import write_poses
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.nodes.plumbing.robot_description import ROBOT_DESCRIPTION_QOS

@@ -14,6 +14,8 @@ from conftest import ARM_URDF, MIXED_AXES_URDF, SENSORS, TILTED_GRAVITY
 import numpy as np
 import pytest
 from torque_calib_ros.core.calibration.fit import fit_calibration
+from torque_calib_ros.core.contact.payload import identify_payload, static_wrenches
+from torque_calib_ros.core.contact.still_periods import StillPeriods
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.files.calibration_file import write_calibration
 from torque_calib_ros.core.model.joint_motion import joint_motion, joint_motion_rows
@@ -22,8 +24,6 @@ from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.model.segments import (IGNORED, MAX_GAP, pair_kind, RESET_JUMP,
                                                   segment_rows, Segmenter, SegmentRule,
                                                   SPEED_MARGIN, stale, STEP_TOLERANCE)
-from torque_calib_ros.core.monitoring.payload import identify_payload, static_wrenches
-from torque_calib_ros.core.monitoring.still_periods import StillPeriods
 from torque_calib_ros.sim.faults import GaugeFault
 from torque_calib_ros.sim.truth import (calibration_samples, random_positions, table1_sensors,
                                         TruthArm)

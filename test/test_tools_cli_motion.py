@@ -3,11 +3,11 @@ from conftest import ARM_URDF, run_cli as run, SENSORS, TILTED_GRAVITY
 import numpy as np
 import pytest
 
+from torque_calib_ros.core.contact.payload import Payload
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.files.calibration_file import read_calibration
 from torque_calib_ros.core.files.samples import read_samples
 from torque_calib_ros.core.model.robot import Robot
-from torque_calib_ros.core.monitoring.payload import Payload
 from torque_calib_ros.tools.cli import main
 
 GRAVITY = ','.join(f'{g:.6f}' for g in TILTED_GRAVITY)

@@ -18,8 +18,8 @@ import tempfile
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 
+from torque_calib_ros.core.contact.lowpass import LowPass
 from torque_calib_ros.core.files.calibration_file import write_calibration
-from torque_calib_ros.core.monitoring.lowpass import LowPass
 from torque_calib_ros.harness.arm_feed import ArmFeed, push_steps, SimulatedArm, still_steps
 from torque_calib_ros.harness.wrench_listener import READY
 from torque_calib_ros.nodes.contact_parameters import CONTACT_PARAMETERS

@@ -23,14 +23,15 @@ from std_srvs.srv import Trigger
 
 from torque_calib_ros.core.calibration.fit import fit_calibration
 from torque_calib_ros.core.calibration.progress import summary
+from torque_calib_ros.core.calibration.report import report_path, write_report
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.pairing import JointSample
 from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
 from torque_calib_ros.core.files.journal import beside_output, DROPPED_SUFFIX
-from torque_calib_ros.core.files.report import report_path, write_report
-from torque_calib_ros.core.files.run_recording import (DYNAMICS_SUFFIX, identify_recording,
-                                                       RUN_SUFFIX, RunRecorder)
 from torque_calib_ros.core.files.samples import read_samples
+from torque_calib_ros.core.identification.run_recording import (DYNAMICS_SUFFIX,
+                                                                identify_recording, RUN_SUFFIX,
+                                                                RunRecorder)
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.nodes.plumbing.diagnostics import (diagnostic_array, DIAGNOSTICS_QOS_DEPTH,
                                                          DIAGNOSTICS_TOPIC)

@@ -11,12 +11,12 @@ from geometry_msgs.msg import InertiaStamped, WrenchStamped
 import numpy as np
 from rcl_interfaces.msg import SetParametersResult
 
+from torque_calib_ros.core.contact.lowpass import LowPass
+from torque_calib_ros.core.contact.payload import check_payload_com, check_payload_mass, Payload
+from torque_calib_ros.core.contact.rest_check import RestCheck
+from torque_calib_ros.core.contact.still_periods import StillPeriods
+from torque_calib_ros.core.contact.tare import GaugeZero
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.monitoring.lowpass import LowPass
-from torque_calib_ros.core.monitoring.payload import check_payload_com, check_payload_mass, Payload
-from torque_calib_ros.core.monitoring.rest_check import RestCheck
-from torque_calib_ros.core.monitoring.still_periods import StillPeriods
-from torque_calib_ros.core.monitoring.tare import GaugeZero
 from torque_calib_ros.nodes.contact_parameters import CONTACT_PARAMETERS
 from torque_calib_ros.nodes.contact_services import ContactServices
 from torque_calib_ros.nodes.plumbing.parameters import declare_parameters

@@ -1,6 +1,6 @@
 """The estimator's parameters for zero, payload, filtered output and the at-rest check."""
+from torque_calib_ros.core.contact.payload import MAX_PAYLOAD_MASS, MIN_POSES
 from torque_calib_ros.core.model.stillness import STILL_VELOCITY
-from torque_calib_ros.core.monitoring.payload import MAX_PAYLOAD_MASS, MIN_POSES
 from torque_calib_ros.nodes.plumbing.parameters import ParameterSpec
 
 CONTACT_PARAMETERS = (

@@ -2,9 +2,9 @@
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
+from torque_calib_ros.core.contact.payload import identify_payload, static_wrenches
+from torque_calib_ros.core.contact.still_periods import MIN_WINDOW_SAMPLES
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.monitoring.payload import identify_payload, static_wrenches
-from torque_calib_ros.core.monitoring.still_periods import MIN_WINDOW_SAMPLES
 from torque_calib_ros.nodes.plumbing.stamps import clock_seconds
 
 

@@ -19,8 +19,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 
+from torque_calib_ros.core.calibration.poses_file import read_poses
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.files.poses_file import read_poses
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.sensor_model.nominal import DEFAULT_NOISE

@@ -40,11 +40,11 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from torque_calib_ros.core.calibration.pose_planning import plan_poses
+from torque_calib_ros.core.calibration.poses_file import write_poses
+from torque_calib_ros.core.calibration.report import report_path
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.estimation.sample_checks import MODELS, NOMINAL
 from torque_calib_ros.core.files.calibration_file import read_calibration
-from torque_calib_ros.core.files.poses_file import write_poses
-from torque_calib_ros.core.files.report import report_path
 from torque_calib_ros.core.model.joint_motion import CAUSAL_BANDWIDTH, joint_motion
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot

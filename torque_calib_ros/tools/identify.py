@@ -117,7 +117,7 @@ def run(args, out, stage=None):
                                        loads=False), args.samples
     # Imported here: it loads scipy.optimize (about 1 s), which no other command of the
     # command line needs and each would pay at start-up.
-    from torque_calib_ros.core.files.run_recording import identify_recording
+    from torque_calib_ros.core.identification.run_recording import identify_recording
     validate = None if not args.validate else (
         read_samples(args.validate, robot.joint_names, names, loads=False), args.validate)
     result, motion = identify_recording(robot, cal, samples, source,

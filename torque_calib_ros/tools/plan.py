@@ -26,9 +26,9 @@ import numpy as np
 from torque_calib_ros.core.calibration.pose_planning import (DEFAULT_NOISE_TORQUE,
                                                              design_frame_std, load_cases,
                                                              plan_poses, random_poses)
+from torque_calib_ros.core.calibration.poses_file import DEG, MM, write_poses
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.files.atomic import write_atomic
-from torque_calib_ros.core.files.poses_file import DEG, MM, write_poses
 from torque_calib_ros.core.files.samples import format_table
 from torque_calib_ros.core.identification import excitation
 from torque_calib_ros.core.model.robot import Robot

@@ -7,9 +7,9 @@ report: a PNG a person reads at a glance to judge a calibration.
 V is a samples CSV with the true wrench on the tool in true_* columns (ee axes), as
 `simulate --kind validation` writes; its estimated versus true forces are plotted.
 """
+from torque_calib_ros.core.calibration.report import write_report
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.files.calibration_file import read_calibration
-from torque_calib_ros.core.files.report import write_report
 from torque_calib_ros.core.files.samples import read_samples
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.tools.arguments import output_file, writing

@@ -101,7 +101,7 @@ class WrenchEstimator:
         # An identification's offsets and friction (none without one): the offsets join the
         # bias, the friction is taken out of each moving sample's readings.
         self.terms = ReadingTerms(calibration.dynamics, used, robot.joint_names)
-        # bias is read per sample: core.monitoring.tare re-zeroes it in place of the fit's.
+        # bias is read per sample: core.contact.tare re-zeroes it in place of the fit's.
         self.rows, self.bias, self._scale = rows.rows, rows.bias + self.terms.offsets, rows.scale
         self.sigma, self.gauge_noise = rows.sigma, rows.gauge_noise
         self.batch = BatchLoadModel(self.loads)

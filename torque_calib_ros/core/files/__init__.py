@@ -3,7 +3,7 @@ Every file format, written atomically (atomic.py), read back with one-line error
 
 calibration_file.py (the calibration YAML), link_inertia_file.py and dynamics_file.py (its
 links' and its identified dynamics' parts), samples.py (samples CSV and the wrench table),
-journal.py (the calibrate node's journal), run_recording.py (a run of the arm moving, and
-its identification), poses_file.py (planned poses), report.py (the report PNG). May import
-every other room.
+journal.py (the calibrate node's journal). Formats only: the workflows that write them (the
+report, planned poses, a run's identification) live with their method. May import
+core.errors, model, sensor_model and estimation.
 """

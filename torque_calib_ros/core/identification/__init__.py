@@ -6,8 +6,8 @@ their log-Cholesky form, with the sensors' offsets and the joints' friction, fro
 as a prior), regressor.py (the gauges' readings linear in those parameters), model_terms.py
 (which terms, chosen by held-out error), excitation_check.py (whether a run excites them:
 refused before any fit), held_out.py (the report set, and whether it repeats the training
-data), recorded_run.py (a samples file as a run), excitation.py (a Fourier-series
-trajectory to play on the arm). May import every room
-below files: core.errors, model, sensor_model, estimation (the held-out phantom force),
-monitoring and calibration.
+data), recorded_run.py (a samples file as a run), run_recording.py (a run of the arm
+moving, recorded by the calibrate node, and its identification), excitation.py (a Fourier-
+series trajectory to play on the arm). May import core.errors, core.files, model,
+sensor_model, estimation (the held-out phantom force), monitoring and calibration.
 """
