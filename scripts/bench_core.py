@@ -63,8 +63,8 @@ def main():
     print(f'{"model":<29}{"p50 us":>9}{"p99 us":>9}{"max rate Hz":>13}')
     for model in ('actual_frame', 'compliance'):
         est = WrenchEstimator(robot, cal, model=model, dynamics='full')
-        monitor = FaultMonitor(est, cal, MonitorSettings(
-            motion_delay=derivative_delay(CAUSAL_BANDWIDTH)))
+        monitor = FaultMonitor(est, cal, MonitorSettings())
+        delay = derivative_delay(CAUSAL_BANDWIDTH)
 
         def system(k):
             return est.linear_system(positions[k], readings[k], velocities=velocities[k],
@@ -72,7 +72,8 @@ def main():
 
         for name, step in ((model, lambda k: est.solve(system(k))),
                            (f'{model} + fault monitor',
-                            lambda k: monitor.update(stamps[k], readings[k], system(k)))):
+                            lambda k: monitor.update(stamps[k], readings[k], system(k),
+                                                     motion_delay=delay))):
             times = np.empty(args.calls)
             for k in range(args.calls):
                 t0 = time.perf_counter()

@@ -7,7 +7,8 @@ Calibrates the bundled arm statically, as docs/dynamics.md says, then estimates 
 recordings (0.3 Hz sinusoids at 0.5 and 1 rad/s peak joint speed, 0-5 N pushes, 1 kHz) with
 the v:/a: columns, the v: columns only, positions only and positions from a 17-bit encoder,
 differentiated zero-phase (estimate's default) and causally (--causal, as the node), and
-with static dynamics. Prints force RMS against the truth over all rows and from 1 s on.
+with static dynamics. Prints force RMS (per axis) against the truth over all rows and from
+1 s on.
 """
 import argparse
 import contextlib
@@ -21,6 +22,7 @@ import numpy as np
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from torque_calib_ros.core.estimation.estimation_many import force_rms  # noqa: E402
 from torque_calib_ros.tools.cli import main as cli  # noqa: E402
 
 URDF, SENSORS = str(ROOT / 'urdf' / 'arm6.urdf'), str(ROOT / 'config' / 'sensors.yaml')
@@ -39,15 +41,12 @@ def run(argv):
 
 
 def errors(wrenches, samples, after=1.0):
-    """Force RMS of the estimate against the true_* columns: all rows, and from `after` s."""
+    """Force RMS (per axis) against the true_* columns: all rows, and from `after` s."""
     w = np.genfromtxt(wrenches, delimiter=',', names=True)
     truth = np.genfromtxt(samples, delimiter=',', names=True)
     e = np.column_stack([w[f'f{c}'] - truth[f'true_f{c}'] for c in 'xyz'])
     late = truth['stamp'] - truth['stamp'][0] >= after
-
-    def rms(rows):
-        return float(np.sqrt(np.mean(np.sum(e[rows] ** 2, axis=1))))
-    return rms(slice(None)), rms(late)
+    return force_rms(e), force_rms(e[late])
 
 
 def main():
@@ -66,7 +65,8 @@ def main():
         estimate = ['estimate', '--urdf', URDF, '--calibration', d / 'cal.yaml']
         run([*estimate, '--samples', d / 'still.csv', '--out', d / 'w.csv'])
         still = errors(d / 'w.csv', d / 'still.csv', after=0.0)[0]
-        print(f'still: {still:.3f} N (floor 3x: {3 * still:.3f} N)')
+        print(f'still: force RMS (per axis) {still:.3f} N (floor 3x: {3 * still:.3f} N)')
+        print('force RMS (per axis) [N], all rows / from 1 s on:')
         print('| joint motion | filter | bandwidth | 0.5 rad/s | 1 rad/s |')
         print('|---|---|---|---|---|')
         ticks = int(args.seconds * 1000)

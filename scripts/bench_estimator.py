@@ -44,7 +44,7 @@ from torque_calib_ros.nodes.plumbing.run import run_node  # noqa: E402
 from torque_calib_ros.nodes.plumbing.stamps import stamp_seconds, time_message  # noqa: E402
 from torque_calib_ros.sim.truth import (random_positions, random_wrenches,  # noqa: E402
                                         table1_sensors, TruthArm)
-from torque_calib_ros.tools.orchestrate import node_environment, private_domain  # noqa: E402
+from torque_calib_ros.tools.demo.processes import node_environment, private_domain  # noqa: E402
 
 RATES = [500.0, 1000.0, 2000.0, 3000.0]   # Hz
 STARTUP_TIMEOUT = 30.0   # s for a node process to come up

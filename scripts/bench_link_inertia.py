@@ -6,8 +6,8 @@ For each seed the truth arm (urdf/arm6.urdf, Table 1 sensors, mount tilted 20 de
 calibration samples (100 poses x unloaded and 0.5 kg at both ends of the L-bar) and 200
 validation pushes of 0-5 N. The fit gets (a) the true URDF, (b) a URDF with masses off
 5-20 % and CoMs 5-20 mm and `--link-inertia urdf`, (c) the same URDF with the links
-identified (the default). Printed: force RMS on the pushes, the worst gain and axis error
-over the sensors without axial sensitivity, and the goodness-of-fit verdict.
+identified (the default). Printed: force RMS (per axis) on the pushes, the worst gain and
+axis error over the sensors without axial sensitivity, and the goodness-of-fit verdict.
 
     python scripts/bench_link_inertia.py [--seeds 1 2 3 4 5] [--axial]
 """
@@ -21,6 +21,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from torque_calib_ros.core.calibration.fit import fit_calibration  # noqa: E402
+from torque_calib_ros.core.estimation import estimation_many  # noqa: E402
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator  # noqa: E402
 from torque_calib_ros.core.model.layout import load_layout  # noqa: E402
 from torque_calib_ros.core.model.robot import Robot  # noqa: E402
@@ -52,7 +53,7 @@ def force_rms(robot, cal, positions, wrenches, readings):
     est = WrenchEstimator(robot, cal, frame='ee')
     errors = [est.estimate(q, z).wrench[:3] - w[:3]
               for q, z, w in zip(positions, readings, wrenches)]
-    return float(np.sqrt(np.mean(np.square(errors))))
+    return estimation_many.force_rms(errors)
 
 
 def main():
@@ -65,8 +66,9 @@ def main():
     text = (ROOT / 'urdf' / 'arm6.urdf').read_text(encoding='utf-8')
     layout = load_layout(ROOT / 'config' / 'sensors.yaml')
     true_robot = Robot(text, GRAVITY)
-    print('| seed | true URDF [N] | wrong URDF, urdf [N] | wrong URDF, identify [N] | ratio '
-          '| gain err % urdf / id | axis err deg urdf / id | residual/noise urdf / id |')
+    print('| seed | force RMS (per axis), true URDF [N] | wrong URDF, urdf [N] | '
+          'wrong URDF, identify [N] | ratio | gain err % urdf / id | axis err deg urdf / id | '
+          'residual/noise urdf / id |')
     print('| --- | --- | --- | --- | --- | --- | --- | --- |')
     for seed in args.seeds:
         rng = np.random.default_rng(seed)

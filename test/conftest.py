@@ -5,13 +5,10 @@ import numpy as np
 import pytest
 
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
-from torque_calib_ros.core.estimation.pairing import PairingBuffer
-from torque_calib_ros.core.estimation.stream import StreamEstimate
-from torque_calib_ros.core.model.joint_motion import CAUSAL_BANDWIDTH
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.model.segments import SegmentRule
-from torque_calib_ros.core.monitoring.fault_monitor import FaultMonitor, MonitorSettings
+from torque_calib_ros.core.session.pipeline import Pipeline
 from torque_calib_ros.sim import truth
 from torque_calib_ros.tools.cli import main
 
@@ -41,9 +38,7 @@ def compiled_kernels():
     for options in ({}, {'force_only': True}):
         estimator = WrenchEstimator(robot, cal, **options)
         estimator.warm_up(calls=0)
-        stream = StreamEstimate(estimator, None, SegmentRule.of(robot), CAUSAL_BANDWIDTH,
-                                PairingBuffer(0.005, 0.1), 0.002)
-        stream.rehearse(FaultMonitor(estimator, cal, MonitorSettings()))
+        Pipeline(estimator, cal, SegmentRule.of(robot)).rehearse()
 
 
 @pytest.fixture(scope='session')

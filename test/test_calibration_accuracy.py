@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from torque_calib_ros.core.calibration.fit import fit_calibration, fit_sensor, theoretical_loads
+from torque_calib_ros.core.estimation import estimation_many
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import LoadModel
@@ -44,7 +45,7 @@ def force_rms(robot, arm, estimator, seed):
     wrenches = truth.random_wrenches(VALIDATION, rng, max_force=5.0, max_moment=0.5)
     errors = [estimator.estimate(q, arm.readings(q, wrench_ee=w, rng=rng)).wrench[:3] - w[:3]
               for q, w in zip(positions, wrenches)]
-    return float(np.sqrt(np.mean(np.square(errors))))
+    return estimation_many.force_rms(errors)
 
 
 @pytest.fixture(scope='module')

@@ -2,9 +2,11 @@
 import numpy as np
 import pytest
 
-from torque_calib_ros.core.calibration.capture import AutoCapture, mean_uncertainty, MIN_AVERAGED
+from torque_calib_ros.core.calibration.capture import AutoCapture
+from torque_calib_ros.core.contact.still_periods import StillPeriods
 from torque_calib_ros.core.model.segments import Segmenter, SegmentRule
-from torque_calib_ros.core.model.stillness import StillDetector
+from torque_calib_ros.core.model.stillness import (mean_uncertainty, MIN_SAMPLES, StillAverage,
+                                                   StillDetector, StillMean)
 
 RATE = 100.0   # Hz of the synthetic streams
 STILL_VELOCITY = 0.01
@@ -79,7 +81,7 @@ def test_capture_now_takes_the_last_window_even_when_moving():
     assert capture.capture_now(0.0) is None
     feed(capture, 0.0, 0.5, [0, 0], speed=0.5)
     sample = capture.capture_now(0.5)
-    assert sample.count >= MIN_AVERAGED and sample.speed == pytest.approx(0.5)
+    assert sample.count >= MIN_SAMPLES and sample.speed == pytest.approx(0.5)
 
 
 def test_mean_uncertainty_of_white_noise_is_sigma_over_root_n():
@@ -99,3 +101,47 @@ def test_mean_uncertainty_counts_correlated_noise_fewer_times():
     expected = sigma / np.sqrt(n) * np.sqrt((1 + rho) / (1 - rho))
     assert mean_uncertainty(noise[:, None])[0] == pytest.approx(expected, rel=0.25)
     assert mean_uncertainty(np.ones((10, 1)))[0] == 0.0
+
+
+def test_the_averager_gives_the_hand_computed_means():
+    """StillAverage: the window's mean (with its noise) and the whole run's, by hand."""
+    average = StillAverage(0.25, min_samples=3)
+    rows = [(0.0, [0.0, 1.0], [1.0], 10.0, 0.5), (0.1, [1.0, 2.0], [3.0], 10.1, 0.1),
+            (0.2, [2.0, 4.0], [5.0], 10.2, 0.2), (0.3, [4.0, 8.0], [10.0], 10.3, 0.3)]
+    for t, q, z, stamp, speed in rows:
+        average.add(t, q, z, stamp, speed)
+    recent = average.recent(0.3)     # t >= 0.05: the last three
+    assert recent.count == 3 and (recent.start, recent.end) == (0.1, 0.3)
+    assert recent.positions == pytest.approx([7.0 / 3.0, 14.0 / 3.0])
+    assert recent.readings == pytest.approx([6.0])
+    assert recent.stamp == pytest.approx(10.2) and recent.speed == 0.3
+    # Centred 3, 5, 10: -3, -1, 4; variance 26/3; lag-1 product mean -1/2, so rho 0:
+    # sqrt(26/3 * 3/2 / 3) = sqrt(13/3).
+    assert recent.noise == pytest.approx([np.sqrt(13.0 / 3.0)])
+    total = average.total()          # all four, from the running sums
+    assert total.count == 4 and (total.start, total.end) == (0.0, 0.3)
+    assert total.positions == pytest.approx([1.75, 3.75]) and total.readings == [4.75]
+    assert total.speed == 0.5 and total.stamp is None and total.noise is None
+    assert average.recent(0.3, since=0.15) is None          # two: fewer than min_samples
+    average.clear()
+    assert average.total() is None and average.recent() is None
+
+
+def test_capture_and_still_periods_average_alike():
+    """The calibrate node's sample and ~/zero's window and periods: the same means."""
+    capture = AutoCapture(STILL_VELOCITY, still_time=0.2, average_window=0.25)
+    periods = StillPeriods(STILL_VELOCITY, min_duration=0.25, keep=3)
+    segments = Segmenter(SegmentRule.default(2))
+    q = np.array([0.2, -0.1])
+    for t, z in ((0.0, 1.0), (0.1, 3.0), (0.2, 5.0), (0.3, 10.0)):
+        capture.joint_state(t, t, q, [0.0, 0.0])
+        capture.gauge(t, t, q, np.array([z, 2.0 * z]))
+        periods.joint_state(t, q, [0.0, 0.0], segments.update(t, q))
+        periods.add(t, q, [z, 2.0 * z])
+    sample, window = capture.capture_now(0.3), periods.recent()
+    for mean in (sample, window):
+        assert isinstance(mean, StillMean) and mean.count == 3
+        assert mean.readings == pytest.approx([6.0, 12.0])
+        assert mean.positions == pytest.approx(q)
+    (period,) = periods.recent_periods()
+    assert period.count == 4 and period.readings == pytest.approx([4.75, 9.5])

@@ -304,13 +304,11 @@ def test_kernels_are_made_only_under_core():
 FIRST_MESSAGES = """
 import numba, numpy as np, sys
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
-from torque_calib_ros.core.estimation.pairing import PairingBuffer
-from torque_calib_ros.core.estimation.stream import PUBLISHED, StreamEstimate
-from torque_calib_ros.core.model.joint_motion import CAUSAL_BANDWIDTH
+from torque_calib_ros.core.estimation.stream import PUBLISHED
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.model.segments import SegmentRule
-from torque_calib_ros.core.monitoring.fault_monitor import FaultMonitor, MonitorSettings
+from torque_calib_ros.core.session.pipeline import Pipeline
 from torque_calib_ros.sim import truth
 robot = Robot.from_file('urdf/arm6.urdf', gravity=(0.0, 3.354, -9.215))
 arm = truth.TruthArm(robot, load_layout('config/sensors.yaml'), truth.table1_sensors())
@@ -318,14 +316,10 @@ cal = arm.oracle_calibration()
 estimator = WrenchEstimator(robot, cal)
 estimator.warm_up(calls=0)
 
-def stream():
-    return StreamEstimate(estimator, FaultMonitor(estimator, cal, MonitorSettings()),
-                          SegmentRule.of(robot), CAUSAL_BANDWIDTH, PairingBuffer(0.005, 0.1),
-                          0.002)
-
-live = stream()
-live.rehearse(FaultMonitor(estimator, cal, MonitorSettings()))
-assert live.segments is None or live.segments.segment == -1, 'the rehearsal touched the stream'
+live = Pipeline(estimator, cal, SegmentRule.of(robot))
+live.rehearse()
+segments = live.stream.segments
+assert segments is None or segments.segment == -1, 'the rehearsal touched the stream'
 kernels = {name + '.' + attr: f for name, module in list(sys.modules.items())
            if name.startswith('torque_calib_ros') for attr, f in vars(module).items()
            if isinstance(f, numba.core.registry.CPUDispatcher)}

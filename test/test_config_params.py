@@ -10,7 +10,7 @@ from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.nodes import calibrate_parameters, estimator
 from torque_calib_ros.sim.truth import table1_sensors, TruthArm
-from torque_calib_ros.tools.orchestrate import NodeProcess, Session
+from torque_calib_ros.tools.demo.processes import NodeProcess, Session
 import yaml
 
 STARTUP = 30.0

@@ -8,6 +8,7 @@ import pytest
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.estimation.estimation_many import force_rms
 from torque_calib_ros.core.model.joint_motion import JointMotion
 from torque_calib_ros.core.monitoring.fault_monitor import FaultMonitor, MonitorSettings
 from torque_calib_ros.core.monitoring.residual_test import chi2_threshold
@@ -57,10 +58,6 @@ def clean_run():
     return run
 
 
-def rms(errors):
-    return float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1))))
-
-
 def named_after(records, name):
     return next(t for t, r, _ in records if name in r.suspects) - FAULT_AT
 
@@ -100,8 +97,8 @@ def test_fault_named_within_a_second_and_excluded(setup, clean_run, kind, sensor
     clean_records = clean_run(setup)
     ticks = [k for k, (_, r, _) in enumerate(records) if r.publish and name in r.excluded]
     assert len(ticks) > 0.5 * RATE * (4.0 - FAULT_AT)
-    excluded = rms([records[k][2] for k in ticks])
-    assert excluded < 2.0 * rms([clean_records[k][2] for k in ticks])
+    excluded = force_rms([records[k][2] for k in ticks])
+    assert excluded < 2.0 * force_rms([clean_records[k][2] for k in ticks])
 
 
 def test_residual_test_names_a_drifting_gauge_with_redundancy(setup):
@@ -202,8 +199,8 @@ def play_moving(setup, steps, seconds, fault=None, dynamics_error=None, motion_d
     robot, arm, cal, _ = setup
     est = WrenchEstimator(robot, cal, dynamics='full')
     motion = JointMotion()
-    settings = MonitorSettings(motion_delay=motion.delay if motion_delay is None
-                               else motion_delay)
+    settings = MonitorSettings()
+    delay = motion.delay if motion_delay is None else motion_delay
     if dynamics_error is not None:
         settings.dynamics_error = dynamics_error
     monitor = FaultMonitor(est, cal, settings)
@@ -219,7 +216,7 @@ def play_moving(setup, steps, seconds, fault=None, dynamics_error=None, motion_d
             z = fault.apply(t, z)
         v, a = motion.update(t, state.positions, state.velocities)
         system = est.linear_system(state.positions, z, velocities=v, accelerations=a)
-        result = monitor.update(t, z, system)
+        result = monitor.update(t, z, system, motion_delay=delay)
         suspects.append((t, set(result.suspects), result.publish))
     return suspects, est
 
@@ -247,7 +244,7 @@ def play_trapezoids(setup, moves, seed, fault=None, hold=0.5):
     wrenches = motion.pushes(stamps, rng)
     est = WrenchEstimator(robot, cal, dynamics='full')
     joint_motion = JointMotion()
-    monitor = FaultMonitor(est, cal, MonitorSettings(motion_delay=joint_motion.delay))
+    monitor = FaultMonitor(est, cal, MonitorSettings())
     records = []
     for t, wrench in zip(stamps, wrenches):
         k = min(max(int(np.searchsorted(starts, t, side='right')) - 1, 0), moves - 1)
@@ -256,7 +253,8 @@ def play_trapezoids(setup, moves, seed, fault=None, hold=0.5):
         if fault is not None:
             z = fault.apply(t, z)
         v, a = joint_motion.update(t, q, qd)
-        result = monitor.update(t, z, est.linear_system(q, z, velocities=v, accelerations=a))
+        result = monitor.update(t, z, est.linear_system(q, z, velocities=v, accelerations=a),
+                                motion_delay=joint_motion.delay)
         records.append((t, set(result.suspects), result.publish))
     return records
 

@@ -59,7 +59,7 @@ def edited(source, tmp_path, name, **frame):
 def test_an_untouched_fitted_calibration_loads(fitted, capsys, tmp_path):
     code, out, err = estimate(fitted, capsys, tmp_path)
     assert code == 0, err
-    assert 'force RMS error against the true_* columns' in out
+    assert 'force RMS (per axis) error against the true_* columns' in out
 
 
 @pytest.mark.parametrize('name, rpy, expected', [

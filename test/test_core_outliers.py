@@ -10,11 +10,12 @@ from torque_calib_ros.core.calibration.outliers import find_outliers
 from torque_calib_ros.core.calibration.progress import summary
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.estimation.estimation_many import force_rms
 from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.sim import truth
-from torque_calib_ros.tools.cli import print_fit_table
+from torque_calib_ros.tools.commands.fit import print_fit_table
 
 POSES = 134   # x 3 loads = 402 samples
 BAD = 16
@@ -59,7 +60,7 @@ def force_error(robot, cal, positions, validation):
     est = WrenchEstimator(robot, cal, model='compliance')
     errors = [est.estimate(q, z).wrench[:3] - truth_w[:3]
               for q, (z, truth_w) in zip(positions, validation)]
-    return float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1))))
+    return force_rms(errors)
 
 
 def test_sixteen_bad_of_four_hundred(case):

@@ -1,8 +1,18 @@
 """core.pairing: each gauge sample with the nearest joint state, or none."""
+from conftest import ARM_URDF, SENSORS
+import numpy as np
 import pytest
 
+from torque_calib_ros.core.calibration.capture import AutoCapture, PairedCapture
 from torque_calib_ros.core.errors import MessageError
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.estimation.pairing import JointSample, PairingBuffer, STALL_SPAN
+from torque_calib_ros.core.estimation.stream import StreamEstimate
+from torque_calib_ros.core.model.joint_motion import CAUSAL_BANDWIDTH
+from torque_calib_ros.core.model.layout import load_layout
+from torque_calib_ros.core.model.robot import Robot
+from torque_calib_ros.core.model.segments import SegmentRule
+from torque_calib_ros.sim.truth import table1_sensors, TruthArm
 
 pytestmark = pytest.mark.ros
 
@@ -122,3 +132,51 @@ def test_ring_grows_to_span_max_sync_error_and_a_stall_at_the_rate_in_use():
         buffer.add(sample(stamp=k / rate, arrival=k / rate, q=(k, 0)))
     behind = count - 1 - int((0.01 + STALL_SPAN) * rate) + 1
     assert buffer.pair(behind / rate, arrival=(count - 1) / rate).positions == [behind, 0]
+
+
+def test_the_calibrate_side_pairs_as_the_estimators_stream():
+    """
+    The calibrate node's pairing (PairedCapture, fit --bag's too) is the estimator stream's.
+
+    Joints moving at constant speeds, joint states every 8 ms and gauges 3 ms after each:
+    half arrive before the joint state after them (held for it), half after; both sides
+    give the positions interpolated to each gauge's stamp, exact for linear motion.
+    """
+    robot = Robot.from_file(ARM_URDF)
+    arm = TruthArm(robot, load_layout(SENSORS), table1_sensors())
+    rule = SegmentRule.of(robot)
+    stream = StreamEstimate(WrenchEstimator(robot, arm.oracle_calibration()), None, rule,
+                            CAUSAL_BANDWIDTH, PairingBuffer(0.01, 0.1), 0.002)
+    calibrate = PairedCapture(AutoCapture(0.01, 0.5, 0.3, rule), PairingBuffer(0.01))
+    start, speed = np.full(6, 0.3), np.array([0.2, -0.1, 0.05, 0.0, 0.3, -0.2])
+
+    def pose(t):
+        return start + speed * (t - 1.0)
+    events = []   # (arrival, 'joint' or 'gauge', stamp)
+    for k in range(60):
+        t = 1.0 + 0.008 * k
+        events.append((t, 'joint', t))
+        events.append((t + (0.003 if k % 2 else 0.009), 'gauge', t + 0.003))
+    events.sort()
+    readings = np.zeros(len(arm.oracle_calibration().sensors))
+    from_stream, from_calibrate = {}, {}
+    for arrival, kind, stamp in events:
+        if kind == 'joint':
+            out = stream.joint_state(stamp, arrival, pose(stamp), speed)
+            held = calibrate.joint_state(arrival, stamp, pose(stamp), speed)
+            found = [] if held is None else [(held[1], calibrate.gauge(*held, may_hold=False))]
+        else:
+            out = stream.pair(readings, stamp, arrival)
+            found = [(stamp, calibrate.gauge(readings, stamp, arrival))]
+        if getattr(out, 'state', None) is not None:
+            from_stream[out.stamp] = np.asarray(out.state.positions)
+        from_calibrate.update((s, np.asarray(j.positions)) for s, j in found if j is not None)
+    assert sorted(from_stream) == sorted(from_calibrate)
+    assert len(from_stream) == 59       # the last gauge waits for a joint state to come
+    for stamp, positions in from_calibrate.items():
+        np.testing.assert_array_equal(positions, from_stream[stamp])
+        np.testing.assert_allclose(positions, pose(stamp), rtol=0, atol=1e-12)
+    # A repeated gauge stamp is dropped on both sides (the stream's stamp order).
+    last = max(from_calibrate)
+    with pytest.raises(MessageError, match='repeats the last one used'):
+        calibrate.gauge(readings, last, last + 0.008)

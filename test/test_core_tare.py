@@ -30,10 +30,13 @@ def test_offsets_are_the_drift_and_the_payload_weight_is_kept(oracle, model):
     drift = 40.0 * arm.noise * np.sign(rng.normal(size=len(arm.noise)))
     q0, *others = truth.random_positions(robot, 20, rng)
     z0 = arm.readings(q0, load_kg=PAYLOAD.mass, load_com=PAYLOAD.com) + drift
-    offsets = zero.zero(q0, z0, PAYLOAD)
+    offsets = zero.measure(q0, z0, PAYLOAD)
+    # Measured, not applied: the estimator keeps the calibration's biases until set.
+    assert np.array_equal(estimator.bias, zero.calibration_bias)
+    zero.apply(offsets)
     if model == 'compliance':
         # Exact model: the offsets are the drift itself.
-        assert list(offsets.values()) == pytest.approx(list(drift), abs=1e-6)
+        assert list(offsets) == pytest.approx(list(drift), abs=1e-6)
     for q in others:
         push = np.array([1.0, -2.0, 3.0, 0.0, 0.0, 0.0])
         z = arm.readings(q, wrench_ee=push, load_kg=PAYLOAD.mass, load_com=PAYLOAD.com) + drift
@@ -47,8 +50,9 @@ def test_a_second_zero_replaces_the_first(oracle):
     estimator = WrenchEstimator(robot, cal)
     zero = GaugeZero(estimator)
     q = truth.random_positions(robot, 1, np.random.default_rng(2))[0]
-    zero.zero(q, arm.readings(q) + 5.0, Payload())
-    offsets = zero.zero(q, arm.readings(q) + 2.0, Payload())
-    assert list(offsets.values()) == pytest.approx([2.0] * len(offsets), abs=1e-6)
+    zero.apply(zero.measure(q, arm.readings(q) + 5.0, Payload()))
+    offsets = zero.measure(q, arm.readings(q) + 2.0, Payload())
+    zero.apply(offsets)
+    assert list(offsets) == pytest.approx([2.0] * len(offsets), abs=1e-6)
     assert estimator.bias == pytest.approx(zero.calibration_bias + 2.0, abs=1e-6)
     assert 's1 +2' in zero.text()

@@ -33,7 +33,7 @@ from torque_calib_ros.nodes.plumbing.stamps import time_message
 from torque_calib_ros.sim.routine import mount_gravity
 from torque_calib_ros.sim.truth import (CALIBRATION_BAR, calibration_samples, random_positions,
                                         table1_sensors, TruthArm)
-from torque_calib_ros.tools.orchestrate import NodeProcess, Session
+from torque_calib_ros.tools.demo.processes import NodeProcess, Session
 
 pytestmark = [pytest.mark.ros, pytest.mark.fault_campaign]
 

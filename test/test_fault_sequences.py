@@ -14,6 +14,7 @@ import pytest
 
 from torque_calib_ros.core.contact.tare import GaugeZero
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.estimation.estimation_many import force_rms
 from torque_calib_ros.core.monitoring.fault_monitor import MonitorSettings
 from torque_calib_ros.sim.routine import Hold
 
@@ -28,16 +29,12 @@ def setup():
     return simulated_arm()
 
 
-def force_rms(errors):
-    return float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1))))
-
-
 def published_error(records, ticks):
     return force_rms([records[k][1].estimate.wrench[:3] - records[k][5][:3] for k in ticks])
 
 
 def solve_error(estimator, records, ticks, active=None):
-    """Force RMS of `estimator` on the same ticks' healthy readings."""
+    """Force RMS (per axis) of `estimator` on the same ticks' healthy readings."""
     return force_rms([estimator.estimate(records[k][2], records[k][4], active=active).wrench[:3]
                       - records[k][5][:3] for k in ticks])
 
@@ -102,8 +99,9 @@ def test_zero_after_every_gauge_drifted_rebases_the_monitor(setup, seed):
     def zero(t, estimator, monitor, records):
         if abs(t - zero_at) < 0.5 / RATE:
             window = [r for r in records if r[0] >= t - ZERO_WINDOW]
-            GaugeZero(estimator).zero(np.mean([r[2] for r in window], axis=0),
-                                      np.mean([r[3] for r in window], axis=0), None)
+            zero = GaugeZero(estimator)
+            zero.apply(zero.measure(np.mean([r[2] for r in window], axis=0),
+                                    np.mean([r[3] for r in window], axis=0), None))
             monitor.rebase()
 
     records, _ = replay(setup, zero_at + AFTER, drift, seed=seed, before=zero,

@@ -5,6 +5,8 @@ The drill feeds the arm's full dynamics with the driver's velocities, so the nod
 its default configuration (dynamics full, monitor excluding); a drill whose gauges lacked
 the motion's loads once gave dozens of false alarms here and nobody saw it.
 """
+import math
+
 import pytest
 
 from torque_calib_ros.harness import fault_drill
@@ -37,7 +39,8 @@ def test_a_clean_moving_arm_raises_no_alarm(drilled):
     assert clean['false_alarms'] == 0
     assert clean['published'] > 0.5 * clean['sent_about']   # the run happened
     # The moves reach the URDF's speed limits: the causal filter's lag is in this figure.
-    assert clean['force_rms'] < 0.5
+    # Force RMS (per axis): 0.5 N of |F_err| RMS, exactly.
+    assert clean['force_rms'] < 0.5 / math.sqrt(3)
 
 
 def test_each_fault_is_named_alone_excluded_and_readmitted(drilled):

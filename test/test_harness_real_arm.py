@@ -4,6 +4,8 @@ The issue's figures over DDS, measured by harness/real_arm.py (minutes: marked s
 A calibration fitted on simulated samples, the arm played at 500 Hz: QoS at that rate,
 payload compensation, identification, zero after drift, the at-rest check, refusals.
 """
+import math
+
 import numpy as np
 import pytest
 
@@ -30,7 +32,7 @@ def test_ee_wrench_reaches_both_subscribers_at_500_hz(figures):
 
 
 def test_payload_compensated_error_within_1_5x_of_no_payload(figures):
-    assert figures.unset_payload_rms > 5.0
+    assert figures.unset_payload_rms > 5.0 / math.sqrt(3)   # force RMS (per axis): 5 N |F_err|
     assert figures.payload_rms < 1.5 * figures.baseline_rms
 
 

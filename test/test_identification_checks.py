@@ -188,7 +188,7 @@ def test_rows_beyond_the_run_are_counted_alike_in_a_file_and_a_stream(arm):
 
 def test_estimate_bag_says_how_many_joint_states_were_beyond(arm):
     from torque_calib_ros.core.estimation.estimation import WrenchEstimator
-    from torque_calib_ros.tools.replay import replay_messages, stream_of
+    from torque_calib_ros.tools.replay import replay_messages, pipeline_of
     names = list(arm.robot.joint_names)
     q = swing(1.0, [0.4] * 6, [0.5] * 6)[0]
     ranges = {n: [float(HOME[k] - 0.1), float(HOME[k] + 0.1)] for k, n in enumerate(names)}
@@ -198,7 +198,7 @@ def test_estimate_bag_says_how_many_joint_states_were_beyond(arm):
     for k, qq in enumerate(q):
         messages += [('joint_state', k / RATE, k / RATE, list(qq), None),
                      ('gauge', None, k / RATE + 1e-4, list(arm.arm.readings(qq)), None)]
-    replay = replay_messages(stream_of(estimator, cal, arm.user_robot, 40.0), messages)
+    replay = replay_messages(pipeline_of(estimator, cal, arm.user_robot, 40.0), messages)
     expected = RangeCheck(cal.dynamics, names)
     expected.update_many(q)
     assert expected.beyond > 0

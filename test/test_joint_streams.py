@@ -15,16 +15,16 @@ import numpy as np
 import pytest
 from torque_calib_ros.core.errors import MessageError
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.estimation.inputs import JointStateReader
 from torque_calib_ros.core.estimation.stream import PUBLISHED
 from torque_calib_ros.core.files.calibration_file import write_calibration
 from torque_calib_ros.core.model.joint_motion import CAUSAL_BANDWIDTH, joint_motion
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.model.segments import SegmentRule
-from torque_calib_ros.nodes.plumbing.messages import JointStateReader
 from torque_calib_ros.sim.truth import table1_sensors, TruthArm
 from torque_calib_ros.tools.cli import main
-from torque_calib_ros.tools.replay import stream_of
+from torque_calib_ros.tools.replay import pipeline_of
 from user_inputs import driver_messages, force_rms, smooth_run, wrapped
 
 RATE = 1000.0          # Hz, the issue's core-pipeline case
@@ -50,8 +50,8 @@ def moving():
 def node_pipeline(robot, calibration, messages):
     """-> (stamp -> published wrench, the stream): the node's reader and stream core."""
     reader = JointStateReader(robot.joint_names, robot)
-    stream = stream_of(WrenchEstimator(robot, calibration), calibration, robot,
-                       CAUSAL_BANDWIDTH)
+    stream = pipeline_of(WrenchEstimator(robot, calibration), calibration, robot,
+                         CAUSAL_BANDWIDTH)
     published = {}
     for kind, stamp, payload in messages:
         if kind == 'joint_state':
@@ -91,7 +91,7 @@ def test_what_drivers_send_costs_no_accuracy(moving, fault):
     assert clean < 0.3 and clean_share > 0.99
     assert rms <= WORSE * clean, (rms, clean)
     assert share >= PUBLISHED_SHARE
-    segments = pipeline.segments
+    segments = pipeline.stream.segments
     # No false segment: a repeated stamp is a stale read, dropped and counted.
     assert segments.jumps == segments.gaps == 0
     if 'repeat_stamp_every' in fault:
@@ -108,7 +108,7 @@ def test_a_state_without_velocities_bridges_the_measured_ones(moving):
             stream, robot.joint_names, no_velocity_every=every))
         runs.append(pipeline)
     # The last state's motion, 2 s in, after 19 states without velocities.
-    clean, bridged = (r.motion for r in runs)
+    clean, bridged = (r.stream.motion for r in runs)
     assert np.abs(bridged.velocities - clean.velocities).max() < 1e-3
     assert np.abs(bridged.accelerations - clean.accelerations).max() < 0.05
 
@@ -142,8 +142,8 @@ def test_a_continuous_joint_wrapping_is_no_motion_on_the_nodes_path(continuous):
         for wrap in (None, wraps):
             published, pipeline = node_pipeline(robot, cal, driver_messages(
                 stream, robot.joint_names, wraps=wrap, with_velocities=with_velocities))
-            assert pipeline.segments.jumps == 0
-            assert np.abs(pipeline.motion.velocities).max() < 2.0
+            assert pipeline.stream.segments.jumps == 0
+            assert np.abs(pipeline.stream.motion.velocities).max() < 2.0
             results[with_velocities, wrap is None] = error_of(published, stream)
     for with_velocities in (True, False):
         (wrapped_rms, share), (plain_rms, _) = (results[with_velocities, w]

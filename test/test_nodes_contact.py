@@ -4,6 +4,7 @@ The estimator's real-arm features over DDS: QoS, ~/payload, identification, refu
 The oracle calibration, fed at 100 Hz; the figures at 500 Hz with a fitted calibration are
 in test_tools_real_arm.py.
 """
+import math
 import re
 
 from conftest import ARM_URDF, SENSORS
@@ -15,7 +16,7 @@ from torque_calib_ros.core.files.calibration_file import write_calibration
 from torque_calib_ros.harness.arm_feed import ArmFeed, push_steps, SimulatedArm, still_steps
 from torque_calib_ros.nodes.plumbing.qos import LATCHED_QOS
 from torque_calib_ros.sim.routine import Hold
-from torque_calib_ros.tools.orchestrate import NodeProcess, Session
+from torque_calib_ros.tools.demo.processes import NodeProcess, Session
 
 pytestmark = pytest.mark.ros
 
@@ -62,7 +63,8 @@ def test_a_default_and_a_best_effort_subscriber_both_receive_every_ee_wrench(run
     assert len(default) == len(best_effort) == published
     assert {m.header.frame_id for m in default} == {'tool0'}
     # The payload (2.5 N) is compensated: the oracle calibration leaves the gauge noise.
-    assert played.force_rms() < 0.2
+    # Force RMS (per axis): 0.2 N of |F_err| RMS, exactly.
+    assert played.force_rms() < 0.2 / math.sqrt(3)
 
 
 def test_publishers_are_reliable_keep_last_and_take_qos_overrides(running):

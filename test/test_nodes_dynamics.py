@@ -12,6 +12,8 @@ poses. The calibration is the sim's truth, so what is measured is the dynamics;
 the fault monitor only reports (exclude_faulty:=false): with static dynamics it would
 rightly find the sensors inconsistent while the arm moves and withhold the estimate.
 """
+import math
+
 from conftest import ARM_URDF, SENSORS
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
@@ -26,7 +28,7 @@ from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.nodes.sim import parse_phase, PHASE_QOS, PHASE_TOPIC, TRUE_WRENCH_TOPIC
 from torque_calib_ros.sim.routine import mount_gravity
 from torque_calib_ros.sim.truth import table1_sensors, TruthArm
-from torque_calib_ros.tools.orchestrate import NodeProcess, Session
+from torque_calib_ros.tools.demo.processes import NodeProcess, Session
 from torque_calib_ros.tools.validation import phase_errors, Phases
 
 pytestmark = pytest.mark.ros
@@ -40,7 +42,9 @@ RATIO = 3.0          # moving error / still error, dynamics full, measured veloc
 # Positions only (two filter stages, at twice the bandwidth): within 3x in two clean CI
 # runs of 2026-12-14, 3.2x at 1 rad/s in a third (the sim's timing on the day's machine).
 RATIO_POSITIONS_ONLY = 4.0
-PHANTOM = 0.5        # N: the least phantom force static dynamics shows at these speeds
+# N, force RMS (per axis): the least phantom force static dynamics shows at these speeds
+# (0.5 N of |F| RMS, exactly).
+PHANTOM = 0.5 / math.sqrt(3)
 NS = 1_000_000_000
 DYNAMICS = ('full', 'static')
 
@@ -148,7 +152,8 @@ def test_moving_error_with_full_dynamics_within_3x_the_still_error(moving):
     full = heard.errors('full')
     assert set(full) == {'still', 'moving 0.5', 'moving 1'}
     still = full['still']['rms']
-    assert still < 0.3   # N: the oracle calibration, gauge noise only
+    # N, force RMS (per axis): the oracle calibration, gauge noise only (0.3 N of |F_err|).
+    assert still < 0.3 / math.sqrt(3)
     for speed in SPEEDS:
         phase = full[f'moving {speed:g}']
         assert phase['ticks'] > 300   # heard from both nodes: a loaded machine drops some

@@ -19,7 +19,7 @@ from torque_calib_ros.nodes.plumbing.robot_description import ROBOT_DESCRIPTION_
 from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, stamp_seconds, time_message
 from torque_calib_ros.sim.truth import random_sensor, table1_sensors, TruthArm
 from torque_calib_ros.sim.urdf_errors import perturb_inertials
-from torque_calib_ros.tools.orchestrate import NodeProcess, Session
+from torque_calib_ros.tools.demo.processes import NodeProcess, Session
 
 pytestmark = pytest.mark.ros
 

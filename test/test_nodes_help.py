@@ -4,7 +4,7 @@ import sys
 
 import pytest
 
-from torque_calib_ros.tools.orchestrate import node_environment
+from torque_calib_ros.tools.demo.processes import node_environment
 
 pytestmark = pytest.mark.ros
 TIMEOUT = 60.0

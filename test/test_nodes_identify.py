@@ -20,7 +20,7 @@ from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, time_message
 from torque_calib_ros.sim import motion
 from torque_calib_ros.sim.routine import mount_gravity
 from torque_calib_ros.sim.truth import table1_sensors, TruthArm
-from torque_calib_ros.tools.orchestrate import NodeProcess, Session
+from torque_calib_ros.tools.demo.processes import NodeProcess, Session
 
 pytestmark = pytest.mark.ros
 

@@ -22,7 +22,7 @@ from torque_calib_ros.nodes.plumbing.qos import PUBLISHER_QOS
 from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, time_message
 from torque_calib_ros.sim.truth import table1_sensors, TruthArm
 from torque_calib_ros.tools.cli import main
-from torque_calib_ros.tools.orchestrate import NodeProcess, Session
+from torque_calib_ros.tools.demo.processes import NodeProcess, Session
 from user_inputs import driver_messages, smooth_run
 
 pytestmark = pytest.mark.ros

@@ -6,8 +6,8 @@ import pytest
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.nodes.plumbing.messages import GaugeReader, JointStateReader, MessageError
+from torque_calib_ros.core.errors import InputError, MessageError
+from torque_calib_ros.nodes.plumbing.messages import GaugeReader, JointStateReader
 from torque_calib_ros.nodes.plumbing.stamps import time_message
 
 pytestmark = pytest.mark.ros

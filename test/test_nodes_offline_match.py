@@ -7,7 +7,7 @@ from test_nodes_estimator import Arm, Feed, force, moment, STARTUP, WAIT
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.files.calibration_file import read_calibration
 from torque_calib_ros.nodes.plumbing.stamps import time_message
-from torque_calib_ros.tools.orchestrate import NodeProcess, Session
+from torque_calib_ros.tools.demo.processes import NodeProcess, Session
 
 pytestmark = pytest.mark.ros
 

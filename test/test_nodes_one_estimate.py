@@ -19,8 +19,8 @@ from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.files.calibration_file import read_calibration
 from torque_calib_ros.nodes.plumbing.stamps import time_message
 from torque_calib_ros.tools.cli import main
-from torque_calib_ros.tools.orchestrate import NodeProcess, Session
-from torque_calib_ros.tools.replay import replay_messages, stream_of
+from torque_calib_ros.tools.demo.processes import NodeProcess, Session
+from torque_calib_ros.tools.replay import pipeline_of, replay_messages
 from user_inputs import CENTRE, SPREAD
 
 pytestmark = pytest.mark.ros
@@ -107,7 +107,7 @@ def test_the_node_publishes_what_the_offline_paths_compute(tmp_path):
     # Offline: the stream core fed the same messages (the bad one dropped as the node's
     # reader drops it: a NaN gauge never reaches the stream).
     estimator = WrenchEstimator(arm.robot, cal, moment_about='frame')
-    stream = stream_of(estimator, cal, arm.robot, 40.0)
+    stream = pipeline_of(estimator, cal, arm.robot, 40.0)
     readable = [m for m in messages if not (m[0] == 'gauge' and np.isnan(m[3]).any())]
     replay = replay_messages(stream, readable)
     offline = {}

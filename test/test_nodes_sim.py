@@ -19,7 +19,7 @@ from torque_calib_ros.nodes.plumbing.robot_description import ROBOT_DESCRIPTION_
 from torque_calib_ros.nodes.sim import parse_phase, PHASE_QOS
 from torque_calib_ros.sim.routine import mount_gravity
 from torque_calib_ros.sim.truth import CALIBRATION_BAR, table1_sensors, TruthArm
-from torque_calib_ros.tools.orchestrate import NodeProcess, Session
+from torque_calib_ros.tools.demo.processes import NodeProcess, Session
 
 pytestmark = pytest.mark.ros
 

@@ -24,7 +24,7 @@ from torque_calib_ros.nodes.plumbing.diagnostics import DIAGNOSTICS_QOS_DEPTH, D
 from torque_calib_ros.nodes.plumbing.qos import SUBSCRIPTION_QOS
 from torque_calib_ros.nodes.plumbing.stamps import stamp_seconds, time_message
 from torque_calib_ros.sim.truth import table1_sensors, TruthArm
-from torque_calib_ros.tools.orchestrate import node_environment, Session, STOP_TIMEOUT
+from torque_calib_ros.tools.demo.processes import node_environment, Session, STOP_TIMEOUT
 
 pytestmark = pytest.mark.ros
 

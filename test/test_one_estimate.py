@@ -27,8 +27,9 @@ from torque_calib_ros.core.model.segments import (IGNORED, MAX_GAP, pair_kind, R
 from torque_calib_ros.sim.faults import GaugeFault
 from torque_calib_ros.sim.truth import (calibration_samples, random_positions, table1_sensors,
                                         TruthArm)
-from torque_calib_ros.tools.cli import main, terminal_stages
-from torque_calib_ros.tools.replay import replay_samples, stream_of
+from torque_calib_ros.tools.arguments import terminal_stages
+from torque_calib_ros.tools.cli import main
+from torque_calib_ros.tools.replay import pipeline_of, replay_samples
 from user_inputs import force_rms, held_poses, independent_poses, joined_runs
 
 RATE = 500.0    # Hz of the streams
@@ -202,7 +203,7 @@ def fault_replay(arm, robot, cal, fault, seconds, seed):
     stream = held_poses(arm, int(seconds * RATE / HOLD), HOLD, RATE,
                         np.random.default_rng(seed), fault=fault)
     estimator = WrenchEstimator(robot, cal)
-    replay = replay_samples(stream_of(estimator, cal, robot, 40.0), stream.samples())
+    replay = replay_samples(pipeline_of(estimator, cal, robot, 40.0), stream.samples())
     return stream, replay
 
 

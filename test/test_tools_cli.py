@@ -47,7 +47,7 @@ def test_fit_then_estimate_recovers_the_simulated_wrenches(data, capsys):
     assert out.count(' yes\n') == 8
     code, out, _ = run(estimate_argv(data), capsys)
     assert code == 0
-    rms = float(out.split('force RMS error against the true_* columns: ')[1].split()[0])
+    rms = float(out.split('force RMS (per axis) error against the true_* columns: ')[1].split()[0])
     assert rms < 0.08   # achieved about 0.03 N on 0-5 N pushes
     table = np.genfromtxt(data / 'w.csv', delimiter=',', names=True)
     assert len(table) == 40 and np.all(table['cond'] > 1)
@@ -282,7 +282,7 @@ def test_report_command(data, capsys):
                           '--samples', data / 'cal.csv', '--validation', data / 'val.csv',
                           '--out', data / 'report.png'], capsys)
     assert code == 0, err
-    rms = float(out.split('validation force RMS error ')[1].split()[0])
+    rms = float(out.split('validation force RMS (per axis) error ')[1].split()[0])
     assert rms < 0.08
     assert (data / 'report.png').read_bytes()[:4] == b'\x89PNG'
     code, _, err = run(['report', '--urdf', ARM_URDF, '--calibration', data / 'cal.yaml',

@@ -160,7 +160,7 @@ def test_a_failure_while_writing_names_the_argument(tmp_path, capsys, monkeypatc
 ])
 def test_the_demo_refuses_bad_arguments_before_it_starts(case, option, problem, bad_paths,
                                                          capsys):
-    from torque_calib_ros.tools import demo
+    from torque_calib_ros.tools.demo import command as demo
     a_file = bad_paths['under a file'][0].parent
     value = {'a file': a_file, 'under a file': a_file / 'out', 'seed': -1, 'poses': 0,
              'validation': 0, 'moving': -2}[case]

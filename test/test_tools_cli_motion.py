@@ -5,6 +5,7 @@ import pytest
 
 from torque_calib_ros.core.contact.payload import Payload
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.estimation.estimation_many import force_rms
 from torque_calib_ros.core.files.calibration_file import read_calibration
 from torque_calib_ros.core.files.samples import read_samples
 from torque_calib_ros.core.model.robot import Robot
@@ -12,7 +13,7 @@ from torque_calib_ros.tools.cli import main
 
 GRAVITY = ','.join(f'{g:.6f}' for g in TILTED_GRAVITY)
 COMMON = ['--urdf', ARM_URDF, '--sensors', SENSORS, '--gravity', GRAVITY]
-RMS = 'force RMS error against the true_* columns: '
+RMS = 'force RMS (per axis) error against the true_* columns: '
 
 
 @pytest.fixture(scope='module')
@@ -50,12 +51,11 @@ def test_moving_file_has_stamps_motion_columns_and_truth(data):
 
 
 def settled_force_rms(d, samples, after=0.5):
-    """Force RMS of w.csv against the truth from `after` s on: past the filters' start."""
+    """Force RMS (per axis) of w.csv against the truth from `after` s on: past the filters."""
     w = np.genfromtxt(d / 'w.csv', delimiter=',', names=True)
     truth = np.genfromtxt(d / samples, delimiter=',', names=True)
     late = truth['stamp'] >= after
-    error = np.column_stack([w[f'f{c}'] - truth[f'true_f{c}'] for c in 'xyz'])[late]
-    return float(np.sqrt(np.mean(error**2)))
+    return force_rms(np.column_stack([w[f'f{c}'] - truth[f'true_f{c}'] for c in 'xyz'])[late])
 
 
 def test_full_dynamics_from_columns_or_positions_beats_static(data, capsys):

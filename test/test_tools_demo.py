@@ -9,7 +9,9 @@ sign is checked.
 import numpy as np
 import pytest
 
-from torque_calib_ros.tools.demo import Demo, format_table, NODES
+from torque_calib_ros.tools.demo.runner import Demo
+from torque_calib_ros.tools.demo.settings import NODES
+from torque_calib_ros.tools.demo.tables import format_table
 
 pytestmark = pytest.mark.ros
 

@@ -68,7 +68,7 @@ report_main = _command('report')
 calibrate_main = _program('torque_calib_ros.nodes.calibrate:main')
 estimator_main = _program('torque_calib_ros.nodes.estimator:main')
 sim_main = _program('torque_calib_ros.nodes.sim:main')
-demo_main = _program('torque_calib_ros.tools.demo:main')
+demo_main = _program('torque_calib_ros.tools.demo.command:main')
 
 
 if __name__ == '__main__':

@@ -6,7 +6,7 @@ fixed rate, with a payload hanging on the tool, gauge biases drifted, and pushes
 tool as asked, and keeps the true contact wrench of every tick by its stamp, so each
 ee_wrench that comes back is compared with the truth of its own gauge sample. It listens to
 ee_wrench with a default-QoS (reliable) and a best-effort subscription. Used by
-scripts/real_arm.py and the tests.
+scripts/real_arm and the tests.
 """
 from dataclasses import dataclass
 
@@ -16,6 +16,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from torque_calib_ros.core.calibration.fit import fit_calibration
+from torque_calib_ros.core.estimation.estimation_many import force_rms
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.sensor_model.nominal import DEFAULT_NOISE
@@ -51,9 +52,9 @@ class Played:
     sent: set             # stamps of every tick published
 
     def force_rms(self, received=None):
+        """Return the force RMS (per axis) [N] of the ee_wrench received at rest vs the truth."""
         received = self.reliable if received is None else received
-        errors = [received[k][:3] - self.truth[k] for k in received if k in self.truth]
-        return float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1))))
+        return force_rms([received[k][:3] - self.truth[k] for k in received if k in self.truth])
 
 
 class SimulatedArm:

@@ -12,7 +12,7 @@ and the estimator runs as a user's does (dynamics full, its fault monitor exclud
 gauge fault at a time (stuck, a 60-sigma bias jump, saturated at the top of its
 calibration range, an absurd 1e300); it reads back ee_wrench and the fault monitor's
 /diagnostics status. For each fault: the delay from its start to the first status naming
-the sensor, and the force error while the sensor is excluded against the same ticks
+the sensor, and the force RMS (per axis) while the sensor is excluded against the same ticks
 estimated by the core without the fault (with the accelerations the node's filter makes of
 the same joint states). The clean phase counts false alarms.
 
@@ -35,6 +35,7 @@ from sensor_msgs.msg import JointState
 
 from torque_calib_ros.core.calibration.fit import fit_calibration
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.estimation.estimation_many import force_rms
 from torque_calib_ros.core.files.calibration_file import write_calibration
 from torque_calib_ros.core.model.joint_motion import JointMotion
 from torque_calib_ros.core.model.layout import load_layout
@@ -43,7 +44,7 @@ from torque_calib_ros.nodes.plumbing.package_files import bundled_file
 from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, stamp_seconds, time_message
 from torque_calib_ros.sim import routine, truth
 from torque_calib_ros.sim.faults import FaultSequence, GaugeFault
-from torque_calib_ros.tools.orchestrate import NodeProcess, Session
+from torque_calib_ros.tools.demo.processes import NodeProcess, Session
 
 RATE = 500.0            # Hz, as the sim
 NOISE_TORQUE = 0.005    # N m: with 400 samples every sensor of the bundled arm is identifiable
@@ -179,10 +180,6 @@ class Feed:
             self.statuses.append((self.now(), found[0], found[1]))
 
 
-def force_rms(errors):
-    return float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1)))) if errors else float('nan')
-
-
 def run_fault(feed, drill, kind, sensor, start):
     """Inject one fault at routine time `start` for FAULT_TIME, heal for HEAL_TIME."""
     name = drill.calibration.sensor_names[sensor]
@@ -312,10 +309,10 @@ def drill(folder, clean_seconds, kinds, sensors, log=print, sequences=()):
 def table(clean, faults):
     lines = [f'clean {clean["seconds"]:g} s at {RATE:g} Hz: {clean["false_alarms"]} false '
              f'alarms, {clean["published"]} wrenches (about {clean["sent_about"]} gauge '
-             f'samples sent), force RMS {clean["force_rms"]:.4f} N', '',
-             '| fault | sensor | named after [s] | others named | force RMS excluded [N] | '
-             'same ticks without the fault [N] | ratio | the others alone [N] | '
-             're-admitted |',
+             f'samples sent), force RMS (per axis) {clean["force_rms"]:.4f} N', '',
+             '| fault | sensor | named after [s] | others named | '
+             'force RMS (per axis) excluded [N] | same ticks without the fault [N] | ratio | '
+             'the others alone [N] | re-admitted |',
              '| --- | --- | --- | --- | --- | --- | --- | --- | --- |']
     for f in faults:
         delay = 'never' if f['named_after_s'] is None else f'{f["named_after_s"]:.3f}'

@@ -3,9 +3,9 @@ real_arm: the estimator's real-arm features measured over DDS on the simulated a
 
 Starts an estimator process with a calibration fitted on simulated samples and plays a
 simulated arm into it from this process (harness/arm_feed.py, 500 Hz): QoS (every ee_wrench
-reaches a default-QoS and a best-effort subscriber), the contact-force error with and
-without a 0.8 kg payload, ~/identify_payload on payloads of 0.3-1.5 kg, ~/zero after the
-gauges drift, and the refusals of bad input. About three minutes on 2 cores.
+reaches a default-QoS and a best-effort subscriber), the contact-force error as force RMS
+(per axis) with and without a 0.8 kg payload, ~/identify_payload on payloads of 0.3-1.5 kg,
+~/zero after the gauges drift, and the refusals of bad input. About three minutes on 2 cores.
 """
 import argparse
 from dataclasses import dataclass, field
@@ -25,7 +25,7 @@ from torque_calib_ros.harness.wrench_listener import READY
 from torque_calib_ros.nodes.contact_parameters import CONTACT_PARAMETERS
 from torque_calib_ros.nodes.plumbing.package_files import bundled_file
 from torque_calib_ros.sim.routine import Hold, Move
-from torque_calib_ros.tools.orchestrate import NodeProcess, private_domain, Session
+from torque_calib_ros.tools.demo.processes import NodeProcess, private_domain, Session
 
 RATE = 500.0             # Hz of joint states and gauges
 STARTUP = 30.0           # s for the estimator process to come up
@@ -56,6 +56,7 @@ class Figures:
     listener_best_effort: int = 0         # default-QoS and best-effort subscriptions
     reliable: int = 0
     best_effort: int = 0
+    # Force RMS (per axis, estimation_many.force_rms) of ee_wrench on the pushes:
     baseline_rms: float = math.nan        # N, no payload
     payload_rms: float = math.nan         # N, 0.8 kg hanging, payload parameters set
     unset_payload_rms: float = math.nan   # N, the same without telling the estimator
@@ -157,6 +158,73 @@ def refusals(feed, arm, pushes, figures, fresh_node):
     r['identify before any input'] = fresh.call('identify_payload').message
 
 
+def measure_qos(feed, listener, heard, pushes, figures, log):
+    """Play the pushes without a payload: what reaches each subscriber, the force RMS."""
+    published = feed.published(STARTUP)
+    played = feed.play(pushes, timeout_for(pushes))
+    figures.published = feed.published(STARTUP, after=max(played.sent)) - published
+    figures.listener_default, figures.listener_best_effort = listened(listener, heard,
+                                                                      played)
+    figures.ticks, figures.reliable = played.ticks, len(played.reliable)
+    figures.best_effort = len(played.best_effort)
+    figures.baseline_rms = played.force_rms()
+    figures.frames = played.frames
+    figures.filtered = len(played.filtered)
+    figures.filter_error, figures.filter_compared = filter_error(played)
+    log(f'no payload: {played.ticks} gauge samples sent, {figures.published} ee_wrench '
+        f'published; received by a listener process: {figures.listener_default} with '
+        f'default QoS, {figures.listener_best_effort} best effort; here (with the arm): '
+        f'{figures.reliable} default QoS, {figures.best_effort} best effort, '
+        f'{figures.filtered} ee_wrench_filtered; force RMS (per axis) '
+        f'{figures.baseline_rms:.4f} N; '
+        f'ee_wrench_filtered vs the filter here: {figures.filter_error:.2g} at most over '
+        f'{figures.filter_compared} samples')
+
+
+def measure_payload(feed, pushes, figures, log):
+    """Play the pushes with PAYLOAD, not set and set; the rest check's warning each time."""
+    feed.payload = PAYLOAD
+    figures.unset_payload_rms = feed.play(pushes, timeout_for(pushes)).force_rms()
+    figures.rest_warning = rest_warning(feed)
+    feed.set_parameters(payload_mass=PAYLOAD[0], payload_com=list(PAYLOAD[1]))
+    figures.rest_warning_with_payload_set = rest_warning(feed)
+    log(f'at rest: payload not set: {figures.rest_warning!r}; set: '
+        f'{figures.rest_warning_with_payload_set!r}')
+    figures.payload_rms = feed.play(pushes, timeout_for(pushes)).force_rms()
+    log(f'{PAYLOAD[0]} kg payload: force RMS (per axis) '
+        f'{figures.unset_payload_rms:.4f} N not set, '
+        f'{figures.payload_rms:.4f} N with payload_mass/payload_com set')
+
+
+def measure_identify(feed, arm, seed, figures, log):
+    """Call ~/identify_payload on IDENTIFY_CASES payloads."""
+    for mass, com in identify_cases(np.random.default_rng([seed, 7])):
+        identify(feed, arm, mass, com, figures)
+        _, _, fit_mass, fit_com, answer = figures.identified[-1]
+        log(f'identify {mass:.3f} kg at {np.round(com, 4).tolist()} m: mass error '
+            f'{100 * (fit_mass - mass) / mass:+.2f} %, CoM error '
+            f'{1000 * np.linalg.norm(fit_com - com):.2f} mm ({answer})')
+
+
+def measure_zero(feed, arm, pushes, seed, figures, log):
+    """Drift the gauges, then ~/zero at rest: the force RMS before, drifted and after."""
+    feed.payload = PAYLOAD
+    feed.set_parameters(payload_mass=PAYLOAD[0], payload_com=list(PAYLOAD[1]))
+    figures.drift_baseline_rms = feed.play(pushes, timeout_for(pushes)).force_rms()
+    signs = np.sign(np.random.default_rng([seed, 8]).normal(size=len(feed.drift)))
+    feed.drift = DRIFT_NOISES * arm.truth.noise * signs
+    figures.drifted_rms = feed.play(pushes, timeout_for(pushes)).force_rms()
+    rest = [Move(arm.poses(1)[0], MOVE_TIME), Hold(ZERO_HOLD)]
+    feed.start(rest)
+    feed.wait_until(MOVE_TIME + 1.0, timeout_for(rest))
+    figures.zero_answer = feed.call('zero').message
+    feed.finish(timeout_for(rest))
+    figures.zeroed_rms = feed.play(pushes, timeout_for(pushes)).force_rms()
+    log(f'gauges drifted by {DRIFT_NOISES:g} noise sigma: force RMS (per axis) '
+        f'{figures.drift_baseline_rms:.4f} N before, {figures.drifted_rms:.4f} N drifted, '
+        f'{figures.zeroed_rms:.4f} N after ~/zero ({figures.zero_answer})')
+
+
 def measure(folder, seed=0, log=print):
     """Run everything; -> Figures."""
     private_domain()
@@ -185,59 +253,10 @@ def measure(folder, seed=0, log=print):
         session.spin_until(lambda: len(session.node.get_subscriptions_info_by_topic(
             '/ee_wrench')) >= 4, STARTUP, 'the listener subscribing')
         pushes = push_steps(arm.poses(PUSH_POSES), MOVE_TIME, PUSH_TIME, MAX_FORCE, arm.rng)
-        published = feed.published(STARTUP)
-        played = feed.play(pushes, timeout_for(pushes))
-        figures.published = feed.published(STARTUP, after=max(played.sent)) - published
-        figures.listener_default, figures.listener_best_effort = listened(listener, heard,
-                                                                          played)
-        figures.ticks, figures.reliable = played.ticks, len(played.reliable)
-        figures.best_effort = len(played.best_effort)
-        figures.baseline_rms = played.force_rms()
-        figures.frames = played.frames
-        figures.filtered = len(played.filtered)
-        figures.filter_error, figures.filter_compared = filter_error(played)
-        log(f'no payload: {played.ticks} gauge samples sent, {figures.published} ee_wrench '
-            f'published; received by a listener process: {figures.listener_default} with '
-            f'default QoS, {figures.listener_best_effort} best effort; here (with the arm): '
-            f'{figures.reliable} default QoS, {figures.best_effort} best effort, '
-            f'{figures.filtered} ee_wrench_filtered; force RMS {figures.baseline_rms:.4f} N; '
-            f'ee_wrench_filtered vs the filter here: {figures.filter_error:.2g} at most over '
-            f'{figures.filter_compared} samples')
-
-        feed.payload = PAYLOAD
-        figures.unset_payload_rms = feed.play(pushes, timeout_for(pushes)).force_rms()
-        figures.rest_warning = rest_warning(feed)
-        feed.set_parameters(payload_mass=PAYLOAD[0], payload_com=list(PAYLOAD[1]))
-        figures.rest_warning_with_payload_set = rest_warning(feed)
-        log(f'at rest: payload not set: {figures.rest_warning!r}; set: '
-            f'{figures.rest_warning_with_payload_set!r}')
-        figures.payload_rms = feed.play(pushes, timeout_for(pushes)).force_rms()
-        log(f'{PAYLOAD[0]} kg payload: force RMS {figures.unset_payload_rms:.4f} N not set, '
-            f'{figures.payload_rms:.4f} N with payload_mass/payload_com set')
-
-        for mass, com in identify_cases(np.random.default_rng([seed, 7])):
-            identify(feed, arm, mass, com, figures)
-            _, _, fit_mass, fit_com, answer = figures.identified[-1]
-            log(f'identify {mass:.3f} kg at {np.round(com, 4).tolist()} m: mass error '
-                f'{100 * (fit_mass - mass) / mass:+.2f} %, CoM error '
-                f'{1000 * np.linalg.norm(fit_com - com):.2f} mm ({answer})')
-
-        feed.payload = PAYLOAD
-        feed.set_parameters(payload_mass=PAYLOAD[0], payload_com=list(PAYLOAD[1]))
-        figures.drift_baseline_rms = feed.play(pushes, timeout_for(pushes)).force_rms()
-        signs = np.sign(np.random.default_rng([seed, 8]).normal(size=len(feed.drift)))
-        feed.drift = DRIFT_NOISES * arm.truth.noise * signs
-        figures.drifted_rms = feed.play(pushes, timeout_for(pushes)).force_rms()
-        rest = [Move(arm.poses(1)[0], MOVE_TIME), Hold(ZERO_HOLD)]
-        feed.start(rest)
-        feed.wait_until(MOVE_TIME + 1.0, timeout_for(rest))
-        figures.zero_answer = feed.call('zero').message
-        feed.finish(timeout_for(rest))
-        figures.zeroed_rms = feed.play(pushes, timeout_for(pushes)).force_rms()
-        log(f'gauges drifted by {DRIFT_NOISES:g} noise sigma: force RMS '
-            f'{figures.drift_baseline_rms:.4f} N before, {figures.drifted_rms:.4f} N drifted, '
-            f'{figures.zeroed_rms:.4f} N after ~/zero ({figures.zero_answer})')
-
+        measure_qos(feed, listener, heard, pushes, figures, log)
+        measure_payload(feed, pushes, figures, log)
+        measure_identify(feed, arm, seed, figures, log)
+        measure_zero(feed, arm, pushes, seed, figures, log)
         refusals(feed, arm, pushes, figures, '/fresh/estimator')
         for what, text in figures.refusals.items():
             log(f'{what}: {text}')

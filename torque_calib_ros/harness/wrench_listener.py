@@ -3,7 +3,7 @@ wrench_listener: two everyday ee_wrench subscribers in their own process, counti
 
 One with the default QoS (`create_subscription(WrenchStamped, 'ee_wrench', cb, 10)`:
 reliable, as RViz and most controllers) and one best effort (the sensor-data profile).
-On SIGINT it writes the stamps each one received to --out (JSON) and exits: tools/real_arm
+On SIGINT it writes the stamps each one received to --out (JSON) and exits: harness/real_arm.py
 compares them with what the estimator published.
 """
 import argparse

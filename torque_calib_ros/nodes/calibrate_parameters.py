@@ -1,7 +1,13 @@
-"""The calibrate node's parameters: their specs (defaults, ranges, help) and run-time checks."""
+"""
+The calibrate node's parameters: their specs (defaults, ranges, help), checks, values now.
+
+Settings holds the values in force: the load on the tool now, what ~/compute and auto
+capture use.
+"""
 import math
 
 import numpy as np
+from rcl_interfaces.msg import SetParametersResult
 
 from torque_calib_ros.core.calibration.fit import MIN_SAMPLES
 from torque_calib_ros.core.calibration.link_inertia import MODES
@@ -87,3 +93,58 @@ def check_changed_parameter(name, value):
         raise InputError(f'model must be one of {", ".join(FIT_MODELS)}, got {value!r}')
     elif name == 'link_inertia' and value not in MODES:
         raise InputError(f'link_inertia must be one of {", ".join(MODES)}, got {value!r}')
+
+
+def check_parameters(p):
+    """Check the declared parameters at start-up: -> p; InputError with the reason."""
+    if not p['sensors_file']:
+        raise InputError('parameter sensors_file is required (the sensor layout YAML)')
+    check_changed_parameter('model', p['model'])
+    check_changed_parameter('link_inertia', p['link_inertia'])
+    gravity = list(p['gravity'])
+    if len(gravity) != 3 or not all(math.isfinite(g) for g in gravity):
+        raise InputError(f'gravity must be 3 finite numbers, got {gravity}')
+    return p
+
+
+# Read where they are used: a change takes effect at the next sample or call.
+RUN_TIME = ('model', 'auto_capture', 'write_report', 'link_inertia', 'mass_prior', 'com_prior')
+LOAD = ('load_mass', 'load_com')
+
+
+class Settings:
+    """
+    The calibrate node's parameters in force, changed at run time through validate/apply.
+
+    p: the parameters by name (those of RUN_TIME kept current); load_mass, load_com: the
+    load on the tool now. on_load_changed(): called when an operator changes the load.
+    """
+
+    def __init__(self, p, logger, on_load_changed):
+        self.p = p
+        self.load_mass = p['load_mass']
+        self.load_com = check_load_com(p['load_com'])
+        self.logger = logger
+        self.on_load_changed = on_load_changed
+
+    def validate(self, params):
+        """Refuse a value with the reason (the node's on-set-parameters callback)."""
+        for param in params:
+            try:
+                check_changed_parameter(param.name, param.value)
+            except InputError as e:
+                return SetParametersResult(successful=False, reason=str(e))
+        return SetParametersResult(successful=True)
+
+    def apply(self, params):
+        """Put the new values in force (the node's post-set-parameters callback)."""
+        for param in params:
+            if param.name == 'load_mass':
+                self.load_mass = param.value
+            elif param.name == 'load_com':
+                self.load_com = check_load_com(param.value)
+            elif param.name in RUN_TIME:
+                self.p[param.name] = param.value
+        if any(p.name in LOAD for p in params):
+            self.on_load_changed()
+            self.logger.info(f'load now {self.load_mass:.3f} kg at {self.load_com.tolist()} m')

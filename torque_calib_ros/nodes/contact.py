@@ -1,87 +1,73 @@
 """
-The estimator's real-arm features: zero, payload, identification, filter, at-rest check.
+The estimator's real-arm features in ROS terms: parameters, topics, services, diagnostics.
 
-~/zero, payload_mass / payload_com and ~/payload, ~/identify_payload, ee_wrench_filtered
-and the at-rest diagnostics: ROS plumbing over core/ (tare, payload, still_periods, lowpass,
-rest_check). The node hands it every joint state and every estimate. The two services
-are in contact_services.py.
+~/zero and ~/identify_payload (std_srvs/Trigger), payload_mass / payload_com, filter_cutoff
+and stale_timeout as parameters, ee_wrench_filtered, ~/payload (latched) and ~/session
+(latched: every change that alters the published wrench, for a replay). What they do is
+core/session/pipeline.py's and core/contact/features.py's; this module only converts
+requests, parameters and results.
 """
-from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import InertiaStamped, WrenchStamped
-import numpy as np
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_srvs.srv import Trigger
 
-from torque_calib_ros.core.contact.lowpass import LowPass
+from torque_calib_ros.core.contact.features import Refusal
 from torque_calib_ros.core.contact.payload import check_payload_com, check_payload_mass, Payload
-from torque_calib_ros.core.contact.rest_check import RestCheck
-from torque_calib_ros.core.contact.still_periods import StillPeriods
-from torque_calib_ros.core.contact.tare import GaugeZero
 from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.session.changes import record_pairs, SESSION_STATUS
 from torque_calib_ros.nodes.contact_parameters import CONTACT_PARAMETERS
-from torque_calib_ros.nodes.contact_services import ContactServices
+from torque_calib_ros.nodes.plumbing.messages import fill_wrench
 from torque_calib_ros.nodes.plumbing.parameters import declare_parameters
 from torque_calib_ros.nodes.plumbing.qos import create_publisher, LATCHED_QOS
 from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, time_message
 
 FILTERED_TOPIC = 'ee_wrench_filtered'
 PAYLOAD_TOPIC = '~/payload'
+SESSION_TOPIC = '~/session'
+# Latched, with the records a late subscriber gets: each is the whole state, so the last
+# one alone would do; those before it say what changed.
+SESSION_QOS = QoSProfile(depth=100, history=HistoryPolicy.KEEP_LAST,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+# Parameters whose change alters the published wrench: each one is a session change.
+CHANGES = ('payload_mass', 'payload_com', 'filter_cutoff', 'stale_timeout')
 
 
-def fill_wrench(msg, wrench):
-    f, m = msg.wrench.force, msg.wrench.torque
-    f.x, f.y, f.z, m.x, m.y, m.z = np.asarray(wrench, dtype=float).tolist()
+class ContactNode:
+    """The estimator node's contact parameters, outputs and services around its Pipeline."""
 
-
-class ContactOutput(ContactServices):
-    """Zero, payload, filter and at-rest check of one estimator node."""
-
-    def __init__(self, node, ee_frame, pairing):
+    def __init__(self, node, ee_frame):
         self.node = node
         self.ee_frame = ee_frame
-        self.pairing = pairing   # its stale_timeout also bounds the filter's gaps
-        p = declare_parameters(node, CONTACT_PARAMETERS)
-        self.p = p
-        self.payload = Payload(check_payload_mass(p['payload_mass']),
-                               tuple(check_payload_com(p['payload_com'])))
-        self.periods = StillPeriods(p['still_velocity'], p['zero_window'],
-                                    p['identify_periods'])
-        self.rest = RestCheck(p['rest_check_time'], p['rest_check_threshold'])
-        self.filter = LowPass(p['filter_cutoff'], pairing.stale_timeout)
-        self.estimator = None
-        self.zero = None
-        self.monitor = None
+        self.p = declare_parameters(node, CONTACT_PARAMETERS)
+        self.payload = Payload(check_payload_mass(self.p['payload_mass']),
+                               tuple(check_payload_com(self.p['payload_com'])))
+        self.pipeline = None
         self.filtered = WrenchStamped()
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._apply)
         self.pub_filtered = create_publisher(node, WrenchStamped, FILTERED_TOPIC)
         self.pub_payload = create_publisher(node, InertiaStamped, PAYLOAD_TOPIC, LATCHED_QOS)
+        self.pub_session = create_publisher(node, DiagnosticArray, SESSION_TOPIC, SESSION_QOS)
         self._publish_payload()
-        self._create_services(node)
+        node.create_service(Trigger, '~/zero', self._serve(self._zero))
+        node.create_service(Trigger, '~/identify_payload', self._serve(self._identify))
 
-    def start(self, estimator, frame_id, monitor):
-        """Take the node's estimator and its FaultMonitor (~/zero re-bases it)."""
-        self.estimator = estimator
-        self.zero = GaugeZero(estimator)
-        self.monitor = monitor
+    def start(self, pipeline, frame_id):
+        """Take the node's Pipeline; say the state it starts in on ~/session."""
+        self.pipeline = pipeline
         self.filtered.header.frame_id = frame_id
+        self._publish_session(pipeline.record('start'))
 
-    def joint_state(self, now, positions, velocities, role):
-        """One joint state; role: what the stream's Segmenter said of it (a jump ends a still)."""
-        self.periods.joint_state(now, positions, velocities, role)
-
-    def sample(self, arrival, positions, readings):
-        """One paired sample the estimator accepted, published or not (~/zero needs them all)."""
-        self.periods.add(arrival, positions, readings)
-
-    def estimated(self, out, stamp, arrival, estimate):
-        """One published ee_wrench `out`: the filtered output and the at-rest check follow."""
-        self.rest.add(self.periods.still.still_since, estimate.wrench, estimate.covariance)
-        self.filter.max_gap = self.pairing.stale_timeout
-        smooth = self.filter.update(arrival if stamp is None else stamp, estimate.wrench)
+    def published(self, out, result):
+        """One published ee_wrench `out`: publish the pipeline's filtered wrench beside it."""
         # Serialising for nobody costs more than asking whether anybody listens.
         if self.pub_filtered.get_subscription_count():
             self.filtered.header.stamp = out.header.stamp
-            fill_wrench(self.filtered, smooth)
+            fill_wrench(self.filtered, result.filtered)
             self.pub_filtered.publish(self.filtered)
 
     def _validate(self, params):
@@ -96,49 +82,88 @@ class ContactOutput(ContactServices):
         return SetParametersResult(successful=True)
 
     def _apply(self, params):
-        changed = False
+        changed = [p.name for p in params if p.name in CHANGES]
         for param in params:
+            if param.name in self.p:
+                self.p[param.name] = param.value
             if param.name == 'payload_mass':
                 self.payload = Payload(float(param.value), self.payload.com)
-                changed = True
             elif param.name == 'payload_com':
                 self.payload = Payload(self.payload.mass, tuple(float(c) for c in param.value))
-                changed = True
-            elif param.name == 'filter_cutoff':
-                self.filter.cutoff_hz = param.value
-            elif param.name == 'apply_identified_payload':
-                self.p[param.name] = param.value
-        if changed:
-            self.rest.restart()
+        if not changed or self.pipeline is None:
+            return
+        values = {p.name: p.value for p in params}
+        record = self.pipeline.change(
+            'parameter ' + ', '.join(changed), payload=self.payload,
+            stale_timeout=values.get('stale_timeout'),
+            filter_cutoff=values.get('filter_cutoff'))
+        self._publish_session(record)
+        if {'payload_mass', 'payload_com'} & set(changed):
             self._publish_payload()
             self.node.get_logger().info(f'payload now {self.payload.mass:.4g} kg at '
                                         f'{list(self.payload.com)} m ({self.ee_frame})')
 
+    def _now(self):
+        return clock_seconds(self.node.get_clock())
+
     def _publish_payload(self):
         msg = InertiaStamped()
-        msg.header.stamp = time_message(clock_seconds(self.node.get_clock()))
+        msg.header.stamp = time_message(self._now())
         msg.header.frame_id = self.ee_frame
         msg.inertia.m = self.payload.mass
         c = msg.inertia.com
         c.x, c.y, c.z = self.payload.com
         self.pub_payload.publish(msg)
 
+    def _publish_session(self, record):
+        msg = DiagnosticArray(status=[DiagnosticStatus(
+            level=DiagnosticStatus.OK, name=SESSION_STATUS, message=record.reason,
+            hardware_id=self.ee_frame,
+            values=[KeyValue(key=k, value=v) for k, v in record_pairs(record)])])
+        msg.header.stamp = time_message(self._now())
+        msg.header.frame_id = self.filtered.header.frame_id
+        self.pub_session.publish(msg)
+
+    def _serve(self, handler):
+        def serve(request, response):
+            try:
+                if self.pipeline is None:
+                    raise Refusal('no robot model yet (waiting for robot_description)')
+                response.message = handler()
+                response.success = True
+            except Refusal as e:
+                response.success, response.message = False, f'refused: {e}'
+            self.node.get_logger().info(response.message)
+            return response
+        return serve
+
+    def _zero(self):
+        text, record = self.pipeline.zero(self._now())
+        self._publish_session(record)
+        return text
+
+    def _identify(self):
+        fit = self.pipeline.identify_payload(self._now())
+        text = fit.text()
+        if not self.p['apply_identified_payload']:
+            return text + '; not applied (apply_identified_payload is false)'
+        results = self.node.set_parameters([
+            Parameter('payload_mass', value=fit.mass),
+            Parameter('payload_com', value=[float(c) for c in fit.com])])
+        refused = [r.reason for r in results if not r.successful]
+        if refused:
+            return text + '; not applied: ' + '; '.join(refused)
+        return text + '; applied to payload_mass and payload_com'
+
     def status(self, now, name):
         """Return the zero, the payload and the at-rest check as one DiagnosticStatus."""
-        still_since = self.periods.still.still_since
-        finding = self.rest.finding(now, still_since)
         level, message = DiagnosticStatus.OK, f'payload {self.payload.mass:g} kg'
-        if finding is not None:
-            level, message = DiagnosticStatus.WARN, finding.text()
-        values = {
-            'payload_mass_kg': f'{self.payload.mass:.6g}',
-            'payload_com_m': str(list(self.payload.com)),
-            'zero_offsets': (self.zero.text() if self.zero is not None
-                             and self.zero.offsets.any() else 'none (calibration biases)'),
-            'still_for_s': f'{self.periods.still_for(now):.2f}',
-            'still_periods': len(self.periods.recent_periods()),
-            'rest_wrench_sigma': f'{self.rest.distance():.3g}',
-        }
+        values = {'payload_mass_kg': f'{self.payload.mass:.6g}',
+                  'payload_com_m': str(list(self.payload.com))}
+        if self.pipeline is not None:
+            finding, values = self.pipeline.contact.status(now)
+            if finding is not None:
+                level, message = DiagnosticStatus.WARN, finding.text()
         return DiagnosticStatus(level=level, name=name, message=message,
                                 hardware_id=self.ee_frame,
                                 values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])

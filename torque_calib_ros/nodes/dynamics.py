@@ -3,7 +3,8 @@ The estimator's dynamics: its parameters, and what its diagnostics say of the jo
 
 Velocities are the driver's (JointState.velocity) when it sends them, otherwise the
 derivative of the positions over the header stamps; accelerations are always a filtered
-derivative (core.joint_motion), run on every joint state as it arrives (core.stream).
+derivative (core.model.joint_motion), run on every joint state as it arrives
+(core.estimation.stream, in core.session.pipeline).
 """
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.sample_checks import DYNAMICS

@@ -6,9 +6,11 @@ the tool, SI units, moment about the origin of header.frame_id (the ee frame, or
 frame with frame:=base), stamped with the gauge sample's time; with payload_mass set, the
 contact wrench only. With dynamics:=full (the default) the links' inertial loads of a
 moving arm are taken out as well as their weight (nodes/dynamics.py). The same low-pass
-filtered on ee_wrench_filtered, the payload on ~/payload; services ~/zero and
-~/identify_payload (nodes/contact.py, contact_services.py). Diagnostics on /diagnostics
-(nodes/estimator_diagnostics.py).
+filtered on ee_wrench_filtered, the payload on ~/payload, every change that alters the
+wrench on ~/session (a recording of the session replays with `estimate --bag`); services
+~/zero and ~/identify_payload (nodes/contact.py). Diagnostics on /diagnostics
+(nodes/estimator_diagnostics.py). The per-sample path is core/session/pipeline.py's: this
+node converts messages and parameters into its calls, and its results into messages.
 """
 import gc
 import sys
@@ -21,21 +23,22 @@ from sensor_msgs.msg import JointState
 from torque_calib_ros.core.compiled import cache_text
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
-from torque_calib_ros.core.estimation.pairing import PairingBuffer
 from torque_calib_ros.core.estimation.sample_checks import FRAMES, MODELS, NOMINAL
-from torque_calib_ros.core.estimation.stream import HELD, PUBLISHED, StreamEstimate
+from torque_calib_ros.core.estimation.stream import HELD, PUBLISHED
 from torque_calib_ros.core.files.calibration_file import read_calibration
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.model.segments import SegmentRule
-from torque_calib_ros.core.monitoring.fault_monitor import FaultMonitor
-from torque_calib_ros.nodes.contact import ContactOutput
-from torque_calib_ros.nodes.contact_parameters import CONTACT_PARAMETERS
+from torque_calib_ros.core.session.changes import file_sha256
+from torque_calib_ros.core.session.pipeline import Pipeline
+from torque_calib_ros.core.session.settings import Settings, StreamSettings
+from torque_calib_ros.nodes.contact import ContactNode
+from torque_calib_ros.nodes.contact_parameters import CONTACT_PARAMETERS, contact_settings
 from torque_calib_ros.nodes.dynamics import check_dynamics, DYNAMICS_PARAMETERS
 from torque_calib_ros.nodes.estimator_diagnostics import EstimatorDiagnostics
 from torque_calib_ros.nodes.fault_status import FAULT_PARAMETERS, monitor_settings
 from torque_calib_ros.nodes.plumbing.diagnostics import EstimatorHealth
-from torque_calib_ros.nodes.plumbing.drops import DropCounter, DropWarnings
-from torque_calib_ros.nodes.plumbing.messages import GaugeReader, JointStateReader
+from torque_calib_ros.nodes.plumbing.drops import DropCounter, InputDrops
+from torque_calib_ros.nodes.plumbing.messages import fill_wrench, GaugeReader, JointStateReader
 from torque_calib_ros.nodes.plumbing.parameters import (declare_parameters, ParameterSpec,
                                                         parse_help, ROBOT_SOURCE_PARAMETERS,
                                                         SYNC_PARAMETERS)
@@ -49,6 +52,7 @@ NAME = 'estimator'
 ESTIMATION_MODELS = MODELS + (NOMINAL,)
 DESCRIPTION = __doc__.strip().splitlines()[0]
 DIAGNOSTICS_PERIOD = 1.0   # s
+_STREAM = StreamSettings()
 
 
 def link_gravity_parameter(default):
@@ -74,12 +78,19 @@ def parameters(link_gravity=True):
         ParameterSpec('force_only', False, 'estimate the force only (3 unknowns, '
                       'moment published as zero): better conditioned with few sensors.'),
         link_gravity_parameter(link_gravity),
-        ParameterSpec('stale_timeout', 0.1, 'no output when the last joint state is '
-                      'older than this [s].', read_only=False, limits=(1e-3, 60.0)),
+        ParameterSpec('stale_timeout', _STREAM.stale_timeout, 'no output when the last joint '
+                      'state is older than this [s].', read_only=False, limits=(1e-3, 60.0)),
     ) + DYNAMICS_PARAMETERS + CONTACT_PARAMETERS + FAULT_PARAMETERS
 
 
-class EstimatorNode(EstimatorDiagnostics, DropWarnings, Node):
+def pipeline_settings(p, contact_p):
+    """Return the pipeline's Settings from the node's and its contact features' parameters."""
+    return Settings(StreamSettings(p['differentiation_bandwidth'], p['max_sync_error'],
+                                   p['stale_timeout'], p['fault_sync_tolerance']),
+                    monitor_settings(p), contact_settings(contact_p))
+
+
+class EstimatorNode(Node):
 
     def __init__(self):
         super().__init__(NAME)
@@ -102,20 +113,18 @@ class EstimatorNode(EstimatorDiagnostics, DropWarnings, Node):
                              f'got {p["model"]!r}')
         self.p = p
         self.gauges = GaugeReader(self.calibration.sensor_names, p['gauge_type'])
-        self.pairing = PairingBuffer(p['max_sync_error'], p['stale_timeout'])
         self.drops = DropCounter()
-        self.estimator = None
-        self.monitor = None
-        self.stream = None
+        self.inputs = InputDrops(self, self.drops)
+        self.pipeline = None
         self.out = WrenchStamped()
         self.health = EstimatorHealth(clock_seconds(self.get_clock()))
         self.pub = create_publisher(self, WrenchStamped, 'ee_wrench')
-        self._create_diagnostics()
-        self.contact = ContactOutput(self, self.calibration.ee_frame, self.pairing)
-        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.contact = ContactNode(self, self.calibration.ee_frame)
+        self.diagnostics = EstimatorDiagnostics(self)
         self.robot_description = RobotDescription(
             self, p['robot_description'], p['urdf_file'], self._start)
-        self.create_timer(DIAGNOSTICS_PERIOD, self._publish_diagnostics)
+        self.create_timer(DIAGNOSTICS_PERIOD, self.diagnostics.publish)
+        self.add_post_set_parameters_callback(self._keep_parameters)
 
     def fail(self, text):
         self.get_logger().fatal(text)
@@ -131,14 +140,14 @@ class EstimatorNode(EstimatorDiagnostics, DropWarnings, Node):
                                              moment_about='frame', dynamics=p['dynamics'])
         except InputError as e:
             raise InputError(f'{self.calibration_file}: {e}') from None
-        self.monitor = FaultMonitor(self.estimator, cal, monitor_settings(p))
         # The one pipeline from inputs to wrench, the offline `estimate --causal` / --bag's.
-        self.stream = StreamEstimate(self.estimator, self.monitor, SegmentRule.of(robot),
-                                     p['differentiation_bandwidth'], self.pairing,
-                                     p['fault_sync_tolerance'])
-        if self.monitor.residual_test_off:
+        self.pipeline = Pipeline(self.estimator, cal, SegmentRule.of(robot),
+                                 pipeline_settings(p, self.contact.p), self.contact.payload,
+                                 file_sha256(self.calibration_file))
+        monitor = self.pipeline.monitor
+        if monitor.residual_test_off:
             self.get_logger().warning(f'fault monitor: residual test off: '
-                                      f'{self.monitor.residual_test_off}')
+                                      f'{monitor.residual_test_off}')
         if self.estimator.dynamics != p['dynamics']:
             self.get_logger().warning('dynamics: static: the URDF gives the links no mass, '
                                       'so there are no inertial loads to model')
@@ -149,11 +158,11 @@ class EstimatorNode(EstimatorDiagnostics, DropWarnings, Node):
         self.gauges.required = self.estimator.usable
         self.joints = JointStateReader(robot.joint_names, robot)
         self.out.header.frame_id = cal.ee_frame if p['frame'] == 'ee' else robot.base_frame
-        self.contact.start(self.estimator, self.out.header.frame_id, self.monitor)
+        self.contact.start(self.pipeline, self.out.header.frame_id)
         # Compiled (or loaded from the cache) before the first message can arrive: the
         # estimator's kernels, then the whole pipeline's on a throwaway copy of the stream.
         ready, step = self.estimator.warm_up()
-        ready += self.stream.rehearse(FaultMonitor(self.estimator, cal, monitor_settings(p)))
+        ready += self.pipeline.rehearse()
         self.get_logger().info(
             f'{cache_text()}: ready in {ready:.2f} s; the step (kinematics, loads, solve) '
             f'{step * 1e6:.0f} us median here, {step * 1e3 * 100:.1f} % of a 1 kHz period; '
@@ -171,58 +180,47 @@ class EstimatorNode(EstimatorDiagnostics, DropWarnings, Node):
         # collector only sees what the samples allocate.
         gc.freeze()
 
-    def _apply_parameters(self, params):
+    def _keep_parameters(self, params):
+        # Set before the robot model arrives, they are what the pipeline starts with.
         for param in params:
-            if param.name == 'stale_timeout':
-                self.pairing.stale_timeout = param.value
+            if param.name in self.p:
+                self.p[param.name] = param.value
 
     def _on_joint_state(self, msg):
-        read = self._read_joint_state(msg)
-        if read is None:
-            return
-        now, stamp, positions, velocities = read
-        stream = self.stream
-        held = stream.joint_state(stamp, now, positions, velocities, self.contact.payload)
-        # Unwrapped, as the stream keeps them: a continuous joint at +-pi stands still.
-        self.contact.joint_state(now, stream.motion.positions, velocities,
-                                 stream.segments.last_role)
-        if held is not None:
-            self._use(held)
+        read = self.inputs.read_joint_state(self.joints, msg)
+        if read is not None:
+            now, stamp, positions, velocities = read
+            self._use(self.pipeline.joint_state(stamp, now, positions, velocities))
 
     def _on_gauges(self, msg):
         start = time.perf_counter()
         now = clock_seconds(self.get_clock())
         self.health.gauge_received(now)
-        read = self._read(self.gauges, msg, now, 'gauge message')
+        read = self.inputs.read(self.gauges, msg, now, 'gauge message')
         if read is None:
             return
         readings, stamp = read
         # The output carries the gauge's own stamp message: seconds as a float would round
         # it by up to ~0.1 us.
         stamp_msg = time_message(now) if stamp is None else msg.header.stamp
-        self._use(self.stream.gauge(readings, stamp, now, (stamp_msg, start),
-                                    self.contact.payload))
+        self._use(self.pipeline.gauge(readings, stamp, now, (stamp_msg, start)))
 
     def _use(self, result):
-        """Publish, report or count what the stream made of one gauge sample."""
-        if result.kind == HELD:
+        """Publish, report or count what the pipeline made of one gauge sample."""
+        if result is None or result.kind == HELD:
             return
-        if result.modelled:
-            # Withheld or not: a zero must see the samples the fault monitor withholds.
-            self.contact.sample(result.arrival, result.positions, result.readings)
         if result.fault is not None:
-            self._fault_seen(result.fault, result.arrival)
+            self.diagnostics.fault_seen(result.fault, result.arrival)
         if result.kind != PUBLISHED:
-            self._drop(result.error, result.arrival, 'gauge message')
+            self.inputs.drop(result.error, result.arrival, 'gauge message')
             return
         estimate = result.estimate
         stamp_msg, start = result.tag
         out = self.out
         out.header.stamp = stamp_msg
-        f, m = out.wrench.force, out.wrench.torque
-        f.x, f.y, f.z, m.x, m.y, m.z = estimate.wrench.tolist()
+        fill_wrench(out, estimate.wrench)
         self.pub.publish(out)
-        self.contact.estimated(out, result.stamp, result.arrival, estimate)
+        self.contact.published(out, result)
         self.health.wrench_published(estimate, time.perf_counter() - start)
 
 

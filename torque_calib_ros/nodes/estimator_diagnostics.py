@@ -13,63 +13,70 @@ FAULT_LOG_PERIOD = 1.0     # s between fault warnings in the log
 
 class EstimatorDiagnostics:
     """
-    The external wrench, zero and payload, and sensor fault statuses of the estimator node.
+    The external wrench, zero and payload, and sensor fault statuses of one estimator node.
 
-    The node sets `p` (its parameters), `calibration`, `pairing`, `drops`, `health`
-    (EstimatorHealth) and `contact` (ContactOutput), and from its robot model on `estimator`,
-    `monitor` and `stream` (None before); it calls `_create_diagnostics` once, then
-    `_fault_seen` with each fault monitor report and `_publish_diagnostics` periodically.
+    node: the EstimatorNode (its parameters `p`, `calibration`, `drops`, `health`, `contact`
+    and, once its robot model is in, `pipeline`). `fault_seen` takes each fault monitor
+    report; `publish` runs on the node's diagnostics timer.
     """
 
-    def _create_diagnostics(self):
+    def __init__(self, node):
+        self.node = node
         self.fault = None
         self._fault_logged = -float('inf')
         self._beyond_logged = 0   # joint states beyond the identification run's, when said
-        self.pub_diagnostics = create_publisher(self, DiagnosticArray, DIAGNOSTICS_TOPIC,
-                                                DIAGNOSTICS_QOS_DEPTH)
+        self.pub = create_publisher(node, DiagnosticArray, DIAGNOSTICS_TOPIC,
+                                    DIAGNOSTICS_QOS_DEPTH)
 
-    def _fault_seen(self, fault, now):
+    def fault_seen(self, fault, now):
         """Keep the fault monitor's latest report; say at once what changed or is suspect."""
         self.fault = fault
         if fault.changed or fault.suspects:
             self._report_fault(now)
 
-    def _warn_beyond_ranges(self):
-        """Log, when more joint states went beyond the identification run's ranges."""
-        ranges = None if self.stream is None else self.stream.ranges
-        if ranges is not None and ranges.beyond > self._beyond_logged:
-            self._beyond_logged = ranges.beyond
-            self.get_logger().warning(ranges.text())
+    def _name(self, what):
+        return f'{self.node.get_fully_qualified_name()}: {what}'
 
-    def _dynamics_status(self):
-        return dynamics_status(self.p['dynamics'] if self.estimator is None else
-                               self.estimator.dynamics, self.stream,
-                               self.p['differentiation_bandwidth'])
+    def _warn_beyond_ranges(self, stream):
+        """Log, when more joint states went beyond the identification run's ranges."""
+        ranges = stream.ranges
+        if ranges.beyond > self._beyond_logged:
+            self._beyond_logged = ranges.beyond
+            self.node.get_logger().warning(ranges.text())
 
     def _fault_status(self):
-        return fault_status(f'{self.get_fully_qualified_name()}: sensor faults',
-                            self.calibration.robot_fingerprint[:12], self.fault, self.monitor)
+        pipeline = self.node.pipeline
+        return fault_status(self._name('sensor faults'),
+                            self.node.calibration.robot_fingerprint[:12], self.fault,
+                            None if pipeline is None else pipeline.monitor)
 
     def _report_fault(self, now):
         """Say it at once: a diagnostics message of its own, and the log (throttled)."""
         if self.fault.changed:
-            self.pub_diagnostics.publish(diagnostic_array([self._fault_status()], now))
+            self.pub.publish(diagnostic_array([self._fault_status()], now))
         # Throttled here: rclpy's throttle_duration_sec inspects the caller's source file on
         # every call, about a tenth of a millisecond per suspect sample.
         if self.fault.suspects and now - self._fault_logged >= FAULT_LOG_PERIOD:
             self._fault_logged = now
             reasons = '; '.join(f'{n}: {r}' for n, r in self.fault.suspects.items())
-            self.get_logger().warning(f'{self.fault.message} ({reasons})')
+            self.node.get_logger().warning(f'{self.fault.message} ({reasons})')
 
-    def _publish_diagnostics(self):
-        now = clock_seconds(self.get_clock())
-        latest = self.pairing.latest
-        status = self.health.status(
-            now, f'{self.get_fully_qualified_name()}: external wrench',
-            self.calibration.robot_fingerprint[:12], self.estimator is not None,
-            None if latest is None else now - latest.arrival, self.pairing.stale_timeout,
-            self.drops, self._dynamics_status())
-        self._warn_beyond_ranges()
-        contact = self.contact.status(now, f'{self.get_fully_qualified_name()}: zero and payload')
-        self.pub_diagnostics.publish(diagnostic_array([status, contact, self._fault_status()],
-                                                      now))
+    def publish(self):
+        """Publish the periodic report: the wrench's health, zero and payload, sensor faults."""
+        node = self.node
+        now = clock_seconds(node.get_clock())
+        pipeline = node.pipeline
+        stream = None if pipeline is None else pipeline.stream
+        latest = None if stream is None else stream.pairing.latest
+        p = node.p
+        dynamics = dynamics_status(p['dynamics'] if pipeline is None else
+                                   pipeline.estimator.dynamics, stream,
+                                   p['differentiation_bandwidth'])
+        status = node.health.status(
+            now, self._name('external wrench'), node.calibration.robot_fingerprint[:12],
+            pipeline is not None, None if latest is None else now - latest.arrival,
+            p['stale_timeout'], node.drops, dynamics)
+        if stream is not None:
+            self._warn_beyond_ranges(stream)
+        contact = node.contact.status(now, self._name('zero and payload'))
+        self.pub.publish(diagnostic_array([status, contact, self._fault_status()], now))

@@ -5,6 +5,7 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 import numpy as np
 
 from torque_calib_ros.core.monitoring.fault_monitor import MonitorSettings
+from torque_calib_ros.core.session.settings import StreamSettings
 from torque_calib_ros.nodes.plumbing.parameters import ParameterSpec
 
 _DEFAULTS = MonitorSettings()
@@ -25,10 +26,11 @@ FAULT_PARAMETERS = (
     ParameterSpec('jump_sigma', _DEFAULTS.jump_sigma, 'a one-sample change of one gauge, in '
                   'noise sigmas, that the others do not share is a jump.',
                   limits=(1.0, 1e9)),
-    ParameterSpec('fault_sync_tolerance', 5e-4, 'unstamped (array) gauges: the residual and '
-                  'jump checks use only samples that arrived at most this long after or '
-                  'before their joint state [s] (stamped ones: those of the same instant or '
-                  'interpolated between two joint states).', limits=(0.0, 1.0)),
+    ParameterSpec('fault_sync_tolerance', StreamSettings().fault_sync_tolerance, 'unstamped '
+                  '(array) gauges: the residual and jump checks use only samples that arrived '
+                  'at most this long after or before their joint state [s] (stamped ones: '
+                  'those of the same instant or interpolated between two joint states).',
+                  limits=(0.0, 1.0)),
     ParameterSpec('range_margin', _DEFAULTS.range_margin, 'readings beyond the range seen in '
                   'calibration by this fraction of its span are saturated or absurd.',
                   limits=(0.0, 1e6)),

@@ -24,7 +24,7 @@ from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.sensor_model.nominal import DEFAULT_NOISE
-from torque_calib_ros.nodes.plumbing.messages import GaugeReader
+from torque_calib_ros.nodes.plumbing.messages import fill_wrench, GaugeReader
 from torque_calib_ros.nodes.plumbing.package_files import bundled_file
 from torque_calib_ros.nodes.plumbing.parameters import (declare_parameters, ParameterSpec,
                                                         parse_help, SYNC_PARAMETERS)
@@ -257,8 +257,7 @@ class SimNode(Node):
         truth = WrenchStamped()
         truth.header.stamp = stamp
         truth.header.frame_id = self.ee_frame
-        f, m = truth.wrench.force, truth.wrench.torque
-        f.x, f.y, f.z, m.x, m.y, m.z = (float(v) for v in external)
+        fill_wrench(truth, external)
         self.pub_truth.publish(truth)
 
 

@@ -1,10 +1,13 @@
-"""Command-line argument types and loaders shared by the subcommands."""
+"""Command-line argument types, loaders and stage lines shared by the subcommands."""
 import argparse
 import contextlib
 import math
 import os
+import sys
+import time
 
 from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.model.joint_motion import check_bandwidth
 from torque_calib_ros.core.model.layout import load_layout
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.tools import EXIT_INPUT
@@ -26,6 +29,44 @@ def finite_triple(text, what, form):
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(f'{what} must be 3 finite numbers, got {text!r}')
     return tuple(values)
+
+
+def gravity_vector(text):
+    return finite_triple(text, 'gravity', 'gx,gy,gz in m/s^2')
+
+
+def _parsed(text, kind, what):
+    try:
+        return kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not {what}: {text!r}') from None
+
+
+def number(text):
+    """Parse a float, or say in one line that it is not a number."""
+    return _parsed(text, float, 'a number')
+
+
+def positive(text):
+    value = number(text)
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f'must be a positive number, got {text}')
+    return value
+
+
+def not_negative(text):
+    value = number(text)
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f'must be zero or more, got {text}')
+    return value
+
+
+def bandwidth(text):
+    """Parse a joint-motion filter bandwidth [Hz], checked as the filters check it."""
+    try:
+        return check_bandwidth(number(text))
+    except InputError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def output_problem(path):
@@ -86,10 +127,7 @@ def writing(option, path):
 
 
 def _integer(text):
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
+    return _parsed(text, int, 'an integer')
 
 
 def random_seed(text):
@@ -120,3 +158,21 @@ def robot_and_layout(urdf, sensors, gravity):
     """Read the sensor layout, then the URDF with the joints the layout locks fixed."""
     layout = load_layout(sensors)
     return Robot.from_file(urdf, gravity=gravity, locked_joints=dict(layout.locked_joints)), layout
+
+
+def terminal_stages(command, stream=None):
+    """
+    Return a callable that says on a terminal which stage a long command is at, else None.
+
+    Stage lines go to stderr with the time since the start, only when it is a terminal: a
+    script's or a pipe's output stays what it was.
+    """
+    stream = stream or sys.stderr
+    if not stream.isatty():
+        return None
+    start = time.monotonic()
+
+    def stage(text):
+        stream.write(f'{command}: {time.monotonic() - start:5.1f} s  {text}\n')
+        stream.flush()
+    return stage

@@ -8,21 +8,23 @@ for array gauges, which carry none). The load of each still period comes from lo
 segments or from the calibrate node's load_mass / load_com changes on /parameter_events;
 a still period during which the load changed is dropped and counted.
 """
-from bisect import bisect_left
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
 
 import numpy as np
 
-from torque_calib_ros.core.calibration.capture import AutoCapture
+from torque_calib_ros.core.calibration.capture import AutoCapture, PairedCapture
 from torque_calib_ros.core.errors import InputError, MessageError
+from torque_calib_ros.core.estimation.inputs import (GAUGE_TYPES, GaugeReader, JOINT_STATE_TYPE,
+                                                     JointStateReader)
+from torque_calib_ros.core.estimation.pairing import PairingBuffer
 from torque_calib_ros.core.files.samples import Samples
 from torque_calib_ros.core.model.layout import load_yaml
+from torque_calib_ros.core.session.changes import record_of, SESSION_STATUS, SESSION_TOPIC_SUFFIX
 
-JOINT_STATE_TYPE = 'sensor_msgs/msg/JointState'
-GAUGE_TYPES = {'array': 'std_msgs/msg/Float64MultiArray', 'joint_state': JOINT_STATE_TYPE}
 PARAMETER_EVENTS_TOPIC = '/parameter_events'
+DIAGNOSTIC_ARRAY_TYPE = 'diagnostic_msgs/msg/DiagnosticArray'
 PARAMETER_EVENT_TYPE = 'rcl_interfaces/msg/ParameterEvent'
 NS = 1e-9
 
@@ -156,9 +158,6 @@ def read_messages(path, joint_names, sensor_names, joint_topic, gauge_topic, gau
     (None for an array gauge, which has none; a joint state without one: its arrival);
     arrival: the bag's receive time [s].
     """
-    # The nodes' readers bring sensor_msgs and rclpy (0.1 s of import): only a bag needs them,
-    # and the commands' options import this module for GAUGE_TYPES.
-    from torque_calib_ros.nodes.plumbing.messages import GaugeReader, JointStateReader
     if gauge_type not in GAUGE_TYPES:
         raise InputError(f'--gauge-type must be one of {", ".join(GAUGE_TYPES)}')
     reader = _open(path)
@@ -211,26 +210,30 @@ def read_streams(path, joint_names, sensor_names, joint_topic, gauge_topic, gaug
 def still_samples(joints, gauges, still_velocity, still_time, average_window, max_sync_error,
                   rule):
     """
-    Replay through AutoCapture: [(still start, still end, StaticSample)], periods found.
+    Replay through the node's capture: [(still start, still end, StillMean)], periods found.
 
-    rule: the robot's SegmentRule; a pose jump ends a still period, as in the node.
+    In stamp order through PairedCapture (core/calibration/capture.py), as the calibrate
+    node takes them: each gauge sample paired with the joint state of its instant
+    (interpolated between the two around it) or dropped. rule: the robot's SegmentRule; a
+    pose jump ends a still period, as in the node.
     """
-    joints = sorted(joints, key=lambda j: j[0])
-    joint_times = np.array([j[0] for j in joints])
     stream = [(t, 0, k) for k, (t, _, _) in enumerate(joints)]
     stream += [(t, 1, k) for k, (t, _) in enumerate(gauges)]
     stream.sort()
-    capture = AutoCapture(still_velocity, still_time, average_window, rule)
+    paired = PairedCapture(AutoCapture(still_velocity, still_time, average_window, rule),
+                           PairingBuffer(max_sync_error))
+    capture = paired.capture
     taken, since = [], None
     for t, kind, k in stream:
-        if kind == 0:
-            capture.joint_state(t, t, joints[k][1], joints[k][2])
-        else:
-            i = bisect_left(joint_times, t)
-            near = min((j for j in (i - 1, i) if 0 <= j < len(joints)),
-                       key=lambda j: abs(joint_times[j] - t))
-            if abs(joint_times[near] - t) <= max_sync_error:
-                capture.gauge(t, t, joints[near][1], gauges[k][1])
+        try:
+            if kind == 0:
+                held = paired.joint_state(t, t, joints[k][1], joints[k][2])
+                if held is not None:
+                    paired.gauge(*held, may_hold=False)
+            else:
+                paired.gauge(gauges[k][1], t, t)
+        except MessageError:
+            pass   # not paired: the node drops it too
         if capture.still.still_since != since:
             if taken and taken[-1][0] == since:
                 taken[-1][1] = t   # the period of the last sample ended here
@@ -283,3 +286,30 @@ def read_bag_samples(path, joint_names, sensor_names, joint_topic, gauge_topic, 
                             max_sync_error, rule)
     samples, straddling, unknown = bag_samples(periods, timeline)
     return BagSamples(samples, len(periods), straddling, unknown, drops)
+
+
+def session_records(path, topic=None):
+    """
+    Read the estimator node's ~/session records of a bag, in the order it published them.
+
+    topic: the session topic; None: the one DiagnosticArray topic ending in /session. -> []
+    when the bag has none (recorded without the node, or by an older one).
+    """
+    reader = _open(path)
+    try:
+        conns = [c for c in reader.connections if c.msgtype == DIAGNOSTIC_ARRAY_TYPE
+                 and (c.topic == topic if topic else c.topic.endswith(SESSION_TOPIC_SUFFIX))]
+        topics = sorted({c.topic for c in conns})
+        if not topics:   # (rosbags reads every connection when given none)
+            return []
+        if len(topics) > 1:
+            raise InputError(f'bag {path} has the sessions of {len(topics)} estimators '
+                             f'({", ".join(topics)}): give --session-topic')
+        records = []
+        for conn, _, raw in reader.messages(connections=conns):
+            for status in reader.deserialize(raw, conn.msgtype).status:
+                if status.name == SESSION_STATUS:
+                    records.append(record_of([(v.key, v.value) for v in status.values]))
+    finally:
+        reader.close()
+    return records

@@ -1,8 +1,10 @@
 """
 `estimate --causal` and `estimate --bag`: the estimator node's pipeline, fed offline.
 
-The stream core (core/estimation/stream.py) with the node's default parameters, so that a recording
-gives the node's wrenches.
+The one pipeline (core/session/pipeline.py) with the node's default settings, or, for a bag
+of a session, with the settings and every change the node recorded on its ~/session topic
+(a zero, a payload, a parameter), each applied before the first sample after its stamp: a
+recording gives the node's /ee_wrench and /ee_wrench_filtered.
 
 A samples file is fed row by row (each row a joint state and the gauge sample of its
 stamp); a bag of /joint_states and the gauge topic in the order the recorder heard them,
@@ -12,35 +14,61 @@ fault monitor's findings said, on the output). The joint states of a bag beyond 
 of the run the dynamics were identified on are counted as the node counts them (RangeCheck);
 a samples file's rows estimate counts itself, --causal or not.
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from torque_calib_ros.core.estimation.pairing import PairingBuffer
-from torque_calib_ros.core.estimation.stream import HELD, PUBLISHED, StreamEstimate
+from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.estimation.stream import HELD, PUBLISHED
 from torque_calib_ros.core.model.segments import SegmentRule
-from torque_calib_ros.core.monitoring.fault_monitor import FaultMonitor
 from torque_calib_ros.core.sensor_model.dynamics_model import RangeCheck
-from torque_calib_ros.nodes.estimator import parameters as estimator_parameters
-from torque_calib_ros.nodes.fault_status import monitor_settings
+from torque_calib_ros.core.session.changes import file_sha256
+from torque_calib_ros.core.session.pipeline import Pipeline
+from torque_calib_ros.core.session.settings import Settings
 
 # The fault monitor's findings printed at most; the rest are counted.
 MAX_FINDINGS = 20
 
 
-def node_defaults():
-    """Return the estimator node's parameter defaults, by name."""
-    return {s.name: s.default for s in estimator_parameters()}
+def pipeline_of(estimator, calibration, robot, bandwidth, exclude_faulty=True, settings=None):
+    """Set up the Pipeline as the estimator node sets up its own (default settings)."""
+    settings = settings or Settings()
+    settings = replace(settings, stream=replace(settings.stream, bandwidth=bandwidth),
+                       monitor=replace(settings.monitor, exclude_faulty=exclude_faulty))
+    return Pipeline(estimator, calibration, SegmentRule.of(robot), settings)
 
 
-def stream_of(estimator, calibration, robot, bandwidth, exclude_faulty=True):
-    """Set up a StreamEstimate as the estimator node sets up its own (default parameters)."""
-    p = node_defaults()
-    p['exclude_faulty'] = exclude_faulty
-    monitor = FaultMonitor(estimator, calibration, monitor_settings(p))
-    return StreamEstimate(estimator, monitor, SegmentRule.of(robot), bandwidth,
-                          PairingBuffer(p['max_sync_error'], p['stale_timeout']),
-                          p['fault_sync_tolerance'])
+def session_pipeline(robot, calibration, calibration_path, records, exclude_faulty, max_condition):
+    """
+    Set up the Pipeline of a recorded session as the node was: -> (pipeline, notes).
+
+    records: the session's SessionRecords (core/session/changes.py); the first holds the
+    estimator's options and the settings the node started with. A calibration file other
+    than the session's, or a URDF of another robot, is said in the notes (the replay then
+    cannot give the node's wrenches).
+    """
+    start = records[0].state
+    options = start.options
+    estimator = WrenchEstimator(robot, calibration, model=options.model, frame=options.frame,
+                                force_only=options.force_only,
+                                link_gravity=options.link_gravity,
+                                max_condition=max_condition,
+                                moment_about=options.moment_about, dynamics=options.dynamics)
+    settings = replace(start.settings, monitor=replace(start.settings.monitor,
+                                                       exclude_faulty=exclude_faulty))
+    pipeline = Pipeline(estimator, calibration, SegmentRule.of(robot), settings)
+    changes = [r.reason for r in records[1:]]
+    notes = [f"session: replayed with the node's recorded settings ({options.model} model, "
+             f'{options.frame} frame, dynamics {options.dynamics}, causal filters at '
+             f'{settings.stream.bandwidth:g} Hz) and its {len(changes)} changes'
+             + (': ' + '; '.join(changes) if changes else '')]
+    if start.calibration_sha256 and start.calibration_sha256 != file_sha256(calibration_path):
+        notes.append(f'warning: {calibration_path} is not the calibration file the node ran '
+                     "on (its sha256 differs): the wrenches will not be the node's")
+    if start.robot_fingerprint and start.robot_fingerprint != robot.fingerprint:
+        notes.append('warning: the URDF is not the one the node ran on (its fingerprint '
+                     "differs): the wrenches will not be the node's")
+    return pipeline, notes
 
 
 @dataclass
@@ -51,6 +79,7 @@ class Replay:
     wrenches: list = field(default_factory=list)
     conditions: list = field(default_factory=list)
     stds: list = field(default_factory=list)
+    filtered: list = field(default_factory=list)   # ee_wrench_filtered, NaN when none
     counts: dict = field(default_factory=dict)    # output kind or drop reason -> count
     findings: list = field(default_factory=list)  # the fault monitor's changes, in words
     changes: int = 0
@@ -73,15 +102,21 @@ class Replay:
             self.wrenches.append(np.full(6, np.nan))
             self.conditions.append(np.nan)
             self.stds.append(np.full(6, np.nan))
+            self.filtered.append(np.full(6, np.nan))
             return
         est = result.estimate
         self.wrenches.append(est.wrench)
         self.conditions.append(est.condition)
         self.stds.append(np.sqrt(np.clip(np.diagonal(est.covariance), 0.0, None)))
+        self.filtered.append(result.filtered)
 
-    def table(self):
-        return np.column_stack([self.stamps, np.array(self.wrenches).reshape(-1, 6),
-                                self.conditions, np.array(self.stds).reshape(-1, 6)])
+    def table(self, filtered=False):
+        """Rows: stamp, wrench, condition, stds; and the filtered wrench when asked."""
+        columns = [self.stamps, np.array(self.wrenches).reshape(-1, 6), self.conditions,
+                   np.array(self.stds).reshape(-1, 6)]
+        if filtered:
+            columns.append(np.array(self.filtered).reshape(-1, 6))
+        return np.column_stack(columns)
 
     def lines(self):
         """Return what the output must say: how many samples were published, what was found."""
@@ -107,12 +142,19 @@ def replay_samples(stream, samples):
     return replay
 
 
-def replay_messages(stream, messages):
-    """Feed (kind, stamp, arrival, values, velocities) events, in arrival order."""
-    replay = Replay(ranges=stream.ranges)
+def replay_messages(pipeline, messages, records=()):
+    """
+    Feed (kind, stamp, arrival, values, velocities) events, in arrival order.
+
+    records: the SessionRecords of the session, in the order the node made them: each is
+    applied right before the first gauge sample after its stamp, as the node applied it.
+    """
+    for record in records:
+        pipeline.schedule(record)
+    replay = Replay(ranges=pipeline.stream.ranges)
     for kind, stamp, arrival, values, velocities in messages:
         if kind == 'joint_state':
-            replay.add(stream.joint_state(stamp, arrival, values, velocities))
+            replay.add(pipeline.joint_state(stamp, arrival, values, velocities))
         else:
-            replay.add(stream.gauge(np.asarray(values, dtype=float), stamp, arrival))
+            replay.add(pipeline.gauge(np.asarray(values, dtype=float), stamp, arrival))
     return replay

@@ -12,6 +12,7 @@ import csv
 import numpy as np
 
 from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.estimation.estimation_many import force_rms
 from torque_calib_ros.sim.routine import MOVING, STILL
 
 WRENCH_COLUMNS = ('fx', 'fy', 'fz', 'tx', 'ty', 'tz')
@@ -31,11 +32,6 @@ def truth_columns(path):
         return np.array([[float(r[c]) for c in TRUTH_COLUMNS] for r in rows])
     except (TypeError, ValueError):
         raise InputError(f'{path}: the true_* columns are not all numbers') from None
-
-
-def force_rms(errors):
-    return float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1)))) if len(errors) else \
-        float('nan')
 
 
 class Phases:
@@ -62,10 +58,10 @@ class Phases:
 
 def phase_errors(phases, stamps, errors, true_forces):
     """
-    Force RMS error per evaluated phase: {phase: {'rms', 'phantom', 'ticks'}}.
+    Force RMS (per axis) error per evaluated phase: {phase: {'rms', 'phantom', 'ticks'}}.
 
-    `errors` and `true_forces` (N, 3) belong to `stamps` [ns]; the phantom is the RMS over
-    the ticks with no true force (nan when there are none).
+    `errors` and `true_forces` (N, 3) belong to `stamps` [ns]; the phantom is the force RMS
+    (per axis) over the ticks with no true force (nan when there are none).
     """
     labels = [phases.of(t) for t in stamps]
     errors, true_forces = np.asarray(errors), np.asarray(true_forces)

@@ -1,82 +1,27 @@
 """
 Static calibration samples from streams: detect still periods, average the gauges.
 
-The calibrate node feeds this with joint states and paired gauge samples and polls it;
-one averaged sample per still period. No ROS here: times are plain seconds.
+The calibrate node and `fit --bag` feed PairedCapture with joint states and gauge samples,
+which pairs each gauge with the joint state of its instant as the estimator's stream does,
+and poll its AutoCapture: one averaged sample per still period (core/model/stillness.py
+StillAverage). No ROS here: times are plain seconds.
 """
-from collections import deque
-from dataclasses import dataclass
+from torque_calib_ros.core.estimation.pairing import JointSample, pair_gauge
+from torque_calib_ros.core.estimation.stamp_order import StampOrder
+from torque_calib_ros.core.model.segments import IGNORED, Segmenter, SegmentRule
+from torque_calib_ros.core.model.stillness import StillAverage, StillDetector
 
-import numpy as np
-
-from torque_calib_ros.core.model.segments import Segmenter, SegmentRule
-from torque_calib_ros.core.model.stillness import StillDetector
-
-# An average over fewer paired gauge samples than this is refused (a stream that barely
-# arrived is not a static sample).
-MIN_AVERAGED = 3
-
-
-@dataclass
-class StaticSample:
-    stamp: float            # mean stamp of the averaged gauge samples [s]
-    positions: np.ndarray   # mean joint positions
-    readings: np.ndarray    # mean gauge readings
-    count: int              # gauge samples averaged
-    speed: float            # largest joint speed seen in the window [rad/s or m/s]
-    noise: np.ndarray       # one sigma of each mean reading (see mean_uncertainty)
-
-
-def mean_uncertainty(values):
-    """
-    One sigma of the mean of each column of `values` (samples x sensors).
-
-    The window's standard deviation over the square root of an effective count: gauge
-    noise is rarely white (filters, slow drift), and with lag-1 autocorrelation rho an AR(1)
-    process has n (1 - rho) / (1 + rho) independent samples' worth of information.
-    """
-    values = np.asarray(values, dtype=float)
-    n = len(values)
-    centred = values - values.mean(axis=0)
-    variance = np.mean(centred**2, axis=0)
-    lagged = np.mean(centred[1:] * centred[:-1], axis=0)
-    rho = np.clip(np.divide(lagged, variance, out=np.zeros_like(variance),
-                            where=variance > 0), 0.0, 0.99)
-    effective = np.maximum(n * (1.0 - rho) / (1.0 + rho), 1.0)
-    return np.sqrt(variance * n / max(n - 1, 1) / effective)
-
-
-class AveragingWindow:
-    """Paired (positions, readings) of the last `length` seconds (by arrival time)."""
-
-    def __init__(self, length):
-        self.length = length
-        self._items = deque()
-
-    def add(self, t, stamp, positions, readings, speed):
-        self._items.append((t, stamp, positions, readings, speed))
-        while self._items and self._items[0][0] < t - self.length:
-            self._items.popleft()
-
-    def clear(self):
-        self._items.clear()
-
-    def average(self, now, since=None):
-        """Mean over the window ending at `now` (and not before `since`); None if too few."""
-        start = now - self.length if since is None else max(now - self.length, since)
-        items = [i for i in self._items if i[0] >= start]
-        if len(items) < MIN_AVERAGED:
-            return None
-        return StaticSample(stamp=float(np.mean([i[1] for i in items])),
-                            positions=np.mean([i[2] for i in items], axis=0),
-                            readings=np.mean([i[3] for i in items], axis=0),
-                            noise=mean_uncertainty([i[3] for i in items]),
-                            count=len(items), speed=max(i[4] for i in items))
+# The calibrate node's defaults of its still_time and average_window (fit --bag's too):
+STILL_TIME = 0.5       # s: joints still this long make a still period
+AVERAGE_WINDOW = 0.3   # s: the gauges are averaged over its last this long
 
 
 class AutoCapture:
     """
     One averaged sample per still period, once the joints have been still long enough.
+
+    The samples are core/model/stillness.py StillMean: the window's mean stamp, positions
+    and readings, its sample count, the largest joint speed in it, the readings' noise.
 
     A still period ends at a split of the joint stream (core/model/segments.py): a rig that holds
     a pose and then reports the next one gives one sample per pose, zero velocities or not.
@@ -85,7 +30,7 @@ class AutoCapture:
     def __init__(self, still_velocity, still_time, average_window, rule=None):
         self.still = StillDetector(still_velocity)
         self.segments = None if rule is None else Segmenter(rule)
-        self.window = AveragingWindow(average_window)
+        self.window = StillAverage(average_window)
         self.still_time = still_time
         self._captured_since = None   # still_since of the period already sampled
 
@@ -94,18 +39,23 @@ class AutoCapture:
         self.segments = Segmenter(rule)
 
     def joint_state(self, t, stamp, positions, velocities=None):
-        """One joint state, arrived at t (the clock of poll) with its header stamp."""
+        """
+        One joint state, arrived at t (the clock of poll) with its header stamp.
+
+        -> its role in its segment (core/model/segments.py: IGNORED when it is dropped).
+        """
         if self.segments is None:
             self.segments = Segmenter(SegmentRule.default(len(positions)))
         role = self.segments.update(stamp, positions, velocities)
         # A continuous joint's still pose at +-pi reads either sign: unwrapped, it averages.
         self.still.update(t, self.segments.unwrapped, velocities, role)
+        return role
 
     def gauge(self, t, stamp, positions, readings):
         """One gauge sample with the joint positions paired with it."""
         if self.segments is not None:
             positions = self.segments.unwrap(positions)
-        self.window.add(t, stamp, positions, readings, self.still.speed)
+        self.window.add(t, positions, readings, stamp, self.still.speed)
 
     def load_changed(self, t):
         """
@@ -126,7 +76,7 @@ class AutoCapture:
             return None
         if now - since < self.still_time:
             return None
-        sample = self.window.average(now, since=since)
+        sample = self.window.recent(now, since=since)
         if sample is not None:
             self._captured_since = since
         return sample
@@ -138,7 +88,49 @@ class AutoCapture:
         It counts as this still period's sample, so auto capture does not take the same
         pose twice.
         """
-        sample = self.window.average(now)
+        sample = self.window.recent(now)
         if sample is not None and self.still.still_since is not None:
             self._captured_since = self.still.still_since
         return sample
+
+
+class PairedCapture:
+    """
+    AutoCapture fed as the calibrate node feeds it, each gauge paired as the estimator's is.
+
+    Joint states go to the capture's still detection and, unless their segment drops them,
+    to `pairing` (a core/estimation/pairing.py PairingBuffer: unwrapped, with their measured
+    velocities and segment); each gauge sample is paired with the joint state of its instant
+    (pair_gauge: stamp order, nearest, held for its own, interpolated) and averaged with it.
+    The node and `fit --bag` both take their samples through here.
+    """
+
+    def __init__(self, capture, pairing):
+        self.capture = capture
+        self.pairing = pairing
+        self.stamp_order = StampOrder()
+
+    def joint_state(self, t, stamp, positions, velocities=None):
+        """One joint state arrived at t: -> the gauge item held for it (for gauge()), or None."""
+        if self.capture.joint_state(t, stamp, positions, velocities) == IGNORED:
+            return None
+        segments = self.capture.segments
+        return self.pairing.add(JointSample(stamp, t, segments.unwrapped, velocities,
+                                            segment=segments.segment))
+
+    def gauge(self, readings, stamp, arrival, may_hold=True):
+        """
+        One gauge sample (stamp None when it has none) that arrived at `arrival`.
+
+        -> the JointSample at its instant, once averaged; None while it is held for the
+        joint state of its instant (joint_state() hands it back). MessageError: dropped.
+        """
+        paired = pair_gauge(self.pairing, self.stamp_order, (readings, stamp, arrival), stamp,
+                            arrival, may_hold)
+        if paired is None:
+            return None
+        state = paired[0]
+        self.capture.gauge(arrival, arrival if stamp is None else stamp, state.positions,
+                           readings)
+        self.stamp_order.used(stamp)
+        return state

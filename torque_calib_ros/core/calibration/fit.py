@@ -197,18 +197,8 @@ def _kept(samples, excluded):
     return keep
 
 
-def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
-                    link_inertia='identify', mass_prior=DEFAULT_MASS_PRIOR,
-                    com_prior=DEFAULT_COM_PRIOR, exclude_outliers=True, stage=None):
-    """
-    Run the whole calibration process of the paper (Fig. 7), generalised.
-
-    link_inertia: 'identify' the links' mass and CoM jointly with the sensors when the
-    samples can (prior widths mass_prior, relative, and com_prior [m]), else 'urdf'.
-    exclude_outliers: leave out the samples no consistent model explains (core.outliers).
-    stage: called with a line as each stage begins (a long fit says how far it is).
-    """
-    stage = stage or (lambda text: None)
+def check_fit_inputs(robot, layout, samples, model):
+    """Raise InputError unless the model is known, the samples enough, the locks the same."""
     if model not in MODELS + ('auto',):
         raise InputError(f'model must be auto, actual_frame or compliance, got {model!r}')
     if len(samples) < MIN_SAMPLES:
@@ -217,6 +207,22 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
     if dict(layout.locked_joints) != robot.locked_joints:
         raise InputError(f'the sensor layout locks {dict(layout.locked_joints)}, the robot '
                          f'model {robot.locked_joints}: build it with the same locked_joints')
+
+
+def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
+                    link_inertia='identify', mass_prior=DEFAULT_MASS_PRIOR,
+                    com_prior=DEFAULT_COM_PRIOR, exclude_outliers=True, stage=None):
+    """
+    Run the whole calibration process of the paper (Fig. 7), generalised.
+
+    link_inertia: 'identify' the links' mass and CoM jointly with the sensors when the
+    samples can (prior widths mass_prior, relative, and com_prior [m]), else 'urdf'.
+    exclude_outliers: leave out the samples no consistent model explains
+    (core.calibration.outliers).
+    stage: called with a line as each stage begins (a long fit says how far it is).
+    """
+    stage = stage or (lambda text: None)
+    check_fit_inputs(robot, layout, samples, model)
 
     def identify(excluded=(), kin=None):
         """Identify on the samples but those excluded; kin: all samples' kinematics."""

@@ -8,10 +8,11 @@ that carries it with, in base axes and about the sensor origin p_i,
     f = m_j g,    tau = (p_j - p_i) x m_j g + (R_j h_j) x g,
 
 linear in theta_j = (m_j, h_j) and in g. The hanging weight is the same with (M, M c) at
-the ee frame. So the readings are bilinear in the compliances and theta (core.bilinear);
-the known weight fixes the scale, unloaded samples the biases. A Gaussian prior at the URDF
-values (mass +-20 %, CoM +-20 mm by default) keeps what the data do not see where the
-URDF has it; the information matrix says which directions those are.
+the ee frame. So the readings are bilinear in the compliances and theta
+(core.calibration.bilinear); the known weight fixes the scale, unloaded samples the
+biases. A Gaussian prior at the URDF values (mass +-20 %, CoM +-20 mm by default) keeps
+what the data do not see where the URDF has it; the information matrix says which
+directions those are.
 """
 from dataclasses import dataclass
 from typing import List
@@ -149,10 +150,11 @@ class GravityRegressor:
         """(m, n, 6, 4 B): d load / d theta of the samples in `block` under `gravity`."""
         index = np.arange(len(self))[block]
         out = np.empty((len(index),) + self.sensor_pos.shape[1:2] + (6, 4 * len(self.bodies)))
-        self._links_into(index, gravity, out)
+        self.links_along_into(index, gravity, out)
         return out
 
-    def _links_into(self, index, gravity, out):
+    def links_along_into(self, index, gravity, out):
+        """Write links_along of the samples `index` (indices or a slice) into `out`."""
         links_into(self.sensor_rot[index], self.sensor_pos[index], self.body_rot[index],
                    self.body_pos[index], self.carries, np.asarray(gravity, dtype=float), out)
 
@@ -210,7 +212,7 @@ class LinksAlong:
         for start in range(0, count, size):
             block = slice(start, min(start + size, count))
             rows = buffer[:block.stop - start]
-            self.regressor._links_into(block, self.gravity, rows)
+            self.regressor.links_along_into(block, self.gravity, rows)
             yield block, rows
 
 

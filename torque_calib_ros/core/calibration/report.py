@@ -19,6 +19,7 @@ import numpy as np
 
 from torque_calib_ros.core.calibration.fit import theoretical_loads
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
+from torque_calib_ros.core.estimation.estimation_many import force_rms
 from torque_calib_ros.core.files.atomic import write_atomic
 from torque_calib_ros.core.model.robot import LoadModel
 from torque_calib_ros.core.sensor_model.actual_frame import (compliance_from_actual_frame,
@@ -176,12 +177,13 @@ def _validation_panels(fig, grid, validation):
         ax.plot([low, high], [low, high], 'k-', lw=0.6)
         ax.set_xlabel(f'true F{axis} [N]')
         ax.set_ylabel(f'estimated F{axis} [N]')
-        ax.set_title(f'F{axis} (ee axes): RMS error {_rms(error[:, k]):.4f} N', fontsize=9)
-    return _rms(error)
+        ax.set_title(f'F{axis} (ee axes): RMS error {force_rms(error[:, k]):.4f} N',
+                     fontsize=9)
+    return force_rms(error)
 
 
 def render_report(path, data, title):
-    """Draw the report and write the PNG atomically; returns the force RMS or None."""
+    """Draw the report and write the PNG atomically; -> the force RMS (per axis) or None."""
     import matplotlib
     matplotlib.use('Agg')
     from matplotlib.figure import Figure
@@ -199,7 +201,7 @@ def render_report(path, data, title):
         _summary_panel(fig.add_subplot(grid[1, 2]), data)
         if data.validation is not None:
             force_rms = _validation_panels(fig, grid, data.validation)
-            heading += f'\nvalidation force RMS error {force_rms:.4f} N'
+            heading += f'\nvalidation force RMS (per axis) error {force_rms:.4f} N'
     fig.suptitle(heading, fontsize=10, ha='left', x=0.02)
     buffer = BytesIO()
     fig.savefig(buffer, format='png')
@@ -208,7 +210,7 @@ def render_report(path, data, title):
 
 
 def write_report(path, robot, cal, samples, validation=None):
-    """Build and write the report; returns the validation force RMS or None."""
+    """Build and write the report; returns the validation force RMS (per axis) or None."""
     data = report_data(robot, cal, samples, validation)
     used = sum(s.identifiable for s in cal.sensors)
     title = (f'{os.path.basename(path)}: calibration of {cal.created}, model {cal.model}, '

@@ -5,42 +5,17 @@ The last seconds of the current still period, and the mean inputs of the most re
 still periods.
 """
 from collections import deque
-from dataclasses import dataclass
 
-import numpy as np
+from torque_calib_ros.core.model.stillness import StillAverage, StillDetector, StillMean
 
-from torque_calib_ros.core.model.stillness import StillDetector
-
-# Fewer paired samples than this in a window are not an average worth zeroing on.
+# Fewer paired samples than this in a window are not an average worth zeroing on: the
+# offsets carry no noise of their own, and bias every estimate after (a calibration sample,
+# whose noise goes into its fit with it, needs fewer: stillness.py MIN_SAMPLES). ~/zero
+# refuses such a window with the count; recent() gives it.
 MIN_WINDOW_SAMPLES = 10
-
-
-@dataclass
-class PeriodMean:
-    positions: np.ndarray   # mean joint positions
-    readings: np.ndarray    # mean gauge readings
-    count: int              # paired samples averaged
-    start: float            # arrival time of the first and last [s]
-    end: float
-
-
-class _Sum:
-    """Running sums of one still period."""
-
-    def __init__(self, t, positions, readings):
-        self.positions = np.array(positions, dtype=float)
-        self.readings = np.array(readings, dtype=float)
-        self.count, self.start, self.end = 1, t, t
-
-    def add(self, t, positions, readings):
-        self.positions += positions
-        self.readings += readings
-        self.count += 1
-        self.end = t
-
-    def mean(self):
-        return PeriodMean(self.positions / self.count, self.readings / self.count,
-                          self.count, self.start, self.end)
+# A still period's mean inputs (core/model/stillness.py): positions, readings, count,
+# start, end.
+PeriodMean = StillMean
 
 
 class StillPeriods:
@@ -57,9 +32,10 @@ class StillPeriods:
         self.keep = keep
         self.periods = deque(maxlen=keep)
         self.last_sample = None       # arrival time of the last paired sample
-        self._since = None            # still_since of the period being summed
-        self._sum = None
-        self._recent = deque()
+        self._since = None            # still_since of the period being averaged
+        # The current period: every sample since it began (total) and its last
+        # min_duration s (recent). Any count: ~/zero says how many it had.
+        self._period = StillAverage(min_duration, min_samples=1)
 
     def joint_state(self, t, positions, velocities, role):
         """One joint state at time t; role: what the stream's Segmenter said of it."""
@@ -72,42 +48,28 @@ class StillPeriods:
         if since != self._since:
             self._close()
             self._since = since
-        if since is None:
-            return
-        positions = np.asarray(positions, dtype=float)
-        readings = np.asarray(readings, dtype=float)
-        if self._sum is None:
-            self._sum = _Sum(t, positions, readings)
-        else:
-            self._sum.add(t, positions, readings)
-        self._recent.append((t, positions, readings))
-        while self._recent[0][0] < t - self.min_duration:
-            self._recent.popleft()
+        if since is not None:
+            self._period.add(t, positions, readings)
 
-    def _qualifies(self, total):
-        return total is not None and total.end - total.start >= self.min_duration * 0.999
+    def _qualifies(self):
+        period = self._period
+        return period.count > 0 and period.end - period.start >= self.min_duration * 0.999
 
     def _close(self):
-        if self._qualifies(self._sum):
-            self.periods.append(self._sum.mean())
-        self._sum = None
-        self._recent.clear()
+        if self._qualifies():
+            self.periods.append(self._period.total())
+        self._period.clear()
 
     def still_for(self, now):
         return self.still.still_for(now)
 
     def recent(self):
         """Return the mean of the last min_duration s of the current still period, or None."""
-        if not self._qualifies(self._sum):
-            return None
-        items = self._recent
-        return PeriodMean(np.mean([i[1] for i in items], axis=0),
-                          np.mean([i[2] for i in items], axis=0), len(items),
-                          items[0][0], items[-1][0])
+        return self._period.recent() if self._qualifies() else None
 
     def recent_periods(self):
         """Return the most recent qualifying still periods, oldest first (at most `keep`)."""
         periods = list(self.periods)
-        if self._qualifies(self._sum):
-            periods.append(self._sum.mean())
+        if self._qualifies():
+            periods.append(self._period.total())
         return periods[-self.keep:]

@@ -21,18 +21,21 @@ class GaugeZero:
         self._gauge_per_row = (estimator.gamma if estimator.model == 'actual_frame'
                                else np.ones_like(self.calibration_bias))
 
-    def zero(self, positions, readings, payload):
+    def measure(self, positions, readings, payload):
         """
-        Re-estimate the biases from mean positions and readings at rest; -> offsets by name.
+        Return new offsets from mean positions and readings at rest, without contact.
 
-        payload (core.payload.Payload): the only external load the model expects now.
+        payload (core.contact.payload.Payload): the only external load the model expects now.
+        Nothing changes until `apply` is called with them (the session's one path for a zero,
+        live or replayed: core/session/pipeline.py).
         """
-        estimator = self.estimator
-        system = estimator.linear_system(positions, readings, payload)
-        residual = system.y
-        self.offsets = self.offsets + residual * self._gauge_per_row
-        estimator.bias = self.calibration_bias + self.offsets
-        return dict(zip(self.names, self.offsets.tolist()))
+        system = self.estimator.linear_system(positions, readings, payload)
+        return self.offsets + system.y * self._gauge_per_row
+
+    def apply(self, offsets):
+        """Bias the estimator's gauges by `offsets` from the calibration's, in gauge units."""
+        self.offsets = np.array(offsets, dtype=float)
+        self.estimator.rezero(self.calibration_bias + self.offsets)
 
     def text(self):
         return ', '.join(f'{n} {o:+.4g}' for n, o in zip(self.names, self.offsets))

@@ -101,8 +101,9 @@ class WrenchEstimator:
         # An identification's offsets and friction (none without one): the offsets join the
         # bias, the friction is taken out of each moving sample's readings.
         self.terms = ReadingTerms(calibration.dynamics, used, robot.joint_names)
-        # bias is read per sample: core.contact.tare re-zeroes it in place of the fit's.
-        self.rows, self.bias, self._scale = rows.rows, rows.bias + self.terms.offsets, rows.scale
+        # bias is read per sample: rezero() puts a new zero (core.contact.tare) in its place.
+        # scale: gauge units -> the rows' units, per sensor (the identification's too).
+        self.rows, self.bias, self.scale = rows.rows, rows.bias + self.terms.offsets, rows.scale
         self.sigma, self.gauge_noise = rows.sigma, rows.gauge_noise
         self.batch = BatchLoadModel(self.loads)
         chain = self.batch.chain
@@ -112,25 +113,33 @@ class WrenchEstimator:
         self.usable_index = (slice(None) if len(self.usable) == len(self.sensor_names)
                              else np.array(self.usable))
         self.all_rows = np.ones(len(self.usable), dtype=bool)
-        self._checks = SampleChecks(robot, len(self.sensor_names), self.usable_index)
-        self._frame = SolutionFrame(frame, moment_about, force_only)
+        # The parts estimate_many shares: the input checks, the change of frame, the solve.
+        self.checks = SampleChecks(robot, len(self.sensor_names), self.usable_index)
+        self.solution_frame = SolutionFrame(frame, moment_about, force_only)
         kin = self.loads.evaluate(robot.configuration(np.zeros(len(robot.joint_names))))
-        self._solve = WeightedSolve(column_scale(kin, force_only), max_condition)
+        self.solver = WeightedSolve(column_scale(kin, force_only), max_condition)
+
+    def rezero(self, bias):
+        """Take `bias` (per usable sensor, gauge units) as the gauges' zero from now on."""
+        bias = np.asarray(bias, dtype=float)
+        if bias.shape != self.bias.shape:
+            raise InputError(f'a new zero needs {len(self.bias)} biases, got {bias.shape}')
+        self.bias = bias
 
     def check_motion(self, values, what):
         """Joint velocities or accelerations -> array, or None when not given."""
-        return self._checks.motion(values, what)
+        return self.checks.motion(values, what)
 
     def check_inputs(self, positions, readings):
         """Return one sample's (positions, readings) as arrays; InputError says what is wrong."""
-        return self._checks.inputs(positions, readings)
+        return self.checks.inputs(positions, readings)
 
     def linear_system(self, positions, readings, payload=None, velocities=None,
                       accelerations=None):
         """
         Check one sample and build its LinearSystem (every usable sensor's row).
 
-        With a payload (core.payload.Payload) the system is for the contact wrench only.
+        With a payload (core.contact.payload.Payload) the system is for the contact wrench only.
         Joint velocities and accelerations (None: still) count with dynamics='full'.
         """
         positions, readings = self.check_inputs(positions, readings)
@@ -140,7 +149,7 @@ class WrenchEstimator:
                                               or accelerations is not None)
         if not moving:
             velocities = accelerations = None
-        z = gauge_part(readings, self.usable_index, self.bias, self._scale,
+        z = gauge_part(readings, self.usable_index, self.bias, self.scale,
                        self.terms.friction(velocities))
         a, y, dynamic, ee = system_one(
             *self._chain, self.rows, z, positions,
@@ -174,32 +183,8 @@ class WrenchEstimator:
         return estimate_many(self, positions, readings, payload, velocities, accelerations)
 
     def warm_up(self, calls=200):
-        """
-        Run the step before the first real sample: -> (seconds to be ready, step's median).
-
-        The first call of each kernel compiles it, or loads it from the cache
-        (core.compiled), the batch paths' loops included: a node calls this before it
-        subscribes, so that no message waits for it. Then `calls` steps (kinematics and
-        loads, solve) of a moving sample at the middle of the joint ranges give the step's
-        median cost [s].
-        """
-        lower, upper = self.robot.position_limits()
-        middle = np.where(np.isfinite(lower) & np.isfinite(upper), (lower + upper) / 2, 0.0)
-        readings, motion = np.zeros(len(self.sensor_names)), np.full(len(middle), 0.1)
-        start = time.perf_counter()
-        self.estimate(middle, readings)
-        moving = self.estimate(middle, readings, velocities=motion, accelerations=motion)
-        self.reweighed(moving, moving.system)   # the fault monitor's own solve
-        self.estimate_many(middle[None], readings[None])
-        self.estimate_many(middle[None], readings[None], velocities=motion[None],
-                           accelerations=motion[None])
-        ready = time.perf_counter() - start
-        times = np.empty(calls)
-        for k in range(calls):
-            begin = time.perf_counter()
-            self.estimate(middle, readings, velocities=motion, accelerations=motion)
-            times[k] = time.perf_counter() - begin
-        return ready, float(np.median(times)) if calls else float('nan')
+        """Run the step before the first real sample (warm_up): -> (seconds, step's median)."""
+        return warm_up(self, calls)
 
     def reweighed(self, estimate, system):
         """
@@ -209,7 +194,7 @@ class WrenchEstimator:
         the geometry of the rows is the same, only their weights differ.
         """
         active = estimate.active
-        x, x_cov = self._solve.weighted(*self._rows(system, active), estimate.damped)
+        x, x_cov = self.solver.weighted(*self._rows(system, active), estimate.damped)
         return WrenchEstimate(None, None, estimate.condition, estimate.damped, system, active,
                               x, x_cov)
 
@@ -222,6 +207,36 @@ class WrenchEstimator:
     def solve(self, system, active=None):
         """Weighted solve of `system` on the active rows (all when None)."""
         active = self.all_rows if active is None else active
-        x, x_cov, cond, damped = self._solve(*self._rows(system, active))
-        wrench, cov = self._frame.one(system.kin.ee_rotation, system.kin.ee_position, x, x_cov)
+        x, x_cov, cond, damped = self.solver(*self._rows(system, active))
+        kin = system.kin
+        wrench, cov = self.solution_frame.one(kin.ee_rotation, kin.ee_position, x, x_cov)
         return WrenchEstimate(wrench, cov, cond, damped, system, active, x, x_cov)
+
+
+def warm_up(estimator, calls=200):
+    """
+    Run an estimator's step before the first real sample: -> (seconds to be ready, median).
+
+    The first call of each kernel compiles it, or loads it from the cache (core.compiled),
+    the batch paths' loops included: a node calls this before it subscribes, so that no
+    message waits for it. Then `calls` steps (kinematics and loads, solve) of a moving
+    sample at the middle of the joint ranges give the step's median cost [s].
+    """
+    e = estimator
+    lower, upper = e.robot.position_limits()
+    middle = np.where(np.isfinite(lower) & np.isfinite(upper), (lower + upper) / 2, 0.0)
+    readings, motion = np.zeros(len(e.sensor_names)), np.full(len(middle), 0.1)
+    start = time.perf_counter()
+    e.estimate(middle, readings)
+    moving = e.estimate(middle, readings, velocities=motion, accelerations=motion)
+    e.reweighed(moving, moving.system)   # the fault monitor's own solve
+    e.estimate_many(middle[None], readings[None])
+    e.estimate_many(middle[None], readings[None], velocities=motion[None],
+                    accelerations=motion[None])
+    ready = time.perf_counter() - start
+    times = np.empty(calls)
+    for k in range(calls):
+        begin = time.perf_counter()
+        e.estimate(middle, readings, velocities=motion, accelerations=motion)
+        times[k] = time.perf_counter() - begin
+    return ready, float(np.median(times)) if calls else float('nan')

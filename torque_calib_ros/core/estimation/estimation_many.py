@@ -28,10 +28,12 @@ class WrenchEstimates:
 
 def force_rms(forces):
     """
-    Return the force RMS [N] of force errors (..., 3): over every sample and axis.
+    Return the force RMS (per axis) [N] of force errors (..., 3): over every sample and axis.
 
-    The one measure of a force error: held-out errors of a fit, phantom forces of an
-    identification, errors against known wrenches.
+    sqrt(mean over the samples and the 3 axes of the squared error): |F_err| RMS / sqrt(3).
+    The one measure of a force error in the package: held-out errors of a fit, phantom
+    forces of an identification, errors against known wrenches, the harnesses' and the
+    benchmarks' figures. nan when there are no errors.
     """
     forces = np.asarray(forces, dtype=float)
     return float(np.sqrt(np.mean(np.square(forces)))) if forces.size else float('nan')
@@ -39,7 +41,7 @@ def force_rms(forces):
 
 def check_many(estimator, positions, readings, velocities, accelerations):
     """Return the inputs as arrays: check_inputs and check_motion of N samples (rows)."""
-    checks, n = estimator._checks, len(positions)
+    checks, n = estimator.checks, len(positions)
     positions, readings = checks.inputs(positions, readings, n)
     return (positions, readings, checks.motion(velocities, 'velocities', n),
             checks.motion(accelerations, 'accelerations', n))
@@ -48,7 +50,7 @@ def check_many(estimator, positions, readings, velocities, accelerations):
 def systems(estimator, kin, readings, velocities=None):
     """Build (A, y) of every sample of a block: estimator.linear_system's rows, N at once."""
     e = estimator
-    z = np.ascontiguousarray(gauge_part(readings, e.usable_index, e.bias, e._scale,
+    z = np.ascontiguousarray(gauge_part(readings, e.usable_index, e.bias, e.scale,
                                         e.terms.friction(velocities)))
     n, m = z.shape
     a, y, dynamic = np.empty((n, m, 6)), np.empty((n, m)), np.empty((n, m))
@@ -64,9 +66,9 @@ def solve_block(estimator, kin, a, y, covariance=True):
     covariance=False: the wrenches only (WrenchEstimates.covariance None).
     """
     e = estimator
-    x, x_cov, cond, damped = e._solve.solve_many(a[..., :3] if e.force_only else a, y,
+    x, x_cov, cond, damped = e.solver.solve_many(a[..., :3] if e.force_only else a, y,
                                                  e.sigma)
-    wrench, cov = e._frame.many(kin.ee_rotation, kin.ee_position, x, x_cov)
+    wrench, cov = e.solution_frame.many(kin.ee_rotation, kin.ee_position, x, x_cov)
     return WrenchEstimates(wrench, cov if covariance else None, cond, damped)
 
 

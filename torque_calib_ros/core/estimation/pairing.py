@@ -4,6 +4,9 @@ import math
 
 from torque_calib_ros.core.errors import MessageError
 
+# The nodes' default max_sync_error: a gauge sample further than this from the nearest
+# joint state is not used [s].
+MAX_SYNC_ERROR = 0.01
 # Joint states kept for pairing, at first; the ring grows (see PairingBuffer.add) until it
 # spans max_sync_error plus STALL_SPAN at the rate in use, up to MAX_PAIRING_CAPACITY.
 PAIRING_CAPACITY = 64
@@ -155,3 +158,32 @@ class PairingBuffer:
                                f'{self.max_sync_error:g} s of the gauge sample '
                                f'(nearest {best_gap:.3f} s away)')
         return best
+
+
+def pair_gauge(pairing, order, item, stamp, arrival, may_hold=True, arrival_tolerance=None):
+    """
+    Pair one gauge sample with the joint state of its instant: every stream's one way.
+
+    pairing: the PairingBuffer of the joint states; order: a StampOrder
+    (core/estimation/stamp_order.py) that checks the gauge's stamp first (the caller calls
+    its used() once the sample is taken). A gauge newer than every joint state here waits
+    for the next one (hold, then hold_for_own): `item` is what pairing.add() hands back
+    then, to be passed in again with may_hold False.
+    -> (state, synchronous) of joint_at (the joint state at the gauge's stamp,
+    interpolated), or None when held; MessageError when it cannot be paired. Without a
+    stamp, synchronous says its arrival is within arrival_tolerance of its joint state's
+    (never when arrival_tolerance is None).
+    """
+    try:
+        order.check(stamp, arrival)
+        joint = pairing.pair(stamp, arrival)
+    except MessageError as e:
+        if may_hold and pairing.hold(item, stamp, e):
+            return None
+        raise
+    if may_hold and pairing.hold_for_own(item, stamp, joint):
+        return None
+    state, synchronous = pairing.joint_at(stamp, joint)
+    if stamp is None and arrival_tolerance is not None:
+        synchronous = abs(arrival - joint.arrival) <= arrival_tolerance
+    return state, synchronous

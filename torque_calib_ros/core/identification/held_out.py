@@ -72,7 +72,8 @@ def report_set(fitter, best, width, chosen_on, fitted, validate):
                URDF: force_rms(fitter.phantom(None, everything, report_run))}
     torque = {key: fitter.torque_rms(m, report_run) for key, m in ((name, model), (URDF, None))}
     lines = [f'report set: {what} ({len(report_run)} rows):',
-             f'  phantom force RMS {name} {phantom[name]:.3f} N, the URDF {phantom[URDF]:.3f} N']
+             f'  phantom force RMS (per axis) {name} {phantom[name]:.3f} N, the URDF '
+             f'{phantom[URDF]:.3f} N']
     for key in (name, URDF):
         lines.append(f'  torque RMS per sensor [N m], {key}: ' + ', '.join(
             f'{s} {v:.3g}' for s, v in torque[key].items()))

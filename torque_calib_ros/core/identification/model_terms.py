@@ -180,6 +180,37 @@ def _rms(forces):
     return force_rms(np.concatenate(forces))
 
 
+def choose_terms(fitter, terms, chosen_on, say):
+    """
+    Choose the model's terms by held-out phantom force: -> (terms, width, held, per_fold).
+
+    Each candidate (`terms` alone when given, else CANDIDATES; the URDF's model too) is
+    fitted on 60 % of the first `chosen_on` rows and judged on the other 40 %, both ways
+    round; the best with friction is tried again at each of FRICTION_WIDTHS. held: each
+    model's phantom force RMS over both folds, by name; per_fold: its phantoms per fold.
+    """
+    cut_first, cut_last = int(TRAIN_SHARE * chosen_on), chosen_on - int(TRAIN_SHARE * chosen_on)
+    folds = ((slice(0, cut_first), slice(cut_first, chosen_on)),
+             (slice(cut_last, chosen_on), slice(0, cut_last)))
+    held, per_fold = {}, {}
+
+    def judge(cand, width=FRICTION_VELOCITY):
+        name = model_name(cand, width)
+        say(f'fitting {name} on each 60 % part')
+        per_fold[name] = [fitter.phantom(None if not cand else fitter.fit(cand, train, width),
+                                         test) for train, test in folds]
+        held[name] = _rms(per_fold[name])
+        return held[name], cand, width
+
+    judge(())
+    scored = [judge(cand) for cand in ([tuple(terms)] if terms else CANDIDATES)]
+    _, best, width = min(scored)
+    if 'friction' in best:
+        _, best, width = min([judge(best, w) for w in FRICTION_WIDTHS
+                              if w != FRICTION_VELOCITY] + [min(scored)])
+    return best, width, held, per_fold
+
+
 def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None,
                       validate=None, force=False):
     """
@@ -211,33 +242,15 @@ def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None
     fitter = _Fitter(robot, calibration, run)
     n = len(run)
     chosen_on = n if validate is not None else n - int(REPORT_SHARE * n)
-    cut_first, cut_last = int(TRAIN_SHARE * chosen_on), chosen_on - int(TRAIN_SHARE * chosen_on)
-    folds = ((slice(0, cut_first), slice(cut_first, chosen_on)),
-             (slice(cut_last, chosen_on), slice(0, cut_last)))
-    held, per_fold = {}, {}
-
-    def judge(cand, width=FRICTION_VELOCITY):
-        name = model_name(cand, width)
-        say(f'fitting {name} on each 60 % part')
-        per_fold[name] = [fitter.phantom(None if not cand else fitter.fit(cand, train, width),
-                                         test) for train, test in folds]
-        held[name] = _rms(per_fold[name])
-        return held[name], cand, width
-
-    judge(())
-    scored = [judge(cand) for cand in ([tuple(terms)] if terms else CANDIDATES)]
-    _, best, width = min(scored)
-    if 'friction' in best:
-        _, best, width = min([judge(best, w) for w in FRICTION_WIDTHS
-                              if w != FRICTION_VELOCITY] + [min(scored)])
+    best, width, held, per_fold = choose_terms(fitter, terms, chosen_on, say)
     chosen = model_name(best, width)
     improved = held[chosen] < held[URDF]
     part = ('the run' if validate is not None else
             f'the first {100 * (1 - REPORT_SHARE):.0f} % of the run')
     lines = replaced + [
         check.text(),
-        f'selection: held-out phantom force RMS (fit on 60 % of {part}, judged on 40 %, both '
-        f'ways round; {chosen_on} of {n} rows):']
+        f'selection: held-out phantom force RMS (per axis) (fit on 60 % of {part}, judged on '
+        f'40 %, both ways round; {chosen_on} of {n} rows):']
     for name, value in held.items():
         first, last = (_rms([f]) for f in per_fold[name])
         lines.append(f'  {name:<44} {value:8.3f} N  (last 40 %: {first:.3f} N, first 40 %: '

@@ -71,7 +71,7 @@ class ReadingRegressor:
         self.size = n_body + m + 2 * f
         self._friction = np.arange(f)
         # gauge units -> the rows' units, per sensor (1.0 broadcast for compliance rows)
-        self._scale = np.broadcast_to(np.asarray(estimator._scale, dtype=float), (m,))
+        self._scale = np.broadcast_to(np.asarray(estimator.scale, dtype=float), (m,))
         self._scale_f = self._scale[self.columns.friction_sensors]
         self.urdf = np.concatenate([model.inertias[j].toDynamicParameters() for j in bodies]
                                    ) if bodies else np.zeros(0)
@@ -94,16 +94,16 @@ class ReadingRegressor:
                                        for j in self._probe_body]) if self._probe_body else []
         w_t = -loads.sensor_rows(e.rows).T
         for k in range(n):
-            q_p[loads._index_q] = e.robot.configuration(positions[k])
-            v_p[loads._index_v] = velocities[k]
-            a_p[loads._index_v] = accelerations[k]
+            q_p[loads.probe_q] = e.robot.configuration(positions[k])
+            v_p[loads.probe_v] = velocities[k]
+            a_p[loads.probe_v] = accelerations[k]
             y_k = pin.computeJointTorqueRegressor(probe, data, q_p, v_p, a_p)
             a[k, :, cols.inertial] = w_t @ y_k[:, body_columns]
         a[:, np.arange(m), np.arange(m) + cols.offsets.start] = self._scale
         w = velocities[:, self.friction_joint]
         a[:, cols.friction_sensors, cols.viscous.start + self._friction] = self._scale_f * w
         self.set_coulomb(a, velocities, width)
-        y = gauge_part(readings, e.usable_index, e.bias, e._scale)
+        y = gauge_part(readings, e.usable_index, e.bias, e.scale)
         return a, y
 
     def set_coulomb(self, a, velocities, width):

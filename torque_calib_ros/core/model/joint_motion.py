@@ -194,7 +194,7 @@ class JointMotion:
 
     update() takes each joint state in stamp order; one that its segment ignores (a stamp
     that does not advance, a stale read) leaves the estimate as it was; the first of a
-    segment (core/segments: after a gap or a jump) restarts the filters: the velocity from
+    segment (core/model/segments.py: after a gap or a jump) restarts the filters: the velocity from
     the slope of the first two positions, the acceleration from zero. rule: the robot's
     SegmentRule (None: every joint at DEFAULT_SPEED_LIMIT, none continuous).
     """
@@ -267,8 +267,8 @@ def joint_motion(stamps, positions, velocities=None, bandwidth=None, zero_phase=
     agree. zero_phase: each forward stage is followed by the same filter's low-pass run
     backward in time, which cancels its delay: a recording can look ahead, a live arm not.
     bandwidth None: DEFAULT_BANDWIDTH zero-phase, CAUSAL_BANDWIDTH causal. The segments
-    (core/segments) restart every filter, backward too; segmentation: segment_rows' of these
-    rows when the caller has it (else computed with `rule`).
+    (core/model/segments.py) restart every filter, backward too; segmentation:
+    segment_rows' of these rows when the caller has it (else computed with `rule`).
 
     The same filter step as JointMotion (filter_step), compiled in a loop over the rows: the
     same numbers (test/test_dynamics.py).

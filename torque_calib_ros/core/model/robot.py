@@ -13,12 +13,11 @@ import numpy as np
 import pinocchio as pin
 
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.model.layout import SensorLayout, SensorSpec
+from torque_calib_ros.core.model.sensor_frames import child_link, resolve_sensor, resolve_sensors
 
 STANDARD_GRAVITY = (0.0, 0.0, -9.80665)
 # Joint positions this far beyond the URDF limits are a broken message, not overtravel.
 LIMIT_MARGIN = 0.2   # rad or m
-_AXIS_TOL = 1e-9
 
 
 def _zero3():
@@ -63,28 +62,6 @@ def skew_stack(v):
     s[:, 0, 1], s[:, 0, 2], s[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
     s[:, 1, 0], s[:, 2, 0], s[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
     return s
-
-
-def rotation_z_to(axis):
-    """Return the smallest rotation that takes +z onto the unit vector `axis`."""
-    z = np.array([0.0, 0.0, 1.0])
-    c = float(np.dot(z, axis))
-    if c > 1.0 - _AXIS_TOL:
-        return np.eye(3)
-    if c < -1.0 + _AXIS_TOL:
-        return pin.rpy.rpyToMatrix(np.pi, 0.0, 0.0)
-    k = np.cross(z, axis)
-    k /= np.linalg.norm(k)
-    return pin.AngleAxis(float(np.arccos(np.clip(c, -1.0, 1.0))), k).matrix()
-
-
-def child_link(model, jid):
-    """Return the link a joint moves (its body frame at the joint frame), or None."""
-    for f in model.frames:
-        if f.type == pin.FrameType.BODY and f.parentJoint == jid and np.allclose(
-                f.placement.homogeneous, np.eye(4)):
-            return f.name
-    return None
 
 
 def body_name(model, jid):
@@ -152,7 +129,7 @@ class Robot:
     """
     A serial or tree robot with revolute/prismatic joints, from URDF text.
 
-    locked_joints ({name: position}) are fixed at that position (core.robot.lock_joints):
+    locked_joints ({name: position}) are fixed at that position (core.model.robot.lock_joints):
     they leave joint_names, so data need not carry them.
     """
 
@@ -269,50 +246,13 @@ class Robot:
         q[self._index_cos + 1] = np.sin(positions[self._unbounded])
         return q
 
-    def _joint_id(self, name, sensor):
-        jid = self.model.getJointId(name)
-        if name in self.locked_joints:
-            raise InputError(f'sensor {sensor!r}: joint {name!r} is locked (locked_joints): '
-                             'a locked joint carries no sensor')
-        if jid >= self.model.njoints:
-            raise InputError(f'sensor {sensor!r}: unknown joint {name!r} '
-                             f'(the URDF has {", ".join(self.joint_names)})')
-        return jid
-
-    def _body_frame_id(self, link, sensor):
-        fid = self.model.getFrameId(link, pin.FrameType.BODY)
-        if fid >= self.model.nframes:
-            raise InputError(f'sensor {sensor!r}: unknown link {link!r}')
-        if self.model.frames[fid].parentJoint == 0:
-            raise InputError(f'sensor {sensor!r}: link {link!r} does not move with any joint, '
-                             'so it carries no joint-distal load')
-        return fid
-
     def resolve_sensor(self, spec):
-        """Joint sensor -> explicit nominal frame in the joint's child link; checks names."""
-        if spec.joint is None or spec.link is not None:
-            self._body_frame_id(spec.link, spec.name)
-            if spec.joint is not None:
-                self._joint_id(spec.joint, spec.name)
-            return spec
-        jid = self._joint_id(spec.joint, spec.name)
-        data = self.model.createData()
-        pin.forwardKinematics(self.model, data, pin.neutral(self.model))
-        motion = np.asarray(data.joints[jid].S).reshape(6)
-        if np.linalg.norm(motion[3:]) < 0.5:
-            raise InputError(f'sensor {spec.name!r}: joint {spec.joint!r} is not revolute; '
-                             'a torque sensor needs a rotation axis')
-        axis = motion[3:] / np.linalg.norm(motion[3:])
-        child = child_link(self.model, jid)
-        if child is None:
-            raise InputError(f'sensor {spec.name!r}: joint {spec.joint!r} has no child link')
-        rpy = pin.rpy.matrixToRpy(rotation_z_to(axis))
-        return SensorSpec(name=spec.name, link=child, xyz=(0.0, 0.0, 0.0),
-                          rpy=tuple(float(a) for a in rpy), joint=spec.joint, sign=spec.sign)
+        """Joint sensor -> explicit nominal frame in the joint's child link (sensor_frames)."""
+        return resolve_sensor(self, spec)
 
     def resolve_sensors(self, layout):
-        return SensorLayout(ee_frame=layout.ee_frame,
-                            sensors=tuple(self.resolve_sensor(s) for s in layout.sensors))
+        """Return the layout with every sensor resolved (resolve_sensor)."""
+        return resolve_sensors(self, layout)
 
 
 class Kinematics:
@@ -503,7 +443,9 @@ class LoadModel:
             self.sensor_placement.append(body.placement * local)
         # One probe per joint that carries a sensor or the ee (see probe_model).
         probed = sorted(set(self.sensor_joint) | {ee_frame.parentJoint})
-        (self.probe, probes, self._ee, self._index_q, self._index_v) = probe_model(
+        # probe_q, probe_v: where the original's configuration and velocity sit in the
+        # probe model's (its joint-torque regressor's too: core/identification).
+        (self.probe, probes, self._ee, self.probe_q, self.probe_v) = probe_model(
             model, probed, self.ee_frame_id)
         self.data = self.probe.createData()
         slot = {j: k for k, j in enumerate(probed)}
@@ -555,10 +497,10 @@ class LoadModel:
         """
         model, data = self.probe, self.data
         moving = v is not None or a is not None
-        self._q[self._index_q] = q
+        self._q[self.probe_q] = q
         if moving:
-            self._v[self._index_v] = 0.0 if v is None else v
-            self._a[self._index_v] = 0.0 if a is None else a
+            self._v[self.probe_v] = 0.0 if v is None else v
+            self._a[self.probe_v] = 0.0 if a is None else a
         elif self._was_moving:
             self._v.fill(0.0)
             self._a.fill(0.0)

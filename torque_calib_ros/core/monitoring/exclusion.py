@@ -4,7 +4,7 @@ Which sensors the published solve uses: exclusion of faulty ones, re-admission a
 A sensor named faulty leaves the solve (when the settings allow exclusion) and comes back
 once it has been clear of faults, and in the consistent set the residual test found (when
 it can say), for `hold_time`: a fault that comes and goes is not re-admitted at every quiet
-sample. Sooner when its own fault was seen to end and it is needed (fault_monitor.py):
+sample. Sooner when its own fault was seen to end and it is needed (isolation.py, Isolator):
 after a whole window consistent, when the solve without it does not determine the wrench
 or expects it much worse. The residual test's hypotheses cover every sensor, in the solve
 or not, so a change of the rows in the solve does not touch its window. The solve on the

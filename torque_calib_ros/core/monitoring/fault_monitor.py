@@ -33,23 +33,11 @@ import numpy as np
 
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.monitoring.exclusion import Exclusion
-from torque_calib_ros.core.monitoring.isolation import explain
+from torque_calib_ros.core.monitoring.isolation import Isolator
 from torque_calib_ros.core.monitoring.live_noise import LiveNoise, LiveWeights
 from torque_calib_ros.core.monitoring.monitor_result import monitor_result, TOO_FEW
 from torque_calib_ros.core.monitoring.residual_test import residual_test_off, ResidualWindow
 from torque_calib_ros.core.monitoring.sensor_checks import OverflowGuard, SensorChecks
-
-
-# An excluded sensor whose window is clean comes back before its hold when the solve
-# without it expects the force this many times worse than with it (issue 26: the wrench
-# within 1.25x of the solve without the faulty sensor only).
-NEEDED_RATIO = 1.25
-
-
-def force_error(est):
-    """Return the expected force error of an estimate (its covariance's), in N."""
-    cov = est.solution_covariance
-    return float(np.sqrt(max(0.0, np.trace(cov[:3, :3]))))
 
 
 @dataclass
@@ -68,14 +56,11 @@ class MonitorSettings:
     # the URDF's. With exact joint motion the simulated arm's row errors are 0.2 % of those
     # loads at the median, 2 % at the 90th percentile.
     dynamics_error: float = 0.03
-    # Delay of the joint accelerations [s] (the causal filters'): their error is about
-    # delay x the rate of change of the inertial loads. The estimator node sets it.
-    motion_delay: float = 0.0
 
     def check(self):
         for name, low in (('window', 2), ('hold_time', 0.0), ('stuck_time', 0.0),
-                          ('jump_sigma', 1.0), ('range_margin', 0.0), ('dynamics_error', 0.0),
-                          ('motion_delay', 0.0)):
+                          ('jump_sigma', 1.0), ('range_margin', 0.0),
+                          ('dynamics_error', 0.0)):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= low):
                 raise InputError(f'fault monitor: {name} must be at least {low}, got {value!r}')
@@ -99,6 +84,8 @@ class FaultMonitor:
                                     self._guard)
         self._window = ResidualWindow(len(self.names), self.settings.window, self.unknowns)
         self._rows = Exclusion(estimator, self.unknowns, self.settings)
+        self._isolator = Isolator(estimator, self._window, self._rows, self.names,
+                                  self.unknowns)
         self._noise = LiveNoise(self.noise, self._guard)
         self._weights = LiveWeights(estimator, self.noise, self._noise, self.settings)
         self.reasons = {}
@@ -138,7 +125,8 @@ class FaultMonitor:
         """
         return self._noise.ratio()
 
-    def update(self, t, readings, system, synchronous=True, segment=None, held=False):
+    def update(self, t, readings, system, synchronous=True, segment=None, held=False,
+               motion_delay=0.0):
         """
         Return the MonitorResult of one sample.
 
@@ -148,7 +136,9 @@ class FaultMonitor:
         need no model (range, stuck) run. segment: the joint stream's segment of the sample
         (core/model/segments.py): the live noise and the lag allowance are not carried across a
         jump between segments, where the gauges step with the pose. held: the joint
-        positions are those of the last sample (the pose is held).
+        positions are those of the last sample (the pose is held). motion_delay: of the
+        joint accelerations behind the joint states [s] (the causal filters'): their error
+        is about that delay x the rate of change of the inertial loads.
         """
         rows = self._rows
         # A copy: the last readings are kept, and the caller may reuse its array.
@@ -160,7 +150,7 @@ class FaultMonitor:
             self._segment = segment
             self._weights.restart()
         changed = self._noise.track(z, jumped, held)
-        tested = self._weights.system(t, system)
+        tested = self._weights.system(t, system, motion_delay)
         before = (set(self.reasons), rows.version)
         last_test, self._test_solution = self._test_solution, None
         bad = self._checks.check(t, z, out, changed, tested if synchronous else None,
@@ -187,14 +177,15 @@ class FaultMonitor:
                        else 'no redundant sensor: residual test off')
             rows.readmit(t, bad, reasons, None)
         elif synchronous and self._noise.warm():
-            test = self._test_solve(est, system, tested, out)
+            test = self._isolator.test_solve(est, system, tested, out)
             if test is None:
                 message = TOO_FEW
             elif test.damped:
                 self._window.reset()
                 message = 'near a singularity: residual test paused'
             else:
-                found = self._isolate(t, test, bad, reasons)
+                found = self._isolator.isolate(t, test, bad, reasons, self._capped)
+                self.checked += 1
                 message = found.message
                 if rows.version != version:
                     est = rows.solve(system)
@@ -213,76 +204,8 @@ class FaultMonitor:
 
     def _capped(self, dof, *stats):
         """Cap one sample's statistics (ResidualWindow.capped): a seam tests replace."""
+        # dof is unused here; it stays for the seam's signature (the tests' replacement).
         return self._window.capped(*stats)
-
-    def _test_solve(self, est, system, tested, out):
-        """
-        -> the tests' solve of every row in range (None: they do not determine the wrench).
-
-        The published solve serves when it has those rows and the tests' weights.
-        """
-        if est is not None and out is None and self._rows.all_in():
-            return est if tested is system else self.estimator.reweighed(est, tested)
-        trusted = self.estimator.all_rows if out is None else ~out
-        if trusted.sum() < self.unknowns:
-            return None
-        return self.estimator.solve(tested, trusted)
-
-    def _isolate(self, t, test, bad, reasons):
-        """
-        Add one sample to the window of hypotheses; -> its Explanation, acted on.
-
-        Named sensors are excluded (the reason said); the others of the consistent set, in
-        the solve or not, are clear of the residual test (re-admitted after the hold).
-        """
-        window, rows = self._window, self._rows
-        count = window.add(*self._capped(window.dof, *window.stats(test)))
-        self.checked += 1
-        found = explain(window, count, ~rows.active, self.names)
-        for k in found.named:
-            reasons[k] = (f'disagrees with the other sensors (windowed residual '
-                          f'{window.total(count):.0f} > '
-                          f'{window.threshold(window.dof, count):.0f}; consistent without '
-                          f'{", ".join(self.names[j] for j in found.named)})')
-            rows.last_bad[k] = t
-            rows.exclude(k)
-        consistent = np.zeros(len(self.names), dtype=bool)
-        if found.left_out is not None:
-            for j in np.flatnonzero(~rows.active):
-                consistent[j] = (j not in found.left_out
-                                 and window.clears(j, found.left_out, count))
-            # Left out again: whatever it recovered from, it is faulty now.
-            rows.recovered[list(found.left_out)] = False
-        rows.readmit(t, bad, reasons, consistent)
-        self._readmit_needed(test.system, reasons)
-        return found
-
-    def _readmit_needed(self, system, reasons):
-        """
-        Re-admit before the hold the recovered sensors the solve needs (a window clean).
-
-        A gauge whose own fault was seen to end (stuck moving again, back in range) and
-        then a whole window in the consistent set has recovered; the hold only guards
-        against a fault that comes and goes. When the rest no longer determine the wrench,
-        or expect its force NEEDED_RATIO times worse than with it (a second fault has taken
-        another sensor out), waiting would withhold or degrade the wrench for the hold's
-        length on that guard alone. A sensor named by the residual test or a jump is not
-        seen to recover (a consistent window is weak evidence on a row the others barely
-        check): it waits for its hold.
-        """
-        rows = self._rows
-        ready = np.flatnonzero(~rows.active & rows.recovered
-                               & (rows.clear_samples >= self._window.window))
-        if not len(ready):
-            return
-        without = rows.solve(system)
-        for j in ready:
-            mask = rows.active.copy()
-            mask[j] = True
-            with_it = self.estimator.solve(system, mask)
-            if without is None or force_error(without) > NEEDED_RATIO * force_error(with_it):
-                rows.admit(j, reasons)
-                return
 
     def _result(self, est, reasons, before, message):
         """Keep this sample's suspects and solution for the next; -> its MonitorResult."""

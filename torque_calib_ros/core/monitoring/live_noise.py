@@ -163,20 +163,19 @@ class LiveWeights:
         """Forget the last motion: the joint stream jumped to a new segment."""
         self._dynamic = None
 
-    def system(self, t, system):
+    def system(self, t, system, delay):
         """
         -> the system weighted for the tests (residual, jump): the published one may serve.
 
         The tests weigh each row by the live gauge noise (never below the calibration's)
         and add, while the arm moves, the error of its inertial load in quadrature:
-        dynamics_error of that load, and LAG_FACTOR x motion_delay x its rate of change (an
-        envelope of it). The tests need their own solve: the published one spreads a large
-        row's model error over the others' residuals.
+        dynamics_error of that load, and LAG_FACTOR x delay (the joint accelerations' [s])
+        x its rate of change (an envelope of it). The tests need their own solve: the
+        published one spreads a large row's model error over the others' residuals.
         """
         dynamic, previous = system.dynamic, self._dynamic
         moving = dynamic is not None
         self._dynamic = (t, dynamic) if moving else None
-        delay = self.settings.motion_delay
         dt = (t - previous[0] if moving and previous is not None and t > previous[0]
               and delay > 0.0 else 0.0)
         model = np.empty(len(self._lag_rate))

@@ -134,7 +134,8 @@ class Calibration:
             held = d.held_out_force_rms
             chosen, urdf = held.get(d.name), held.get('urdf')
             figures = ('' if chosen is None or urdf is None else
-                       f'; held-out phantom {chosen:.3g} N, the URDF {urdf:.3g} N')
+                       f'; held-out phantom force RMS (per axis) {chosen:.3g} N, the URDF '
+                       f'{urdf:.3g} N')
             offsets = ', offsets' if 'offsets' in d.terms else ''
             friction = ', friction' if 'friction' in d.terms else ''
             return (f"dynamics: identified from {d.data.get('file', 'a run')} ({len(d.bodies)} "

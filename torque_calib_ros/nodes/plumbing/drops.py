@@ -33,45 +33,50 @@ class DropCounter:
         return sum(self.counts.values())
 
 
-class DropWarnings:
+class InputDrops:
     """
     A node's reading of its input messages, dropping (counted, warned) what cannot be read.
 
-    The node sets `drops` (DropCounter) and, for `_read_joint_state`, `joints`
-    (JointStateReader).
+    node: for its clock and log; drops: the DropCounter the node reports on /diagnostics.
     """
 
-    def _drop(self, error, now, what):
+    def __init__(self, node, drops):
+        self.node = node
+        self.drops = drops
+
+    def drop(self, error, now, what):
+        """Count one dropped message; warn of its kind (throttled per kind)."""
         kind = f'{what}: {error.kind}'
         if self.drops.drop(kind, now):
-            self.get_logger().warning(f'dropped {what}: {error} '
-                                      f'({self.drops.counts[kind]} so far)')
+            self.node.get_logger().warning(f'dropped {what}: {error} '
+                                           f'({self.drops.counts[kind]} so far)')
 
-    def _read(self, reader, msg, now, what):
-        """Return reader.read(msg), or None when the message is dropped."""
+    def read(self, reader, msg, now, what):
+        """Read one message with `reader`: None when it is dropped."""
         try:
             return reader.read(msg)
         except MessageError as e:
-            self._drop(e, now, what)
+            self.drop(e, now, what)
             return None
 
-    def _read_joint_state(self, msg):
+    def read_joint_state(self, joints, msg):
         """
         Return (now, stamp, positions, velocities) of a joint state, or None when dropped.
 
-        now: its arrival on the node's clock; stamp: its header's, or now if it has none.
+        joints: the JointStateReader; now: its arrival on the node's clock; stamp: its
+        header's, or now if it has none.
         """
-        now = clock_seconds(self.get_clock())
-        read = self._read(self.joints, msg, now, 'joint state')
+        now = clock_seconds(self.node.get_clock())
+        read = self.read(joints, msg, now, 'joint state')
         if read is None:
             return None
         stamp = stamp_seconds(msg.header.stamp)
         if stamp is None and not self.drops.unstamped_joint_states:
             # Said once: the times the filters differentiate over are then DDS's delivery
             # times, which come in bursts.
-            self.get_logger().warning('joint states carry no header stamp: their arrival '
-                                      'times are used, and DDS delivers in bursts; stamp '
-                                      'them for the motion to be right')
+            self.node.get_logger().warning('joint states carry no header stamp: their '
+                                           'arrival times are used, and DDS delivers in '
+                                           'bursts; stamp them for the motion to be right')
         if stamp is None:
             self.drops.unstamped_joint_states += 1
         return (now, now if stamp is None else stamp) + read

@@ -5,6 +5,8 @@ import textwrap
 from typing import Optional, Tuple
 
 from torque_calib_ros.core.errors import InputError
+from torque_calib_ros.core.estimation.inputs import GAUGE_TYPES
+from torque_calib_ros.core.estimation.pairing import MAX_SYNC_ERROR
 
 HELP_WIDTH = 99
 HELP_INDENT = '      '
@@ -81,9 +83,10 @@ SYNC_PARAMETERS = (
     ParameterSpec('gauge_type', 'array', 'gauge message type on topic gauges: array = '
                   'std_msgs/Float64MultiArray in the sensor order; joint_state = '
                   'sensor_msgs/JointState with effort[k] for sensor name[k] (its header stamp '
-                  'is used for pairing).', constraints='One of: array, joint_state.'),
-    ParameterSpec('max_sync_error', 0.01, 'gauge samples further than this from the nearest '
-                  'joint state are not used [s].', limits=(1e-6, 10.0)),
+                  'is used for pairing).',
+                  constraints='One of: ' + ', '.join(GAUGE_TYPES) + '.'),
+    ParameterSpec('max_sync_error', MAX_SYNC_ERROR, 'gauge samples further than this from the '
+                  'nearest joint state are not used [s].', limits=(1e-6, 10.0)),
 )
 
 

@@ -21,14 +21,15 @@ import argparse
 import numpy as np
 
 from torque_calib_ros.core.errors import InputError, MessageError
+from torque_calib_ros.core.estimation.inputs import GAUGE_TYPES
 from torque_calib_ros.core.estimation.pairing import JointSample, PairingBuffer
 from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
 from torque_calib_ros.core.files.samples import read_samples, Samples
 from torque_calib_ros.core.model.joint_motion import DEFAULT_BANDWIDTH
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.sensor_model.dynamics_model import TERMS
-from torque_calib_ros.tools.arguments import output_file, writing
-from torque_calib_ros.tools.bag import GAUGE_TYPES, read_messages
+from torque_calib_ros.tools.arguments import bandwidth, output_file, terminal_stages, writing
+from torque_calib_ros.tools.bag import read_messages
 
 # As the estimator node pairs a gauge sample with its joint state (its default).
 MAX_SYNC_ERROR = 0.005   # s
@@ -45,7 +46,9 @@ def terms_option(text):
     return tuple(t for t in TERMS if t in terms or t == 'inertia')
 
 
-def add_arguments(p, bandwidth_type):
+def add_parser(commands):
+    p = commands.add_parser('identify', help="the arm's dynamics (inertials, offsets, friction) "
+                            'from a run of it moving, into a calibration')
     p.add_argument('--urdf', required=True, help='robot URDF file')
     p.add_argument('--calibration', required=True,
                    help='calibration YAML (from fit or nominal) to identify on top of')
@@ -68,9 +71,10 @@ def add_arguments(p, bandwidth_type):
                    help='write a run that does not excite the dynamics (too little range, '
                    'speed or independence of the joints) instead of refusing it, with a '
                    'warning in the file')
-    p.add_argument('--differentiation-bandwidth', type=bandwidth_type, default=None,
+    p.add_argument('--differentiation-bandwidth', type=bandwidth, default=None,
                    help='Hz, when the joint motion is differentiated from the positions '
                    f'(default {DEFAULT_BANDWIDTH:g})')
+    p.set_defaults(run=run)
 
 
 def samples_of_bag(args, robot, sensor_names):
@@ -105,7 +109,8 @@ def samples_of_bag(args, robot, sensor_names):
                                and all(v is not None for v in velocities) else None))
 
 
-def run(args, out, stage=None):
+def run(args, out):
+    stage = terminal_stages('identify')
     cal = read_calibration(args.calibration)
     robot = Robot.from_file(args.urdf, gravity=cal.gravity, locked_joints=cal.locked_joints)
     cal.check_robot(robot)

@@ -6,6 +6,7 @@ sleep. Node processes are stopped (SIGINT, then SIGKILL) when their context ends
 """
 import fcntl
 import os
+import pathlib
 import re
 import signal
 import subprocess
@@ -20,7 +21,8 @@ from rclpy.node import Node
 
 # The directory holding the torque_calib_ros package, so `python -m` finds it in a child
 # whether it is installed or run from the source tree.
-PACKAGE_PARENT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+# The folder that holds the package: torque_calib_ros/tools/demo/ is three levels in.
+PACKAGE_PARENT = str(pathlib.Path(__file__).resolve().parents[3])
 # ROS_DOMAIN_ID 1..101 (0 is everyone's default).
 DOMAIN_COUNT = 101
 # A node process gets this long to exit after SIGINT before it is killed [s].

@@ -31,10 +31,10 @@ from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.files.atomic import write_atomic
 from torque_calib_ros.core.files.samples import format_table
 from torque_calib_ros.core.identification import excitation
-from torque_calib_ros.core.model.robot import Robot
-from torque_calib_ros.tools.arguments import (count_or_zero, finite_triple, output_file,
-                                              output_problem, positive_count, random_seed,
-                                              robot_and_layout, writing)
+from torque_calib_ros.core.model.robot import Robot, STANDARD_GRAVITY
+from torque_calib_ros.tools.arguments import (count_or_zero, finite_triple, gravity_vector,
+                                              output_file, output_problem, positive_count,
+                                              random_seed, robot_and_layout, writing)
 
 DEFAULT_POSES = 40
 DEFAULT_LOAD_KG = 0.5
@@ -60,7 +60,8 @@ def positions(text):
         raise argparse.ArgumentTypeError(f'need q1,...,qn in rad, got {text!r}')
 
 
-def add_arguments(p, gravity_type, default_gravity):
+def add_parser(commands):
+    p = commands.add_parser('plan', help='choose static calibration poses before taking data')
     p.add_argument('--urdf', required=True, help='robot URDF file')
     p.add_argument('--sensors', help='sensor layout YAML (required for static poses; with '
                    '--excitation optional, for the joints it locks)')
@@ -68,7 +69,7 @@ def add_arguments(p, gravity_type, default_gravity):
                    help='poses YAML to write (with --excitation: the trajectory CSV)')
     p.add_argument('-n', '--poses', type=positive_count, default=DEFAULT_POSES,
                    help='number of static samples (pose and load) (default %(default)s)')
-    p.add_argument('--gravity', type=gravity_type, default=default_gravity,
+    p.add_argument('--gravity', type=gravity_vector, default=STANDARD_GRAVITY,
                    help='gravity in base coordinates, gx,gy,gz [m/s^2] (tilted mounts)')
     p.add_argument('--load-kg', type=float, default=DEFAULT_LOAD_KG,
                    help='the calibration weight [kg] (default %(default)s)')
@@ -86,6 +87,7 @@ def add_arguments(p, gravity_type, default_gravity):
     p.add_argument('--compare-random', type=count_or_zero, default=0, metavar='M',
                    help='also print how the plan compares with M random poses')
     add_excitation_arguments(p)
+    p.set_defaults(run=run)
 
 
 # Option -> (type, default, help); None until given, so that static poses can refuse them.

@@ -16,12 +16,14 @@ from torque_calib_ros.tools.arguments import output_file, writing
 from torque_calib_ros.tools.validation import truth_columns
 
 
-def add_arguments(p):
+def add_parser(commands):
+    p = commands.add_parser('report', help='a PNG that shows how good a calibration is')
     p.add_argument('--urdf', required=True, help='robot URDF file')
     p.add_argument('--calibration', required=True, help='calibration YAML from fit')
     p.add_argument('--samples', required=True, help='the calibration samples CSV')
     p.add_argument('--out', required=True, type=output_file, help='PNG to write')
     p.add_argument('--validation', help='samples CSV with true_* wrench columns (ee axes)')
+    p.set_defaults(run=run)
 
 
 def run(args, out):
@@ -39,5 +41,6 @@ def run(args, out):
                                    loads=False), truth)
     with writing('--out', args.out):
         force_rms = write_report(args.out, robot, cal, samples, validation)
-    checked = '' if force_rms is None else f' (validation force RMS error {force_rms:.4f} N)'
+    checked = ('' if force_rms is None else
+               f' (validation force RMS (per axis) error {force_rms:.4f} N)')
     out.write(f'wrote {args.out}{checked}\n')
