@@ -53,7 +53,7 @@ def summary(cal, path):
     """Describe what ~/compute wrote: samples, model, each sensor's frame or why it has none."""
     held_out = ', '.join(f'{m} {v:.3f} N' for m, v in cal.held_out_force_rms.items())
     lines = [f'calibration written to {path}: {cal.samples} samples, model {cal.model} '
-             f'(held-out force RMS: {held_out or "n/a"})']
+             f'(held-out force RMS (per axis): {held_out or "n/a"})']
     for s in cal.sensors:
         if not s.identifiable:
             lines.append(f'{s.spec.name}: NOT identifiable: {s.reason}')
