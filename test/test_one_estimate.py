@@ -308,7 +308,11 @@ def test_damped_rows_are_counted_and_most_damped_said_loudly(arm6, tmp_path, cap
 
 
 def test_a_long_fit_says_its_stages_on_a_terminal_only():
-    """A fit says its stages on stderr, with the time, on a terminal; nothing otherwise."""
+    """A fit says its stages on stderr, with the time, on a terminal; nothing otherwise.
+
+    The folds are a counted stage: one line redrawn (carriage returns) with a bar from 0/5
+    to 5/5, ended by a newline.
+    """
     class Terminal(io.StringIO):
 
         def isatty(self):
@@ -321,10 +325,16 @@ def test_a_long_fit_says_its_stages_on_a_terminal_only():
                                   [(0.0, (0, 0, 0)), (0.5, (0.1, 0, 0.03)),
                                    (0.5, (0, 0.1, 0.03))], rng)
     fit_calibration(robot, layout, samples, stage=terminal_stages('fit', terminal))
-    lines = terminal.getvalue().splitlines()
-    assert all(re.match(r'fit: +[0-9.]+ s  ', line) for line in lines)
-    assert [re.sub(r'^fit: +[0-9.]+ s  ', '', line).split(' (')[0] for line in lines] == [
+    text = terminal.getvalue()
+    assert text.endswith('\n')
+    lines = text[:-1].split('\n')
+    shown = [line.split('\r')[-1] for line in lines]   # what the terminal shows at the end
+    assert all(re.match(r'fit: +[0-9.]+ s  ', line) for line in shown)
+    assert [re.sub(r'^fit: +[0-9.]+ s  ', '', line).split(' (')[0] for line in shown] == [
         "outliers, first search with the URDF's inertials",
         "the links' inertials with the sensors", 'outliers, on the identified model',
         "each sensor's compliance and actual frame, goodness of fit",
-        'held-out force error of each model']
+        'held-out force error of each model, fold by fold [########################] 5/5']
+    draws = lines[-1].split('\r')[1:]
+    assert [re.search(r'\] (\d)/5$', d).group(1) for d in draws] == list('012345')
+    assert re.search(r'\[#{0}\.{24}\] 0/5$', draws[0]) and '#' * 10 + '.' in draws[2]

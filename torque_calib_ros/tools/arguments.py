@@ -160,19 +160,35 @@ def robot_and_layout(urdf, sensors, gravity):
     return Robot.from_file(urdf, gravity=gravity, locked_joints=dict(layout.locked_joints)), layout
 
 
+BAR = 24   # characters of a progress bar
+
+
 def terminal_stages(command, stream=None):
     """
-    Return a callable that says on a terminal which stage a long command is at, else None.
+    Return a callable that says on a terminal how far a long command is, else None.
 
-    Stage lines go to stderr with the time since the start, only when it is a terminal: a
-    script's or a pipe's output stays what it was.
+    stage(text) writes a line as a stage begins; stage(text, done, total) redraws one line
+    with a bar as a counted stage advances (done of total: folds, fits, starts, blocks),
+    ended when done reaches total or the next stage begins. Lines go to stderr with the time
+    since the start, only when it is a terminal: a script's or a pipe's output stays what
+    it was.
     """
     stream = stream or sys.stderr
     if not stream.isatty():
         return None
     start = time.monotonic()
+    open_bar = [False]
 
-    def stage(text):
-        stream.write(f'{command}: {time.monotonic() - start:5.1f} s  {text}\n')
+    def stage(text, done=None, total=None):
+        head = f'{command}: {time.monotonic() - start:5.1f} s  {text}'
+        if total is None:
+            stream.write(('\n' if open_bar[0] else '') + head + '\n')
+            open_bar[0] = False
+        else:
+            filled = round(BAR * done / total) if total else BAR
+            finished = done >= total
+            stream.write(f'\r{head} [{"#" * filled}{"." * (BAR - filled)}] {done}/{total}'
+                         + ('\n' if finished else ''))
+            open_bar[0] = not finished
         stream.flush()
     return stage

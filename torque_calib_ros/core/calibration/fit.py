@@ -122,19 +122,22 @@ def _calibration(robot, load_model, loads, samples, link_gravity, model, inertia
 
 
 def held_out_force_rms(robot, load_model, loads, samples, link_gravity, inertia=None,
-                       folds=FOLDS, kin=None):
+                       folds=FOLDS, kin=None, stage=None):
     """
     Force RMS [N] of each model on held-out calibration samples, against the known weight.
 
     Uses force-only estimation when too few sensors are identifiable for a full wrench.
-    kin: the samples' KinematicsMany under load_model, when already evaluated.
+    kin: the samples' KinematicsMany under load_model, when already evaluated. stage: told
+    each fold done, as fit_calibration's.
     """
+    stage = stage or (lambda *said: None)
     errors = {m: [] for m in MODELS}
     index = np.arange(len(samples))
     # Every fold's estimators share the load model: the samples' kinematics are one.
     if kin is None:
         kin = BatchLoadModel(load_model).evaluate(samples.positions)
     for k in range(folds):
+        stage('held-out force error of each model, fold by fold', k, folds)
         train, test = index % folds != k, index % folds == k
         cal = _calibration(robot, load_model, loads[train], samples.subset(train), link_gravity,
                            MODELS[0], inertia)
@@ -150,6 +153,7 @@ def held_out_force_rms(robot, load_model, loads, samples, link_gravity, inertia=
                                  samples.readings[test], covariance=False)
             truth = samples.load_kg[test, None] * robot.gravity   # the weight, in base axes
             errors[model].append(est.wrench[:, :3] - truth)
+    stage('held-out force error of each model, fold by fold', folds, folds)
     return {m: force_rms(np.concatenate(e)) for m, e in errors.items() if e}
 
 
@@ -219,9 +223,10 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
     samples can (prior widths mass_prior, relative, and com_prior [m]), else 'urdf'.
     exclude_outliers: leave out the samples no consistent model explains
     (core.calibration.outliers).
-    stage: called with a line as each stage begins (a long fit says how far it is).
+    stage: called with a line as each stage begins, and with (line, done, total) as a
+    counted one advances (a long fit says how far it is).
     """
-    stage = stage or (lambda text: None)
+    stage = stage or (lambda *said: None)
     check_fit_inputs(robot, layout, samples, model)
 
     def identify(excluded=(), kin=None):
@@ -278,8 +283,7 @@ def fit_calibration(robot, layout, samples, link_gravity=True, model='auto',
         raise InputError(f'{too_many}' + (f'; {fitness.text()}' if fitness.mismatch else ''))
     blame_mismatch(cal, fitness)
     cal.goodness_of_fit = fitness.document()
-    stage('held-out force error of each model (5 folds)')
     cal.held_out_force_rms = held_out_force_rms(robot, load_model, loads, samples, link_gravity,
-                                                inertia, kin=kin)
+                                                inertia, kin=kin, stage=stage)
     cal.model = choose_model(cal.held_out_force_rms) if model == 'auto' else model
     return cal

@@ -262,8 +262,14 @@ def _limit_rows(basis, home, limits):
     return block_diag(*blocks)
 
 
-def plan_excitation(robot, limits, basis, home=None, seed=0, budget=DEFAULT_BUDGET):
-    """Optimise the trajectory's condition number within `budget` seconds."""
+def plan_excitation(robot, limits, basis, home=None, seed=0, budget=DEFAULT_BUDGET,
+                    stage=None):
+    """
+    Optimise the trajectory's condition number within `budget` seconds.
+
+    stage: told each stage, and (text, done, total) after each optimiser start, or None.
+    """
+    stage = stage or (lambda *said: None)
     from scipy.optimize import minimize   # as in FourierBasis: plan's run only
     start = time.monotonic()
     if not (np.isfinite(budget) and budget >= 0.0):
@@ -277,6 +283,7 @@ def plan_excitation(robot, limits, basis, home=None, seed=0, budget=DEFAULT_BUDG
     def condition(x):
         return regressor.condition(*Excitation(basis, home, x.reshape(n, -1)).evaluate(times))
 
+    stage(f'{RANDOM_DRAWS} random trajectories within the limits')
     draws = [_fit(basis, home, limits, rng.standard_normal((n, basis.size)))
              for _ in range(RANDOM_DRAWS)]
     random_conditions = [condition(x) for x in draws]
@@ -298,6 +305,8 @@ def plan_excitation(robot, limits, basis, home=None, seed=0, budget=DEFAULT_BUDG
     count = int(np.clip(budget // START_SECONDS, 1, STARTS))
     starts = [draws[k] for k in np.argsort(random_conditions)[:count]]
     for k, x0 in enumerate(starts):
+        stage(f'optimising the condition within {budget:g} s (best so far {best[0]:.4g})', k,
+              len(starts))
         remaining = start + budget - time.monotonic()
         if remaining <= 0.0:
             break
@@ -308,6 +317,8 @@ def plan_excitation(robot, limits, basis, home=None, seed=0, budget=DEFAULT_BUDG
                      options={'maxiter': 500, 'ftol': 1e-6})
         except _OutOfTime:
             pass
+    stage(f'optimising the condition within {budget:g} s (best {best[0]:.4g})', len(starts),
+          len(starts))
     x = best[1].reshape(n, -1)
     # Only ever scaled down: a motion already inside its limits stays as optimised.
     scale = min(1.0, (1.0 - CHECK_SLACK) / _used(basis, home, limits, x))

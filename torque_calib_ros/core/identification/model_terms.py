@@ -193,21 +193,26 @@ def choose_terms(fitter, terms, chosen_on, say):
     folds = ((slice(0, cut_first), slice(cut_first, chosen_on)),
              (slice(cut_last, chosen_on), slice(0, cut_last)))
     held, per_fold = {}, {}
+    candidates = [()] + ([tuple(terms)] if terms else list(CANDIDATES))
 
-    def judge(cand, width=FRICTION_VELOCITY):
+    def judge(cand, width=FRICTION_VELOCITY, what='candidate models', count=None):
         name = model_name(cand, width)
-        say(f'fitting {name} on each 60 % part')
+        done, total = count or (len(held) - 1, len(candidates) - 1)
+        if cand:   # the URDF's model needs no fit
+            say(f'{what}, each fitted on both 60 % parts: {name}', done, total)
         per_fold[name] = [fitter.phantom(None if not cand else fitter.fit(cand, train, width),
                                          test) for train, test in folds]
         held[name] = _rms(per_fold[name])
+        if cand and done + 1 == total:
+            say(f'{what}, each fitted on both 60 % parts', total, total)
         return held[name], cand, width
 
-    judge(())
-    scored = [judge(cand) for cand in ([tuple(terms)] if terms else CANDIDATES)]
+    scored = [judge(cand) for cand in candidates][1:]
     _, best, width = min(scored)
     if 'friction' in best:
-        _, best, width = min([judge(best, w) for w in FRICTION_WIDTHS
-                              if w != FRICTION_VELOCITY] + [min(scored)])
+        widths = [w for w in FRICTION_WIDTHS if w != FRICTION_VELOCITY]
+        _, best, width = min([judge(best, w, 'friction widths', (k, len(widths)))
+                              for k, w in enumerate(widths)] + [min(scored)])
     return best, width, held, per_fold
 
 
@@ -218,11 +223,12 @@ def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None
 
     terms: a tuple of TERMS to use without choosing (inertia always), or None to choose by
     held-out error. data: what the run came from (file, sha256, ...), kept in the output.
-    stage: a callable told each stage (progress on a terminal), or None. validate: (Run,
+    stage: a callable told each stage, and (text, done, total) as a counted one advances
+    (progress on a terminal), or None. validate: (Run,
     what it came from) of a second run, the report set; None: the run's last block.
     force: write a run that does not excite the dynamics, with a warning, not refuse it.
     """
-    say = stage or (lambda text: None)
+    say = stage or (lambda *said: None)
     if len(run) < 50:
         raise InputError(f'{len(run)} rows: identification needs a run of the arm moving '
                          '(seconds of it; plan --excitation writes one)')

@@ -8,6 +8,7 @@ A file is estimated at once (estimate_many, zero-phase joint motion); --causal a
 through tools/replay.py, the estimator node's pipeline (its fault monitor included).
 """
 import argparse
+import os
 import sys
 
 import numpy as np
@@ -25,12 +26,16 @@ from torque_calib_ros.core.model.file_motion import joint_motion_of, motion_sour
 from torque_calib_ros.core.model.joint_motion import CAUSAL_BANDWIDTH, DEFAULT_BANDWIDTH
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.model.segments import segment_rows, SegmentRule
-from torque_calib_ros.tools.arguments import bandwidth, number, output_file, writing
+from torque_calib_ros.tools.arguments import (bandwidth, number, output_file, terminal_stages,
+                                              writing)
 from torque_calib_ros.tools.bag import read_messages, session_records
 from torque_calib_ros.tools.replay import (pipeline_of, replay_messages, replay_samples,
                                            session_pipeline)
 from torque_calib_ros.tools.validation import TRUTH_COLUMNS, WRENCH_COLUMNS
 
+# A CSV this large (about 40 000 rows of a 6-joint arm) takes estimate past about 2 s: it
+# says its stages on a terminal.
+LONG_CSV = 25e6   # bytes
 ESTIMATE_HELP = """\
 Estimate the wrench ON the tool for each sample of a file, or replay a bag as the node.
 
@@ -103,7 +108,16 @@ def add_parser(commands):
     p.set_defaults(run=run)
 
 
+def long_input(args):
+    """Whether the input takes estimate past about 2 s: a bag, or a CSV of LONG_CSV bytes."""
+    try:
+        return bool(args.bag) or os.path.getsize(args.samples) > LONG_CSV
+    except OSError:   # read_samples says what is wrong with the path
+        return False
+
+
 def run(args, out):
+    stage = (terminal_stages('estimate') if long_input(args) else None) or (lambda text: None)
     cal = read_calibration(args.calibration)
     robot = Robot.from_file(args.urdf, gravity=cal.gravity, locked_joints=cal.locked_joints)
     dynamics = 'static' if args.dynamics == 'static' else 'full'
@@ -121,11 +135,14 @@ def run(args, out):
                                                    else DEFAULT_BANDWIDTH)
     samples = None
     if args.bag:
+        stage(f"replaying {args.bag} through the node's pipeline")
         table, notes, estimator = replay_bag(args, robot, cal, estimator, bandwidth)
     else:
+        stage(f'reading {args.samples}')
         samples = read_samples(args.samples, robot.joint_names, estimator.sensor_names,
                                loads=False, extra=TRUTH_COLUMNS)
         check_limits(args.samples, samples, robot)
+        stage(f'{len(samples)} rows: the joint motion, then the wrench of each')
         if causal:
             stream = pipeline_of(estimator, cal, robot, bandwidth, not args.keep_faulty)
             replay = replay_samples(stream, samples)
@@ -160,6 +177,7 @@ def run(args, out):
         head += [f'filtered_{c}' for c in WRENCH_COLUMNS]
         formats += ['%.12g'] * 6
     # Twelve digits: the file holds the node's wrench to 1e-9 N (estimate --bag).
+    stage(f'writing {args.out}')
     with writing('--out', args.out):
         write_atomic(args.out, format_blocks(head, table, formats))
     about = (f'the {cal.ee_frame} origin' if args.frame == 'ee' or not args.bag

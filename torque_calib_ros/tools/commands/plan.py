@@ -34,7 +34,8 @@ from torque_calib_ros.core.identification import excitation
 from torque_calib_ros.core.model.robot import Robot, STANDARD_GRAVITY
 from torque_calib_ros.tools.arguments import (count_or_zero, finite_triple, gravity_vector,
                                               output_file, output_problem, positive_count,
-                                              random_seed, robot_and_layout, writing)
+                                              random_seed, robot_and_layout,
+                                              terminal_stages, writing)
 
 DEFAULT_POSES = 40
 DEFAULT_LOAD_KG = 0.5
@@ -249,7 +250,8 @@ def run_excitation(args, out):
     limits = excitation.excitation_limits(robot, _option(args, '--speed-fraction'),
                                           _option(args, '--max-acceleration'), dict(args.limits))
     plan = excitation.plan_excitation(robot, limits, basis, args.home, seed=args.seed,
-                                      budget=_option(args, '--budget'))
+                                      budget=_option(args, '--budget'),
+                                      stage=terminal_stages('plan'))
     q, v, a = plan.trajectory.evaluate(times)
     head = (['stamp'] + [f'q:{n}' for n in names] + [f'v:{n}' for n in names]
             + [f'a:{n}' for n in names])
