@@ -308,7 +308,8 @@ def test_damped_rows_are_counted_and_most_damped_said_loudly(arm6, tmp_path, cap
 
 
 def test_a_long_fit_says_its_stages_on_a_terminal_only():
-    """A fit says its stages on stderr, with the time, on a terminal; nothing otherwise.
+    """
+    A fit says its stages on stderr, with the time, on a terminal; nothing otherwise.
 
     The folds are a counted stage: one line redrawn (carriage returns) with a bar from 0/5
     to 5/5, ended by a newline.
