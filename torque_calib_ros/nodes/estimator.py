@@ -26,9 +26,9 @@ from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.estimation.sample_checks import FRAMES, MODELS, NOMINAL
 from torque_calib_ros.core.estimation.stream import HELD, PUBLISHED
 from torque_calib_ros.core.files.calibration_file import read_calibration
+from torque_calib_ros.core.files.digest import file_sha256
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.model.segments import SegmentRule
-from torque_calib_ros.core.session.changes import file_sha256
 from torque_calib_ros.core.session.pipeline import Pipeline
 from torque_calib_ros.core.session.settings import Settings, StreamSettings
 from torque_calib_ros.nodes.contact import ContactNode

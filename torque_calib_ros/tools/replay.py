@@ -20,9 +20,9 @@ import numpy as np
 
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.estimation.stream import HELD, PUBLISHED
+from torque_calib_ros.core.files.digest import file_sha256
 from torque_calib_ros.core.model.segments import SegmentRule
 from torque_calib_ros.core.sensor_model.dynamics_model import RangeCheck
-from torque_calib_ros.core.session.changes import file_sha256
 from torque_calib_ros.core.session.pipeline import Pipeline
 from torque_calib_ros.core.session.settings import Settings
 

@@ -8,9 +8,9 @@ disk every FLUSH_PERIOD seconds of the run (not each row: at 1 kHz that would be
 thousand fsyncs a second), so a crash loses at most that much of it.
 """
 import csv
-import hashlib
 import os
 
+from torque_calib_ros.core.files.digest import file_sha256
 from torque_calib_ros.core.files.samples import header
 from torque_calib_ros.core.identification.model_terms import identify_dynamics
 from torque_calib_ros.core.identification.recorded_run import run_of
@@ -21,18 +21,6 @@ FLUSH_PERIOD = 0.5   # s of recording
 # and the calibration identified from it.
 RUN_SUFFIX = '.excitation.csv'
 DYNAMICS_SUFFIX = '.dynamics.yaml'
-
-
-def file_sha256(path):
-    """SHA-256 of a file, or of a directory's files in name order (a bag)."""
-    digest = hashlib.sha256()
-    files = ([path] if not os.path.isdir(path) else
-             sorted(os.path.join(d, f) for d, _, names in os.walk(path) for f in names))
-    for name in files:
-        with open(name, 'rb') as f:
-            for block in iter(lambda: f.read(1 << 20), b''):
-                digest.update(block)
-    return digest.hexdigest()
 
 
 def run_data(path, stamps, motion_text):

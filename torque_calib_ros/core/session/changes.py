@@ -11,7 +11,6 @@ stamp. On the wire it is text key/value pairs (a DiagnosticStatus's), each float
 repr, which reads back to the same bits.
 """
 from dataclasses import dataclass, field, fields, is_dataclass, replace
-import hashlib
 import math
 
 from torque_calib_ros.core.contact.payload import Payload
@@ -45,12 +44,6 @@ class SessionRecord:
     after: float
     reason: str
     state: SessionState
-
-
-def file_sha256(path):
-    """Return the sha256 of a file's bytes (which calibration a session ran on)."""
-    with open(path, 'rb') as f:
-        return hashlib.sha256(f.read()).hexdigest()
 
 
 def _text(value):
