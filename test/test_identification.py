@@ -91,6 +91,45 @@ def identified():
     return arm, result, arm.run(4.0, seed=3)
 
 
+def test_the_fits_on_a_process_per_core_are_the_fits_in_one():
+    """forked() changes where a fit runs, never what it gives: the same bits either way."""
+    from torque_calib_ros.core import forked
+    from torque_calib_ros.core.identification import model_terms
+    arm = Arm()
+    fitter = model_terms._Fitter(arm.user_robot, arm.calibration, arm.run(3.0, seed=6))
+    n = len(fitter.run)
+    jobs = [(('inertia',), slice(0, n // 2), 0.02),
+            (('inertia', 'offsets', 'friction'), slice(n // 4, n), 0.01),
+            (('inertia', 'friction'), slice(0, n), 0.05)]
+    width, rows = fitter.width, fitter.a.copy()
+    pooled = list(forked.forked(fitter.fit_job, jobs, workers=2))
+    # Fitted in other processes: this one's fitter is as it was, its Coulomb columns too.
+    assert fitter.width == width and np.array_equal(fitter.a, rows)
+    assert forked._WORK is None
+    alone = list(forked.forked(fitter.fit_job, jobs))
+    for a, b in zip(pooled, alone):
+        assert a.name == b.name
+        assert np.array_equal(np.concatenate([x.parameters for x in a.bodies]),
+                              np.concatenate([x.parameters for x in b.bodies]))
+        assert [vars(t) for t in a.sensors.values()] == [vars(t) for t in b.sensors.values()]
+
+
+def test_a_fit_that_runs_out_of_evaluations_says_so(identified, monkeypatch):
+    """A fit stopped at its evaluation limit is written with a warning, not as an optimum."""
+    from torque_calib_ros.core.identification import dynamics_fit, model_terms
+    arm, result, _ = identified
+    # On the simulated arm the chosen terms' fit converges: nothing to say.
+    assert result.improved and result.dynamics.warnings == []
+    assert not any('evaluations' in line for line in result.lines)
+    fitter = model_terms._Fitter(arm.user_robot, arm.calibration, arm.run(3.0, seed=6))
+    terms, width = result.dynamics.terms, result.dynamics.friction_velocity
+    assert fitter.fit(terms, slice(0, len(fitter.run)), width).warnings == []
+    monkeypatch.setattr(dynamics_fit, 'MAX_EVALUATIONS', 3)
+    cut = fitter.fit(terms, slice(0, len(fitter.run)), width)
+    assert cut.warnings == [dynamics_fit.NOT_CONVERGED]
+    assert cut.warnings[0].startswith('the fit stopped at its limit of')
+
+
 def test_log_cholesky_is_the_inverse_of_pinocchios_map():
     rng = np.random.default_rng(0)
     robot = Robot(URDF.read_text())

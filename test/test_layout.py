@@ -3,7 +3,7 @@ The layers stay apart and the rooms stack: rclpy only in nodes/, tools/ and harn
 
 Layers: core < sim < nodes < tools < harness. Inside core/ the rooms stack as its docstring
 says (model < sensor_model < estimation < files < monitoring < contact < calibration <
-identification < session, errors.py and compiled.py beneath all); nodes/plumbing/ is
+identification < session, errors.py, compiled.py and forked.py beneath all); nodes/plumbing/ is
 plumbing below the node modules.
 
 Issue 27 adds the sizes (no class over 150 lines, no function over 80), no reach into
@@ -25,7 +25,7 @@ MAY_IMPORT = {'core': {'core'}, 'sim': {'core', 'sim'}, 'nodes': {'core', 'sim',
               'tools': {'core', 'sim', 'nodes', 'tools'},
               'harness': {'core', 'sim', 'nodes', 'tools', 'harness'}}
 # core's rooms, bottom first: each may import errors.py, compiled.py (how its kernels are
-# compiled), itself and the rooms before it.
+# compiled), forked.py (how independent fits share the cores), itself and the rooms before it.
 CORE_ROOMS = ('model', 'sensor_model', 'estimation', 'files', 'monitoring', 'contact',
               'calibration', 'identification', 'session')
 IMPORTS_ROOM = re.compile(r'^\s*(?:from|import) torque_calib_ros\.(\w+)\.(\w+)', re.M)
@@ -94,7 +94,7 @@ def room_imports(path):
 
 @pytest.mark.parametrize('room', CORE_ROOMS)
 def test_core_rooms_import_only_the_rooms_below(room):
-    allowed = set(CORE_ROOMS[:CORE_ROOMS.index(room) + 1]) | {'errors', 'compiled'}
+    allowed = set(CORE_ROOMS[:CORE_ROOMS.index(room) + 1]) | {'errors', 'compiled', 'forked'}
     wrong = []
     for path in (PACKAGE / 'core' / room).rglob('*.py'):
         used = {r for layer, r in room_imports(path) if layer == 'core'}
@@ -104,7 +104,7 @@ def test_core_rooms_import_only_the_rooms_below(room):
 
 def test_every_core_module_is_in_a_room():
     loose = sorted(p.name for p in (PACKAGE / 'core').glob('*.py'))
-    assert loose == ['__init__.py', 'compiled.py', 'errors.py']
+    assert loose == ['__init__.py', 'compiled.py', 'errors.py', 'forked.py']
     rooms = {p.name for p in (PACKAGE / 'core').iterdir() if p.is_dir()} - {'__pycache__'}
     assert rooms == set(CORE_ROOMS)
 

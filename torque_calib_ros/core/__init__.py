@@ -5,7 +5,8 @@ The ROS-free core: the paper's method and everything around it, as rooms stacked
           < identification < session
 
 Each room may import errors.py, compiled.py (how the kernels that live with their equations
-are compiled and cached) and the rooms before it, never one after it (test_layout.py):
+are compiled and cached), forked.py (independent fits on a process per core) and the rooms
+before it, never one after it (test_layout.py):
 model/ the robot, its sensor layout and its joint motion; sensor_model/ the paper's sensor
 model and what a calibration is; estimation/ the wrench (eqs. 19-23) and the stream of
 joint states and gauges it is computed from; files/ every file format; monitoring/ the

@@ -30,6 +30,15 @@ MASSLESS, MASSLESS_PRIOR = 1e-3, 3.0
 MIN_RADIUS = 1e-3
 # Data information below the prior's (1 in prior units): the direction stays at the prior.
 WEAK_INFORMATION = 1.0
+# Evaluations of the residual a fit may take. On the simulated arm the chosen terms' final
+# fits converge within 5 to 120; candidates that lack a term the arm has, and first passes
+# weighed by the calibration's noise, reach it. On a real Panda run (model error far above
+# the noise) every fit reaches it, the cost still falling by about 1 % per 100 evaluations:
+# the written model is then the best found, not an optimum, and the output says so.
+MAX_EVALUATIONS = 400
+NOT_CONVERGED = (f'the fit stopped at its limit of {MAX_EVALUATIONS} evaluations before '
+                 'converging (the cost still falling): the model is the best found, not an '
+                 'optimum; the held-out figures judge it as it is')
 
 
 def log_cholesky(parameters):
@@ -93,6 +102,7 @@ class FitResult:
     linear: np.ndarray         # the linear unknowns (offsets, friction) in their order
     information: np.ndarray    # eigenvalues of the data information, prior units
     vectors: np.ndarray        # their eigenvectors (10 nb, 10 nb), scaled theta
+    converged: bool            # False: stopped at MAX_EVALUATIONS, the cost still falling
 
 
 def fit_bodies(reduced, urdf, start=None):
@@ -137,11 +147,13 @@ def fit_bodies(reduced, urdf, start=None):
         z0 = np.concatenate([np.concatenate([log_cholesky(b) for b in np.split(
             start.parameters, nb)]) if nb else np.zeros(0), start.linear])
     solution = least_squares(residual, z0, jac=jacobian, method='lm', x_scale='jac',
-                             xtol=1e-10, ftol=1e-12, gtol=1e-10, max_nfev=400)
+                             xtol=1e-10, ftol=1e-12, gtol=1e-10,
+                             max_nfev=MAX_EVALUATIONS)
     pi, d = mapped(solution.x[:n_theta])
     scaled = (r_pi @ d) * width
     information, vectors = np.linalg.eigh(scaled.T @ scaled)
-    return FitResult(pi, solution.x[n_theta:], information, vectors)
+    # least_squares' status 0: the evaluations ran out before any tolerance was met.
+    return FitResult(pi, solution.x[n_theta:], information, vectors, solution.status > 0)
 
 
 def weak_directions(result, names):

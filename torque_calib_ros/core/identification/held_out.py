@@ -46,23 +46,22 @@ def repeats(seen, held):
     return distance <= tolerance, distance
 
 
-def report_set(fitter, best, width, chosen_on, fitted, validate):
+def report_set(fitter, model, chosen_on, validate):
     """
-    Judge the chosen terms on the report set: -> (the file's report, lines for the user).
+    Judge the chosen model on the report set: -> (the file's report, lines for the user).
 
-    fitter: model_terms' fits of the run. With `validate` (Run, what it came from) the model
-    `fitted` on the whole run is judged on it; without, the terms `best` (Coulomb `width`)
-    fitted on the rows before `chosen_on` are judged on the rest.
+    fitter: model_terms' fits of the run. With `validate` (Run, what it came from) `model`
+    is the chosen terms fitted on the whole run, judged on that run; without, it is the
+    terms fitted on the rows before `chosen_on`, judged on the rest.
     """
     run = fitter.run
     if validate is None:
-        model, report_run = fitter.fit(best, slice(0, chosen_on), width), run.part(
-            slice(chosen_on, len(run)))
+        report_run = run.part(slice(chosen_on, len(run)))
         seen, what = run.positions[:chosen_on], (f'the last {100 * REPORT_SHARE:.0f} % of '
                                                  'the run, which neither fitted nor chose it')
         source = {'set': f'last {100 * REPORT_SHARE:.0f} % of the run'}
     else:
-        (report_run, source), model, seen = validate, fitted, run.positions
+        (report_run, source), seen = validate, run.positions
         what = f"{source.get('file', 'the second run')}, a second run"
         source = {'set': 'second run', 'data': source}
     repeated, distance = repeats(seen, report_run.positions)

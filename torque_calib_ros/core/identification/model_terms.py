@@ -21,8 +21,9 @@ import numpy as np
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.estimation.estimation_many import force_rms
-from torque_calib_ros.core.identification.dynamics_fit import (fit_bodies, reduce_rows,
-                                                               weak_directions)
+from torque_calib_ros.core.forked import forked
+from torque_calib_ros.core.identification.dynamics_fit import (fit_bodies, NOT_CONVERGED,
+                                                               reduce_rows, weak_directions)
 from torque_calib_ros.core.identification.excitation_check import check_excitation
 from torque_calib_ros.core.identification.held_out import report_set, REPORT_SHARE, URDF
 from torque_calib_ros.core.identification.regressor import PARAMETERS, ReadingRegressor
@@ -119,6 +120,10 @@ class _Fitter:
             sigma = np.maximum(self.estimator.sigma, rms)
         return self.model(terms, result, width)
 
+    def fit_job(self, job):
+        """Return fit(*job): one piece of work for core/forked.py."""
+        return self.fit(*job)
+
     def model(self, terms, result, width):
         c, loads = self.regressor.columns, self.estimator.loads
         names = [s.name for s in loads.layout.sensors]
@@ -139,7 +144,7 @@ class _Fitter:
                                        self.regressor.urdf[block].copy()))
         weak = weak_directions(result, [b.link for b in bodies])
         return DynamicsModel(list(terms), bodies, sensors, {}, {}, friction_velocity=width,
-                             weak=weak)
+                             weak=weak, warnings=[] if result.converged else [NOT_CONVERGED])
 
     def phantom(self, dynamics, within, run=None):
         """Return the phantom force (N, 3) of rows `within` of `run` (default this one's)."""
@@ -180,7 +185,7 @@ def _rms(forces):
     return force_rms(np.concatenate(forces))
 
 
-def choose_terms(fitter, terms, chosen_on, say):
+def choose_terms(fitter, terms, chosen_on, say, workers=1):
     """
     Choose the model's terms by held-out phantom force: -> (terms, width, held, per_fold).
 
@@ -188,36 +193,44 @@ def choose_terms(fitter, terms, chosen_on, say):
     fitted on 60 % of the first `chosen_on` rows and judged on the other 40 %, both ways
     round; the best with friction is tried again at each of FRICTION_WIDTHS. held: each
     model's phantom force RMS over both folds, by name; per_fold: its phantoms per fold.
+    workers: processes for the fits (core/forked.py).
     """
     cut_first, cut_last = int(TRAIN_SHARE * chosen_on), chosen_on - int(TRAIN_SHARE * chosen_on)
     folds = ((slice(0, cut_first), slice(cut_first, chosen_on)),
              (slice(cut_last, chosen_on), slice(0, cut_last)))
     held, per_fold = {}, {}
-    candidates = [()] + ([tuple(terms)] if terms else list(CANDIDATES))
 
-    def judge(cand, width=FRICTION_VELOCITY, what='candidate models', count=None):
-        name = model_name(cand, width)
-        done, total = count or (len(held) - 1, len(candidates) - 1)
-        if cand:   # the URDF's model needs no fit
-            say(f'{what}, each fitted on both 60 % parts: {name}', done, total)
-        per_fold[name] = [fitter.phantom(None if not cand else fitter.fit(cand, train, width),
-                                         test) for train, test in folds]
-        held[name] = _rms(per_fold[name])
-        if cand and done + 1 == total:
-            say(f'{what}, each fitted on both 60 % parts', total, total)
-        return held[name], cand, width
+    def judge(models, what):
+        """Fit and judge each (terms, width) of `models`: -> [(held, terms, width)]."""
+        line = f'{what}, each fitted on both 60 % parts'
+        say(line, 0, len(models))
+        fits = forked(fitter.fit_job, [(cand, train, width) for cand, width in models
+                                       for train, _ in folds], workers)
+        scored = []
+        for k, (cand, width) in enumerate(models):
+            name = model_name(cand, width)
+            # Each fit judged as it comes, while the workers fit the next ones.
+            per_fold[name] = [fitter.phantom(next(fits), test) for _, test in folds]
+            held[name] = _rms(per_fold[name])
+            scored.append((held[name], cand, width))
+            say(line, k + 1, len(models))
+        return scored
 
-    scored = [judge(cand) for cand in candidates][1:]
+    # The URDF's model needs no fit.
+    per_fold[URDF] = [fitter.phantom(None, test) for _, test in folds]
+    held[URDF] = _rms(per_fold[URDF])
+    candidates = [tuple(terms)] if terms else list(CANDIDATES)
+    scored = judge([(cand, FRICTION_VELOCITY) for cand in candidates], 'candidate models')
     _, best, width = min(scored)
     if 'friction' in best:
         widths = [w for w in FRICTION_WIDTHS if w != FRICTION_VELOCITY]
-        _, best, width = min([judge(best, w, 'friction widths', (k, len(widths)))
-                              for k, w in enumerate(widths)] + [min(scored)])
+        _, best, width = min(judge([(best, w) for w in widths], 'friction widths')
+                             + [min(scored)])
     return best, width, held, per_fold
 
 
 def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None,
-                      validate=None, force=False):
+                      validate=None, force=False, workers=1):
     """
     Identify the dynamics of `run` (Run) on top of `calibration`: an Identification.
 
@@ -227,6 +240,8 @@ def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None
     (progress on a terminal), or None. validate: (Run,
     what it came from) of a second run, the report set; None: the run's last block.
     force: write a run that does not excite the dynamics, with a warning, not refuse it.
+    workers: processes for the fits (core/forked.py: more than 1 only in a process of one
+    thread).
     """
     say = stage or (lambda *said: None)
     if len(run) < 50:
@@ -248,7 +263,7 @@ def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None
     fitter = _Fitter(robot, calibration, run)
     n = len(run)
     chosen_on = n if validate is not None else n - int(REPORT_SHARE * n)
-    best, width, held, per_fold = choose_terms(fitter, terms, chosen_on, say)
+    best, width, held, per_fold = choose_terms(fitter, terms, chosen_on, say, workers)
     chosen = model_name(best, width)
     improved = held[chosen] < held[URDF]
     part = ('the run' if validate is not None else
@@ -262,8 +277,13 @@ def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None
         lines.append(f'  {name:<44} {value:8.3f} N  (last 40 %: {first:.3f} N, first 40 %: '
                      f'{last:.3f} N)')
     say(f'fitting {chosen} on the whole run')
-    # Written when it beats the URDF; judged on a second run whether or not.
-    fitted = fitter.fit(best, slice(0, n), width) if improved or validate is not None else None
+    # Written when it beats the URDF; judged on a second run whether or not. Without a
+    # second run, the report set judges the terms fitted on the rows before it.
+    whole = improved or validate is not None
+    jobs = ([(best, slice(0, n), width)] if whole else []) + (
+        [(best, slice(0, chosen_on), width)] if validate is None else [])
+    fits = list(forked(fitter.fit_job, jobs, workers))
+    fitted = fits[0] if whole else None
     if improved:
         dynamics = fitted
         lines.append(f'chosen: {chosen} ({held[chosen]:.3f} N held out, the URDF '
@@ -274,14 +294,13 @@ def identify_dynamics(robot, calibration, run, terms=None, data=None, stage=None
         lines.append(f'warning: {dynamics.note} ({held[URDF]:.3f} N against '
                      f'{held[chosen]:.3f} N for {chosen})')
     say(f'judging {chosen} on the report set')
-    report, report_lines = report_set(fitter, best, width, chosen_on,
-                                      fitted if validate is not None else None, validate)
+    report, report_lines = report_set(fitter, fits[-1], chosen_on, validate)
     lines += report_lines
     dynamics.held_out_force_rms = held
     dynamics.report = report
     if not check.ok:
-        dynamics.warnings = [f'written with --force: {check.text()}']
-        lines.append(f'warning: {dynamics.warnings[0]}')
+        dynamics.warnings.insert(0, f'written with --force: {check.text()}')
+    lines += [f'warning: {w}' for w in dynamics.warnings]
     # Where the run went: beyond it, an estimate extrapolates the identified model.
     ranges = {name: [float(lo), float(hi)] for name, lo, hi in zip(
         robot.joint_names, run.positions.min(axis=0), run.positions.max(axis=0))}

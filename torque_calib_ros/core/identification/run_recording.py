@@ -30,14 +30,15 @@ def run_data(path, stamps, motion_text):
 
 
 def identify_recording(robot, calibration, samples, source, bandwidth=DEFAULT_BANDWIDTH,
-                       terms=None, stage=None, validate=None, force=False):
+                       terms=None, stage=None, validate=None, force=False, workers=1):
     """
     Identify the dynamics of a recorded run (Samples read from `source`, a file or a bag).
 
     The one path from a recording to an identification, for the identify command and the
     calibrate node: its joint motion as estimate takes it, what it came from, the fit.
     validate: (Samples, source) of a second run to report on, or None; force: write a run
-    that does not excite the dynamics, with a warning. -> (Identification, FileMotion).
+    that does not excite the dynamics, with a warning; workers: processes for the fits
+    (core/forked.py). -> (Identification, FileMotion).
     """
     moving, motion = run_of(samples, robot, bandwidth, source)
     second = None
@@ -47,7 +48,7 @@ def identify_recording(robot, calibration, samples, source, bandwidth=DEFAULT_BA
         second = (run, run_data(where, other.stamp, other_motion.text))
     result = identify_dynamics(robot, calibration, moving, terms=terms,
                                data=run_data(source, samples.stamp, motion.text), stage=stage,
-                               validate=second, force=force)
+                               validate=second, force=force, workers=workers)
     return result, motion
 
 

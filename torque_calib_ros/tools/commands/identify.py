@@ -25,6 +25,7 @@ from torque_calib_ros.core.estimation.inputs import GAUGE_TYPES
 from torque_calib_ros.core.estimation.pairing import JointSample, PairingBuffer
 from torque_calib_ros.core.files.calibration_file import read_calibration, write_calibration
 from torque_calib_ros.core.files.samples import read_samples, Samples
+from torque_calib_ros.core.forked import cores
 from torque_calib_ros.core.model.joint_motion import DEFAULT_BANDWIDTH
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.sensor_model.dynamics_model import TERMS
@@ -127,7 +128,8 @@ def run(args, out):
         read_samples(args.validate, robot.joint_names, names, loads=False), args.validate)
     result, motion = identify_recording(robot, cal, samples, source,
                                         args.differentiation_bandwidth or DEFAULT_BANDWIDTH,
-                                        args.terms, stage, validate, args.force)
+                                        args.terms, stage, validate, args.force,
+                                        workers=cores())
     for line in motion.lines() + result.lines:
         out.write(line + '\n')
     with writing('--out', args.out):
