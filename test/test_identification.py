@@ -149,6 +149,29 @@ def test_log_cholesky_is_the_inverse_of_pinocchios_map():
         assert np.allclose(parameters_of(theta + step)[0] - back, jac @ step, atol=1e-11)
 
 
+def test_the_linear_terms_are_solved_exactly_even_when_the_run_leaves_some_undetermined():
+    """Variable projection: l(pi) is the least-squares (minimum-norm) l, the rest the residual."""
+    from torque_calib_ros.core.identification.dynamics_fit import LinearTerms
+    rng = np.random.default_rng(7)
+    r_pi, r = rng.normal(size=(30, 20)), rng.normal(size=30)
+    r_lin = rng.normal(size=(30, 4))
+    r_lin[:, 1] = 0.0                 # a friction term of a joint that never moved
+    r_lin[:, 3] = 2.0 * r_lin[:, 2]   # two terms the run cannot tell apart
+    linear = LinearTerms(r_pi, r_lin, r)
+    for _ in range(3):
+        pi = rng.normal(size=20)
+        terms = linear.solve(pi)
+        best = np.linalg.lstsq(r_lin, r - r_pi @ pi, rcond=None)[0]
+        assert np.allclose(terms, best, atol=1e-12)
+        assert np.isclose(np.linalg.norm(linear.rows @ pi - linear.target),
+                          np.linalg.norm(r_pi @ pi + r_lin @ terms - r), rtol=1e-12)
+    # No linear terms (inertia alone): the data rows are all that is left.
+    alone = LinearTerms(r_pi, np.zeros((30, 0)), r)
+    assert alone.solve(pi).shape == (0,)
+    assert np.isclose(np.linalg.norm(alone.rows @ pi - alone.target),
+                      np.linalg.norm(r_pi @ pi - r), rtol=1e-12)
+
+
 def test_the_regressor_is_the_estimators_load_model():
     """A x with the true parameters is the readings the truth arm gives, to 1e-9."""
     arm = Arm(wrong_urdf=False)

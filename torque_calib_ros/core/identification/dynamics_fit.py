@@ -10,7 +10,8 @@ Pinocchio's LogCholeskyParameters maps theta to pi and gives its Jacobian (the r
 log_cholesky here is its inverse. The data enter through one QR factor of the weighted
 rows (the problem is then as small as its unknowns); the prior holds theta near the URDF's
 with the widths below, so a direction the run does not excite stays at the URDF value and
-is reported. Offsets and friction are linear and unconstrained.
+is reported. Offsets and friction are linear and unconstrained: solved exactly for each
+theta (LinearTerms), so the nonlinear search is over theta alone.
 """
 from dataclasses import dataclass
 
@@ -31,7 +32,7 @@ MIN_RADIUS = 1e-3
 # Data information below the prior's (1 in prior units): the direction stays at the prior.
 WEAK_INFORMATION = 1.0
 # Evaluations of the residual a fit may take. On the simulated arm the chosen terms' final
-# fits converge within 5 to 120; candidates that lack a term the arm has, and first passes
+# fits converge within 20; candidates that lack a term the arm has, and first passes
 # weighed by the calibration's noise, reach it. On a real Panda run (model error far above
 # the noise) every fit reaches it, the cost still falling by about 1 % per 100 evaluations:
 # the written model is then the best found, not an optimum, and the output says so.
@@ -105,19 +106,51 @@ class FitResult:
     converged: bool            # False: stopped at MAX_EVALUATIONS, the cost still falling
 
 
+class LinearTerms:
+    """
+    The linear unknowns l (offsets, friction) solved exactly for any bodies' pi.
+
+    min_l ||R_pi pi + R_lin l - r|| is a linear least squares for each pi: with R_lin's
+    SVD U S V^T (rank k), l(pi) = V_k S_k^-1 U_k^T (r - R_pi pi), the minimum-norm solution
+    when the run leaves some of l undetermined, and what remains of the data's residual
+    is U_rest^T (R_pi pi - r). So the nonlinear fit is over theta alone (variable
+    projection, Golub and Pereyra 1973): the same minimum as over (theta, l) together, a
+    smaller problem at each Levenberg-Marquardt step, and fewer steps to reach the same
+    cost (on a real Panda run 0.38 s against 0.5-0.7 s for 400 evaluations, to a lower
+    cost).
+    """
+
+    def __init__(self, r_pi, r_lin, r_vector):
+        u, values, vt = np.linalg.svd(r_lin)
+        rank = int(np.sum(values > values[0] * max(r_lin.shape) * np.finfo(float).eps)) if len(
+            values) else 0
+        self._solve = vt[:rank].T / values[:rank]   # l = solve @ (U_k^T (r - R_pi pi))
+        self._u_k, rest = u[:, :rank], u[:, rank:]
+        self._r_pi, self._r_vector = r_pi, r_vector
+        # The data's residual once l is solved: rest^T (R_pi pi - r).
+        self.rows = rest.T @ r_pi
+        self.target = rest.T @ r_vector
+
+    def solve(self, pi):
+        """Return l(pi), the linear unknowns that best fit the data with the bodies' pi."""
+        return self._solve @ (self._u_k.T @ (self._r_vector - self._r_pi @ pi))
+
+
 def fit_bodies(reduced, urdf, start=None):
     """
     Minimise ||R [pi(theta); l] - r||^2 + ||(theta - theta_0) / sigma||^2 over (theta, l).
 
     reduced: ReducedRows of the columns [bodies' pi (10 nb) | linear terms]; urdf (10 nb,)
-    the prior's parameters. start: a previous FitResult to begin from.
+    the prior's parameters. start: a previous FitResult whose bodies to begin from (the
+    linear terms are solved exactly at every step: LinearTerms).
     """
     nb = len(urdf) // 10
     bodies = [urdf[10 * k:10 * k + 10] for k in range(nb)]
     theta0 = np.concatenate([log_cholesky(b) for b in bodies]) if nb else np.zeros(0)
     width = np.concatenate([prior_width(b) for b in bodies]) if nb else np.zeros(0)
     n_theta = len(theta0)
-    r_pi, r_lin = reduced.r_matrix[:, :n_theta], reduced.r_matrix[:, n_theta:]
+    r_pi = reduced.r_matrix[:, :n_theta]
+    linear = LinearTerms(r_pi, reduced.r_matrix[:, n_theta:], reduced.r_vector)
 
     def mapped(theta):
         parts = [parameters_of(theta[10 * k:10 * k + 10]) for k in range(nb)]
@@ -127,33 +160,33 @@ def fit_bodies(reduced, urdf, start=None):
             jac[10 * k:10 * k + 10, 10 * k:10 * k + 10] = d
         return pi, jac
 
-    def residual(z):
+    def residual(theta):
         # A trial step far out overflows exp(alpha): the step is rejected, not an error.
         with np.errstate(over='ignore', invalid='ignore'):
-            pi, _ = mapped(z[:n_theta])
-            out = np.concatenate([r_pi @ pi + r_lin @ z[n_theta:] - reduced.r_vector,
-                                  (z[:n_theta] - theta0) / width])
+            pi, _ = mapped(theta)
+            out = np.concatenate([linear.rows @ pi - linear.target, (theta - theta0) / width])
         return np.where(np.isfinite(out), out, 1e150)
 
-    def jacobian(z):
-        _, d = mapped(z[:n_theta])
-        data = np.column_stack([r_pi @ d, r_lin])
-        prior = np.column_stack([np.diag(1.0 / width), np.zeros((n_theta, r_lin.shape[1]))])
-        return np.vstack([data, prior])
+    prior = np.diag(1.0 / width)
 
-    if start is None:
-        z0 = np.concatenate([theta0, np.zeros(r_lin.shape[1])])
-    else:
-        z0 = np.concatenate([np.concatenate([log_cholesky(b) for b in np.split(
-            start.parameters, nb)]) if nb else np.zeros(0), start.linear])
-    solution = least_squares(residual, z0, jac=jacobian, method='lm', x_scale='jac',
-                             xtol=1e-10, ftol=1e-12, gtol=1e-10,
-                             max_nfev=MAX_EVALUATIONS)
-    pi, d = mapped(solution.x[:n_theta])
+    def jacobian(theta):
+        _, d = mapped(theta)
+        return np.vstack([linear.rows @ d, prior])
+
+    start_theta = theta0 if start is None else np.concatenate(
+        [log_cholesky(b) for b in np.split(start.parameters, nb)]) if nb else theta0
+    converged = True
+    theta = start_theta
+    if n_theta:
+        solution = least_squares(residual, start_theta, jac=jacobian, method='lm',
+                                 x_scale='jac', xtol=1e-10, ftol=1e-12, gtol=1e-10,
+                                 max_nfev=MAX_EVALUATIONS)
+        # least_squares' status 0: the evaluations ran out before any tolerance was met.
+        theta, converged = solution.x, solution.status > 0
+    pi, d = mapped(theta)
     scaled = (r_pi @ d) * width
     information, vectors = np.linalg.eigh(scaled.T @ scaled)
-    # least_squares' status 0: the evaluations ran out before any tolerance was met.
-    return FitResult(pi, solution.x[n_theta:], information, vectors, solution.status > 0)
+    return FitResult(pi, linear.solve(pi), information, vectors, converged)
 
 
 def weak_directions(result, names):
