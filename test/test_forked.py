@@ -43,3 +43,17 @@ def test_an_error_in_a_fork_is_raised_to_the_caller():
         list(forked.forked(work, range(5), workers=2))
     assert forked._WORK is None
     assert list(forked.forked(work, [], workers=None)) == []
+
+
+def test_a_worker_that_dies_leaves_its_pieces_to_this_process():
+    parent = os.getpid()
+
+    def work(k):
+        if k == 2 and os.getpid() != parent:
+            os._exit(9)          # as the out-of-memory killer would end it
+        return k * k, os.getpid()
+
+    results = list(forked.forked(work, range(6), workers=2))
+    assert [r for r, _ in results] == [k * k for k in range(6)]
+    assert results[2][1] == parent      # the piece whose worker died ran here
+    assert forked._WORK is None

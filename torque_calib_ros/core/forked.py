@@ -18,6 +18,7 @@ node gets: its work then also leaves the other core to the node's callbacks), an
 offline commands, processes of one thread, ask for a process per core (workers=cores()).
 """
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 import multiprocessing
 import os
 
@@ -40,7 +41,8 @@ def forked(work, jobs, workers=1):
     work may be any callable (a closure too: the workers are forks, nothing of it is
     pickled); the jobs and the results are pickled. workers: 1 (the default) runs them
     here; None a process per core. The caller may use each result while the later ones
-    are still being computed. An exception in a piece is raised here.
+    are still being computed. An exception in a piece is raised here; a worker that dies
+    or cannot be forked leaves its pieces to this process.
     """
     global _WORK
     jobs = list(jobs)
@@ -48,10 +50,18 @@ def forked(work, jobs, workers=1):
     if workers < 2:
         yield from (work(job) for job in jobs)
         return
+    done = 0
     _WORK = work
     try:
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('fork')) as pool:
             for future in [pool.submit(_run, job) for job in jobs]:
-                yield future.result()
+                result = future.result()
+                done += 1
+                yield result
+    except (BrokenProcessPool, OSError):
+        # A worker died (the kernel's out-of-memory killer, a signal) or none could be
+        # forked: the pieces not done yet run here, which gives the same numbers.
+        pass
     finally:
         _WORK = None
+    yield from (work(job) for job in jobs[done:])
