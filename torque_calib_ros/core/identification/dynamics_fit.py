@@ -122,8 +122,9 @@ class LinearTerms:
 
     def __init__(self, r_pi, r_lin, r_vector):
         u, values, vt = np.linalg.svd(r_lin)
-        rank = int(np.sum(values > values[0] * max(r_lin.shape) * np.finfo(float).eps)) if len(
-            values) else 0
+        # numpy's rank rule (matrix_rank): singular values above the largest's rounding.
+        tolerance = values[0] * max(r_lin.shape) * np.finfo(float).eps if len(values) else 0.0
+        rank = int(np.sum(values > tolerance))
         self._solve = vt[:rank].T / values[:rank]   # l = solve @ (U_k^T (r - R_pi pi))
         self._u_k, rest = u[:, :rank], u[:, rank:]
         self._r_pi, self._r_vector = r_pi, r_vector
@@ -173,12 +174,11 @@ def fit_bodies(reduced, urdf, start=None):
         _, d = mapped(theta)
         return np.vstack([linear.rows @ d, prior])
 
-    start_theta = theta0 if start is None else np.concatenate(
-        [log_cholesky(b) for b in np.split(start.parameters, nb)]) if nb else theta0
-    converged = True
-    theta = start_theta
+    theta, converged = theta0, True
+    if start is not None and nb:
+        theta = np.concatenate([log_cholesky(b) for b in np.split(start.parameters, nb)])
     if n_theta:
-        solution = least_squares(residual, start_theta, jac=jacobian, method='lm',
+        solution = least_squares(residual, theta, jac=jacobian, method='lm',
                                  x_scale='jac', xtol=1e-10, ftol=1e-12, gtol=1e-10,
                                  max_nfev=MAX_EVALUATIONS)
         # least_squares' status 0: the evaluations ran out before any tolerance was met.
