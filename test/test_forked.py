@@ -5,6 +5,7 @@ The identification's fits themselves are compared bit for bit in test_identifica
 (test_the_fits_on_a_process_per_core_are_the_fits_in_one).
 """
 import os
+import time
 
 import numpy as np
 import pytest
@@ -41,6 +42,18 @@ def test_an_error_in_a_fork_is_raised_to_the_caller():
 
     with pytest.raises(InputError, match='piece 3 refused'):
         list(forked.forked(work, range(5), workers=2))
+
+    def slow(k):
+        if k == 0:
+            raise InputError('the first piece refused')
+        time.sleep(0.5)
+        return k
+
+    # The pieces not started when the error comes are dropped, not run first (2.5 s).
+    start = time.monotonic()
+    with pytest.raises(InputError, match='the first piece refused'):
+        list(forked.forked(slow, range(11), workers=2))
+    assert time.monotonic() - start < 2.0
     assert forked._WORK is None
     assert list(forked.forked(work, [], workers=None)) == []
 

@@ -17,9 +17,6 @@ functions run their pieces in their own process unless told otherwise (workers=1
 node gets: its work then also leaves the other core to the node's callbacks), and the
 offline commands, processes of one thread, ask for a process per core (workers=cores()).
 """
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
-import multiprocessing
 import os
 
 _WORK = None   # the forked workers' function: set in the parent just before the fork
@@ -50,18 +47,28 @@ def forked(work, jobs, workers=1):
     if workers < 2:
         yield from (work(job) for job in jobs)
         return
+    # Here, not at the top: the process pool's imports cost 30 ms, and every command and
+    # node imports this module for cores() (kinematics_many's threads).
+    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+    import multiprocessing
     done = 0
     _WORK = work
+    pool = None
     try:
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('fork')) as pool:
-            for future in [pool.submit(_run, job) for job in jobs]:
-                result = future.result()
-                done += 1
-                yield result
+        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context('fork'))
+        for future in [pool.submit(_run, job) for job in jobs]:
+            result = future.result()
+            done += 1
+            yield result
     except (BrokenProcessPool, OSError):
         # A worker died (the kernel's out-of-memory killer, a signal) or none could be
         # forked: the pieces not done yet run here, which gives the same numbers.
         pass
     finally:
+        # After an error (or a caller that stopped early) the pieces not started are
+        # dropped, not run to the end before the error is seen.
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
         _WORK = None
     yield from (work(job) for job in jobs[done:])

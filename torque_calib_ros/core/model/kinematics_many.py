@@ -9,10 +9,10 @@ and LoadModel.evaluate to 1e-10 on random arms.
 """
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
-import os
 
 import numpy as np
 
+from torque_calib_ros.core.forked import cores
 from torque_calib_ros.core.model.joint_chain import JointChain
 from torque_calib_ros.core.model.load_kernel import loads_many
 from torque_calib_ros.core.model.robot import cross_rows, point_mass_wrench, rotate_rows
@@ -32,7 +32,7 @@ def over_blocks(work, count):
     loaded (or compiled) before any thread asks for them.
     """
     blocks = [slice(s, s + BLOCK) for s in range(0, count, BLOCK)]
-    workers = min(len(os.sched_getaffinity(0)), len(blocks) - 1)
+    workers = min(cores(), len(blocks) - 1)
     if workers < 2:
         return [work(b) for b in blocks]
     first = work(blocks[0])
