@@ -49,6 +49,17 @@
     # velocities; velocity from positions when the joint states carry none) delays by 0.32 /
     # bandwidth s. (range 0.01..1000.0, read only)
     differentiation_bandwidth: 40.0
+    # how the links' loads meet the gauges in time (core/estimation/momentum.py): inverse_dynamics
+    # = the differentiated accelerations, the rest as measured (no delay for a contact, a phantom
+    # force in fast moves); consistent = every term through one second-order filter at
+    # estimator_bandwidth, the inertial one in momentum form (no acceleration, no lag mismatch);
+    # observer = De Luca's first-order momentum observer, gain 2 pi estimator_bandwidth. Each
+    # output's measured step delay is on /diagnostics. One of: inverse_dynamics, consistent,
+    # observer. (read only)
+    estimator: 'inverse_dynamics'
+    # bandwidth of the consistent and observer estimators' filter [Hz]: ee_wrench's. (range
+    # 0.01..1000.0, read only)
+    estimator_bandwidth: 20.0
     # mass of the payload on the tool (gripper, part) [kg]: its weight is taken out of ee_wrench,
     # which is then the contact wrench only. (range 0.0..1000.0, changeable at run time)
     payload_mass: 0.0
@@ -69,6 +80,9 @@
     # cutoff of the first-order low-pass filter behind ee_wrench_filtered [Hz]. (range
     # 0.01..10000.0, changeable at run time)
     filter_cutoff: 10.0
+    # per axis of ee_wrench_filtered [fx, fy, fz, tx, ty, tz] (N, N m): each component's magnitude
+    # less this, zero within it; zeros: off. Six non-negative numbers. (read only)
+    filter_deadband: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
     # diagnostics warn when the arm has been still this long [s] and the mean wrench stays
     # rest_check_threshold standard deviations from zero. (range 0.1..3600.0, read only)
     rest_check_time: 3.0

@@ -13,6 +13,7 @@ node's process tree, and the estimator/relay ratios. Private ROS domain, loopbac
 bounded in time; prints a Markdown table and the load average.
 
     python scripts/bench_estimator.py [--rates 500 1000 2000 3000] [--seconds 10]
+        [--parameter estimator:=consistent ...]
 
 A rate given n times is measured n times in a row (--rates 1000 1000 1000: three runs).
 """
@@ -171,8 +172,8 @@ def stop(process):
         process.wait(timeout=STOP_TIMEOUT)
 
 
-def run(kind, rate, seconds, files, folder):
-    """One node under test at one rate -> its figures."""
+def run(kind, rate, seconds, files, folder, parameters=()):
+    """One node under test at one rate -> its figures; parameters: the estimator's more."""
     env = node_environment()
     env['PYTHONPATH'] = os.pathsep.join([REPO, env.get('PYTHONPATH', '')])
     if kind == 'relay':
@@ -181,6 +182,8 @@ def run(kind, rate, seconds, files, folder):
         command = [sys.executable, '-m', 'torque_calib_ros.nodes.estimator', '--ros-args',
                    '-p', f'calibration_file:={files["calibration"]}',
                    '-p', f'urdf_file:={files["urdf"]}', '-p', "gauge_type:='joint_state'"]
+        for parameter in parameters:
+            command += ['-p', parameter]
         ready = 'wrench ON the tool'
     log_path = os.path.join(folder, f'{kind}_{rate:g}.log')
     context = Context()
@@ -289,6 +292,9 @@ def main():
     parser.add_argument('--rates', type=float, nargs='+', default=RATES)
     parser.add_argument('--seconds', type=float, default=10.0,
                         help='measuring time per run (after a %g s warm-up)' % WARMUP)
+    parser.add_argument('--parameter', action='append', default=[], metavar='NAME:=VALUE',
+                        help="one more of the estimator's parameters, e.g. "
+                        'estimator:=consistent (repeatable)')
     parser.add_argument('--relay', action='store_true', help=argparse.SUPPRESS)
     parser.add_argument('--feed', nargs=3, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -303,7 +309,8 @@ def main():
         for rate in args.rates:
             for kind in ('relay', 'estimator'):
                 loads.append(os.getloadavg()[0])
-                rows.append(run(kind, rate, args.seconds, files, folder))
+                rows.append(run(kind, rate, args.seconds, files, folder,
+                                args.parameter if kind == 'estimator' else ()))
     report(rows, args.seconds, loads)
     return 0
 

@@ -132,3 +132,28 @@ def test_bad_moving_files_give_one_line_naming_row_and_column(data, capsys, edit
     code, _, err = run(['estimate', '--urdf', ARM_URDF, '--calibration', data / 'cal.yaml',
                         '--samples', bad, '--out', data / 'w.csv'], capsys)
     assert code == 2 and err.count('\n') == 1 and message in err, err
+
+
+@pytest.mark.parametrize('kind, delay', [('inverse_dynamics', '0.0'), ('consistent', '12.9'),
+                                         ('observer', '5.0')])
+def test_causal_estimators_say_their_delay_and_write_both_outputs(data, capsys, kind, delay):
+    code, out, err = run(['estimate', '--urdf', ARM_URDF, '--calibration', data / 'cal.yaml',
+                          '--samples', data / 'moving.csv', '--out', data / 'w.csv', '--causal',
+                          '--estimator', kind], capsys)
+    assert code == 0, err
+    said = next(line for line in out.splitlines() if line.startswith('ee_wrench ('))
+    assert (f"a 10 N contact step at the stream's 1000 Hz: 50 % delay {delay} ms" in said
+            and 'steady state 10.000 N of 10 N' in said)
+    assert any(line.startswith('ee_wrench_filtered (') for line in out.splitlines())
+    w = np.genfromtxt(data / 'w.csv', delimiter=',', names=True)
+    assert {'filtered_fx', 'filtered_tz'} <= set(w.dtype.names)
+    # At 1 rad/s with pushes of up to 5 N: inverse dynamics 0.044 N, consistent 0.038 N,
+    # observer 0.022 N (the gauges' noise filtered; the pushes rise over seconds).
+    assert settled_force_rms(data, 'moving.csv') < 0.05
+
+
+def test_an_estimator_without_causal_is_one_line(data, capsys):
+    code, _, err = run(['estimate', '--urdf', ARM_URDF, '--calibration', data / 'cal.yaml',
+                        '--samples', data / 'moving.csv', '--out', data / 'w.csv',
+                        '--estimator', 'consistent'], capsys)
+    assert code == 2 and err.count('\n') == 1 and 'give --causal too' in err

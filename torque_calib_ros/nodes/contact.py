@@ -1,20 +1,21 @@
 """
 The estimator's real-arm features in ROS terms: parameters, topics, services, diagnostics.
 
-~/zero and ~/identify_payload (std_srvs/Trigger), payload_mass / payload_com, filter_cutoff
-and stale_timeout as parameters, ee_wrench_filtered, ~/payload (latched) and ~/session
+~/zero and ~/identify_payload (std_srvs/Trigger), payload_mass / payload_com, filter_cutoff,
+filter_deadband and stale_timeout as parameters, ee_wrench_filtered, ~/ee_wrench_validity
+(whether each wrench was solved near a singularity), ~/payload (latched) and ~/session
 (latched: every change that alters the published wrench, for a replay). What they do is
 core/session/pipeline.py's and core/contact/features.py's; this module only converts
 requests, parameters and results.
 """
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import InertiaStamped, WrenchStamped
+from geometry_msgs.msg import InertiaStamped, Vector3Stamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_srvs.srv import Trigger
 
-from torque_calib_ros.core.contact.features import Refusal
+from torque_calib_ros.core.contact.features import check_deadband, Refusal
 from torque_calib_ros.core.contact.payload import check_payload_com, check_payload_mass, Payload
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.session.changes import record_pairs, SESSION_STATUS
@@ -26,6 +27,10 @@ from torque_calib_ros.nodes.plumbing.stamps import clock_seconds, time_message
 
 FILTERED_TOPIC = 'ee_wrench_filtered'
 PAYLOAD_TOPIC = '~/payload'
+# Per published wrench, on its stamp and frame: x = 1 when it is valid, 0 when its pose is
+# near a singularity (the solve damped: biased towards zero along the weak directions);
+# y = its condition number; z = the limit beyond which the solve is damped (max_condition).
+VALIDITY_TOPIC = '~/ee_wrench_validity'
 SESSION_TOPIC = '~/session'
 # Latched, with the records a late subscriber gets: each is the whole state, so the last
 # one alone would do; those before it say what changed.
@@ -45,11 +50,14 @@ class ContactNode:
         self.p = declare_parameters(node, CONTACT_PARAMETERS)
         self.payload = Payload(check_payload_mass(self.p['payload_mass']),
                                tuple(check_payload_com(self.p['payload_com'])))
+        check_deadband(self.p['filter_deadband'])
         self.pipeline = None
         self.filtered = WrenchStamped()
         node.add_on_set_parameters_callback(self._validate)
         node.add_post_set_parameters_callback(self._apply)
         self.pub_filtered = create_publisher(node, WrenchStamped, FILTERED_TOPIC)
+        self.validity = Vector3Stamped()
+        self.pub_validity = create_publisher(node, Vector3Stamped, VALIDITY_TOPIC)
         self.pub_payload = create_publisher(node, InertiaStamped, PAYLOAD_TOPIC, LATCHED_QOS)
         self.pub_session = create_publisher(node, DiagnosticArray, SESSION_TOPIC, SESSION_QOS)
         self._publish_payload()
@@ -59,7 +67,8 @@ class ContactNode:
     def start(self, pipeline, frame_id):
         """Take the node's Pipeline; say the state it starts in on ~/session."""
         self.pipeline = pipeline
-        self.filtered.header.frame_id = frame_id
+        self.filtered.header.frame_id = self.validity.header.frame_id = frame_id
+        self.validity.vector.z = float(pipeline.estimator.max_condition)
         self._publish_session(pipeline.record('start'))
 
     def published(self, out, result):
@@ -69,6 +78,12 @@ class ContactNode:
             self.filtered.header.stamp = out.header.stamp
             fill_wrench(self.filtered, result.filtered)
             self.pub_filtered.publish(self.filtered)
+        if self.pub_validity.get_subscription_count():
+            validity = self.validity
+            validity.header.stamp = out.header.stamp
+            validity.vector.x = 0.0 if result.estimate.damped else 1.0
+            validity.vector.y = float(result.estimate.condition)
+            self.pub_validity.publish(validity)
 
     def _validate(self, params):
         for param in params:

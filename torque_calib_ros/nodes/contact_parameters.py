@@ -1,5 +1,5 @@
 """The estimator's parameters for zero, payload, filtered output and the at-rest check."""
-from torque_calib_ros.core.contact.features import ContactSettings
+from torque_calib_ros.core.contact.features import check_deadband, ContactSettings
 from torque_calib_ros.core.contact.payload import MAX_PAYLOAD_MASS, MIN_POSES
 from torque_calib_ros.nodes.plumbing.parameters import ParameterSpec
 
@@ -25,6 +25,10 @@ CONTACT_PARAMETERS = (
     ParameterSpec('filter_cutoff', _DEFAULTS.filter_cutoff, 'cutoff of the first-order '
                   'low-pass filter behind ee_wrench_filtered [Hz].', read_only=False,
                   limits=(0.01, 1e4)),
+    ParameterSpec('filter_deadband', list(_DEFAULTS.filter_deadband), 'per axis of '
+                  "ee_wrench_filtered [fx, fy, fz, tx, ty, tz] (N, N m): each component's "
+                  'magnitude less this, zero within it; zeros: off.',
+                  constraints='Six non-negative numbers.'),
     ParameterSpec('rest_check_time', _DEFAULTS.rest_check_time, 'diagnostics warn when the '
                   'arm has been still this long [s] and the mean wrench stays '
                   'rest_check_threshold standard deviations from zero.',
@@ -38,4 +42,5 @@ CONTACT_PARAMETERS = (
 def contact_settings(p):
     """Return the ContactSettings of the node's contact parameters."""
     return ContactSettings(p['still_velocity'], p['zero_window'], p['identify_periods'],
-                           p['filter_cutoff'], p['rest_check_time'], p['rest_check_threshold'])
+                           p['filter_cutoff'], p['rest_check_time'], p['rest_check_threshold'],
+                           check_deadband(p['filter_deadband']))

@@ -33,7 +33,7 @@ from torque_calib_ros.core.session.pipeline import Pipeline
 from torque_calib_ros.core.session.settings import Settings, StreamSettings
 from torque_calib_ros.nodes.contact import ContactNode
 from torque_calib_ros.nodes.contact_parameters import CONTACT_PARAMETERS, contact_settings
-from torque_calib_ros.nodes.dynamics import check_dynamics, DYNAMICS_PARAMETERS
+from torque_calib_ros.nodes.dynamics import check_dynamics, DYNAMICS_PARAMETERS, step_text
 from torque_calib_ros.nodes.estimator_diagnostics import EstimatorDiagnostics
 from torque_calib_ros.nodes.fault_status import FAULT_PARAMETERS, monitor_settings
 from torque_calib_ros.nodes.plumbing.diagnostics import EstimatorHealth
@@ -86,7 +86,8 @@ def parameters(link_gravity=True):
 def pipeline_settings(p, contact_p):
     """Return the pipeline's Settings from the node's and its contact features' parameters."""
     return Settings(StreamSettings(p['differentiation_bandwidth'], p['max_sync_error'],
-                                   p['stale_timeout'], p['fault_sync_tolerance']),
+                                   p['stale_timeout'], p['fault_sync_tolerance'],
+                                   p['estimator'], p['estimator_bandwidth']),
                     monitor_settings(p), contact_settings(contact_p))
 
 
@@ -167,6 +168,7 @@ class EstimatorNode(Node):
             f'{cache_text()}: ready in {ready:.2f} s; the step (kinematics, loads, solve) '
             f'{step * 1e6:.0f} us median here, {step * 1e3 * 100:.1f} % of a 1 kHz period; '
             'the CPU per message with the monitor and ROS is on /diagnostics')
+        self.get_logger().info(f'{p["estimator"]} estimator: {step_text(self.pipeline)}')
         self.create_subscription(JointState, 'joint_states', self._on_joint_state,
                                  SUBSCRIPTION_QOS)
         self.create_subscription(self.gauges.message_type, 'gauges', self._on_gauges,

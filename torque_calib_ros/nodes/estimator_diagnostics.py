@@ -70,8 +70,7 @@ class EstimatorDiagnostics:
         latest = None if stream is None else stream.pairing.latest
         p = node.p
         dynamics = dynamics_status(p['dynamics'] if pipeline is None else
-                                   pipeline.estimator.dynamics, stream,
-                                   p['differentiation_bandwidth'])
+                                   pipeline.estimator.dynamics, pipeline, p)
         status = node.health.status(
             now, self._name('external wrench'), node.calibration.robot_fingerprint[:12],
             pipeline is not None, None if latest is None else now - latest.arrival,

@@ -9,6 +9,8 @@ served now is refused with the reason (Refusal).
 """
 from dataclasses import dataclass
 
+import numpy as np
+
 from torque_calib_ros.core.contact.lowpass import LowPass
 from torque_calib_ros.core.contact.payload import identify_payload, Payload, static_wrenches
 from torque_calib_ros.core.contact.rest_check import RestCheck
@@ -28,6 +30,28 @@ class ContactSettings:
     filter_cutoff: float = 10.0      # Hz, of the first-order low-pass of ee_wrench_filtered
     rest_check_time: float = 3.0     # s still before the at-rest check speaks
     rest_check_threshold: float = 5.0   # its limit, in standard deviations of the wrench
+    # N and N m per axis of ee_wrench_filtered: each component's magnitude less this, zero
+    # within it (what contact detection on the vendors' stacks is tuned with); none: off.
+    filter_deadband: tuple = (0.0,) * 6
+
+
+def check_deadband(values):
+    """Return a deadband as six non-negative numbers (N, N m), or raise InputError."""
+    try:
+        values = tuple(float(v) for v in values)
+    except (TypeError, ValueError):
+        values = ()
+    if len(values) != 6 or not all(np.isfinite(v) and v >= 0.0 for v in values):
+        raise InputError('filter_deadband must be six non-negative numbers [fx, fy, fz, tx, '
+                         f'ty, tz] (N, N m), got {list(values) or "something else"}')
+    return values
+
+
+def deadband(wrench, widths):
+    """Each component's magnitude less its width, zero within it (a copy; none: as it is)."""
+    if not any(widths):
+        return wrench.copy()
+    return np.sign(wrench) * np.maximum(np.abs(wrench) - np.asarray(widths), 0.0)
 
 
 class Refusal(Exception):
@@ -57,9 +81,9 @@ class ContactFeatures:
         self.periods.add(arrival, positions, readings)
 
     def published(self, t, estimate):
-        """One published wrench at time t: -> the filtered wrench (the filter's own array)."""
+        """One published wrench at time t: -> the filtered wrench, past the deadband."""
         self.rest.add(self.periods.still.still_since, estimate.wrench, estimate.covariance)
-        return self.filter.update(t, estimate.wrench)
+        return deadband(self.filter.update(t, estimate.wrench), self.settings.filter_deadband)
 
     def check_at_rest(self, now, stale_timeout, what):
         """Refuse unless fresh paired samples say the arm is still; what: the advice."""

@@ -107,7 +107,8 @@ class WrenchEstimator:
         self.sigma, self.gauge_noise = rows.sigma, rows.gauge_noise
         self.batch = BatchLoadModel(self.loads)
         chain = self.batch.chain
-        self._chain = chain.floats, chain.ints, chain.link_gravity
+        # The compiled kernels' arguments of the chain (system_one), for every per-sample caller.
+        self.chain = chain.floats, chain.ints, chain.link_gravity
         self._still = np.zeros(len(robot.joint_names))
         # Readings -> the usable ones; a slice (a view) when every sensor is usable.
         self.usable_index = (slice(None) if len(self.usable) == len(self.sensor_names)
@@ -152,7 +153,7 @@ class WrenchEstimator:
         z = gauge_part(readings, self.usable_index, self.bias, self.scale,
                        self.terms.friction(velocities))
         a, y, dynamic, ee = system_one(
-            *self._chain, self.rows, z, positions,
+            *self.chain, self.rows, z, positions,
             self._still if velocities is None else velocities,
             self._still if accelerations is None else accelerations, moving)
         kin = SampleKinematics(ee)

@@ -11,11 +11,14 @@ sample, or an Output when it is held for the joint state of its own instant or d
 fault monitor judge it: an Output published, withheld or dropped (and why). The same inputs
 give the same numbers on every path.
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from torque_calib_ros.core.errors import InputError, MessageError
+from torque_calib_ros.core.estimation.momentum import (DEFAULT_ESTIMATOR_BANDWIDTH,
+                                                       INVERSE_DYNAMICS, momentum_terms,
+                                                       MomentumFilter)
 from torque_calib_ros.core.estimation.pairing import JointSample, pair_gauge
 from torque_calib_ros.core.estimation.stamp_order import StampOrder
 from torque_calib_ros.core.model.joint_motion import JointMotion
@@ -85,11 +88,17 @@ class StreamEstimate:
     core.model.segments.SegmentRule; bandwidth: of the joint motion's filters; pairing: a
     core.estimation.pairing.PairingBuffer (its max_sync_error and stale_timeout).
     fault_sync_tolerance: for gauges without a stamp, how far their arrival may be from
-    their joint state's for the sample to count as of one instant.
+    their joint state's for the sample to count as of one instant. kind and kind_bandwidth:
+    the causal estimator of a moving arm and its bandwidth (core/estimation/momentum.py).
     """
 
-    def __init__(self, estimator, monitor, rule, bandwidth, pairing, fault_sync_tolerance):
+    def __init__(self, estimator, monitor, rule, bandwidth, pairing, fault_sync_tolerance,
+                 kind=INVERSE_DYNAMICS, kind_bandwidth=DEFAULT_ESTIMATOR_BANDWIDTH):
         self.estimator = estimator
+        # The momentum forms' filters of the rows (None: inverse dynamics, unfiltered).
+        self.momentum = (None if kind == INVERSE_DYNAMICS
+                         else MomentumFilter(kind, kind_bandwidth))
+        self._momentum_at = None   # (segment, time) of the last sample filtered
         self.monitor = monitor
         self.motion = JointMotion(bandwidth, rule)
         self.pairing = pairing
@@ -155,7 +164,10 @@ class StreamEstimate:
         state = paired.state
         positions = state.positions
         try:
+            # The fault monitor judges the sample as measured, whatever the estimator: its
+            # noise, residual and jump checks are of the gauges' own readings.
             system = self.estimator.linear_system(positions, readings, payload, *motion(state))
+            filtered = None if self.momentum is None else self._filtered(paired, payload)
         except InputError as e:
             return Output(DROPPED, stamp, arrival, tag,
                           error=MessageError('rejected by the estimator', str(e)))
@@ -171,8 +183,28 @@ class StreamEstimate:
                           error=MessageError('withheld by the fault monitor', fault.message),
                           positions=positions, readings=readings)
         self.stamp_order.used(stamp)
-        return Output(PUBLISHED, stamp, arrival, tag, fault.estimate, fault,
+        # A momentum form publishes its filtered rows, solved on the rows the monitor kept.
+        estimate = (fault.estimate if filtered is None
+                    else self.estimator.solve(filtered, fault.estimate.active))
+        return Output(PUBLISHED, stamp, arrival, tag, estimate, fault,
                       positions=positions, readings=readings)
+
+    def _filtered(self, paired, payload):
+        """
+        Return a momentum form's LinearSystem of one sample: its rows H[y] (momentum.py).
+
+        The filters start over with each segment of the joint stream and after a gap in the
+        samples longer than the inputs' staleness.
+        """
+        state, t = paired.state, paired.time
+        system, rest, p = momentum_terms(self.estimator, state.positions, paired.readings,
+                                         payload, motion(state)[0])
+        last = self._momentum_at
+        if (last is None or last[0] != state.segment
+                or t - last[1] > self.pairing.stale_timeout):
+            self.momentum.restart()
+        self._momentum_at = (state.segment, t)
+        return replace(system, y=self.momentum.step(t, rest, p)[0])
 
     def velocity_source(self):
         """Where the joint velocities came from since the last call (for diagnostics)."""

@@ -26,6 +26,7 @@ from torque_calib_ros.core.monitoring.fault_monitor import FaultMonitor
 from torque_calib_ros.core.session.changes import SessionRecord, SessionState
 from torque_calib_ros.core.session.rehearsal import REHEARSAL_SAMPLES, rehearse
 from torque_calib_ros.core.session.settings import EstimatorOptions, Settings
+from torque_calib_ros.core.session.step_test import StepMeter
 
 
 def estimator_options(estimator):
@@ -55,12 +56,14 @@ class Pipeline:
         self.monitor = FaultMonitor(estimator, calibration, settings.monitor)
         self.stream = StreamEstimate(estimator, self.monitor, rule, s.bandwidth,
                                      PairingBuffer(s.max_sync_error, s.stale_timeout),
-                                     s.fault_sync_tolerance)
+                                     s.fault_sync_tolerance, s.estimator,
+                                     s.estimator_bandwidth)
         self.contact = ContactFeatures(estimator, settings.contact, s.stale_timeout)
         self.state = SessionState(calibration_sha256, estimator.robot.fingerprint,
                                   estimator_options(estimator), settings,
                                   zero_offsets=tuple(self.contact.zero.offsets.tolist()))
         self.last_time = None     # of the last gauge sample computed (stamp, else arrival)
+        self.steps = StepMeter()   # the outputs' step responses, at the stream's rate
         self._due = deque()       # recorded SessionRecords not applied yet
         if payload is not None:
             self._apply(replace(self.state, payload=payload))
@@ -92,11 +95,12 @@ class Pipeline:
         while due and (due[0].after is None or t > due[0].after):
             self._apply(due.popleft().state)
         out = self.stream.compute(paired, self.contact.payload)
+        self.steps.sample(t)
         self.last_time = t
         if out.modelled:
             self.contact.modelled(out.arrival, out.positions, out.readings)
         if out.kind == PUBLISHED:
-            out.filtered = self.contact.published(t, out.estimate).copy()
+            out.filtered = self.contact.published(t, out.estimate)
         return out
 
     def change(self, reason, payload=None, zero_offsets=None, stale_timeout=None,
@@ -159,6 +163,10 @@ class Pipeline:
     def identify_payload(self, now):
         """~/identify_payload: -> the PayloadFit of the recent still periods, or Refusal."""
         return self.contact.identify(now, self.settings.stream.stale_timeout)
+
+    def step_response(self, interval=None):
+        """Each output's response to a contact step: StepMeter.response (step_test.py)."""
+        return self.steps.response(self, interval)
 
     def rehearse(self, samples=REHEARSAL_SAMPLES):
         """Feed a throwaway copy dummy samples (core/session/rehearsal.py): -> seconds."""

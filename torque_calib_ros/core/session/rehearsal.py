@@ -24,11 +24,7 @@ def rehearse(pipeline, copy, samples=REHEARSAL_SAMPLES):
     """
     start = time.perf_counter()
     estimator = pipeline.estimator
-    # Off the middle of the ranges, which is often a singular pose (a straight arm), where
-    # the monitor's residual test pauses.
-    lower, upper = estimator.robot.position_limits()
-    pose = np.where(np.isfinite(lower) & np.isfinite(upper), lower + 0.6 * (upper - lower),
-                    0.4)
+    pose = dummy_pose(estimator)
     rng = np.random.default_rng(0)
     for k in range(samples):
         t = k * 1e-3
@@ -36,6 +32,20 @@ def rehearse(pipeline, copy, samples=REHEARSAL_SAMPLES):
         copy.joint_state(t, t, q, None if k < samples // 2 else np.full(len(q), 5e-3))
         copy.gauge(agreeing(estimator, q, rng), t, t)
     return time.perf_counter() - start
+
+
+def dummy_pose(estimator):
+    """
+    Return a pose for dummy samples: 0.6 of each joint's range, 0.4 rad without one.
+
+    Off the middle of the ranges, which is often a singular pose (a straight arm), where the
+    fault monitor's residual test pauses.
+    """
+    lower, upper = estimator.robot.position_limits()
+    finite = np.isfinite(lower) & np.isfinite(upper)
+    pose = np.full(len(lower), 0.4)
+    pose[finite] = lower[finite] + 0.6 * (upper[finite] - lower[finite])
+    return pose
 
 
 def agreeing(estimator, positions, rng):

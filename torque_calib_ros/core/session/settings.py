@@ -7,6 +7,8 @@ replay it (`estimate --causal`, `estimate --bag`).
 from dataclasses import dataclass, field
 
 from torque_calib_ros.core.contact.features import ContactSettings
+from torque_calib_ros.core.estimation.momentum import (DEFAULT_ESTIMATOR_BANDWIDTH,
+                                                       INVERSE_DYNAMICS)
 from torque_calib_ros.core.estimation.pairing import MAX_SYNC_ERROR
 from torque_calib_ros.core.model.joint_motion import CAUSAL_BANDWIDTH
 from torque_calib_ros.core.monitoring.fault_monitor import MonitorSettings
@@ -22,6 +24,10 @@ class StreamSettings:
     # s, unstamped (array) gauges: the residual and jump checks use only samples that
     # arrived at most this long after or before their joint state.
     fault_sync_tolerance: float = 5e-4
+    # How a moving arm's loads meet the gauges in time (core/estimation/momentum.py), and
+    # the bandwidth of the momentum forms' filter [Hz].
+    estimator: str = INVERSE_DYNAMICS
+    estimator_bandwidth: float = DEFAULT_ESTIMATOR_BANDWIDTH
 
 
 @dataclass

@@ -8,6 +8,7 @@ A file is estimated at once (estimate_many, zero-phase joint motion); --causal a
 through tools/replay.py, the estimator node's pipeline (its fault monitor included).
 """
 import argparse
+from dataclasses import replace
 import os
 import sys
 
@@ -17,6 +18,8 @@ from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator
 from torque_calib_ros.core.estimation.estimation_many import force_rms
 from torque_calib_ros.core.estimation.inputs import GAUGE_TYPES
+from torque_calib_ros.core.estimation.momentum import (DEFAULT_ESTIMATOR_BANDWIDTH, ESTIMATORS,
+                                                       INVERSE_DYNAMICS)
 from torque_calib_ros.core.estimation.sample_checks import FRAMES, MODELS, NOMINAL
 from torque_calib_ros.core.estimation.weighted_solve import DEFAULT_MAX_CONDITION
 from torque_calib_ros.core.files.atomic import write_atomic
@@ -26,6 +29,8 @@ from torque_calib_ros.core.model.file_motion import joint_motion_of, motion_sour
 from torque_calib_ros.core.model.joint_motion import CAUSAL_BANDWIDTH, DEFAULT_BANDWIDTH
 from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.model.segments import segment_rows, SegmentRule
+from torque_calib_ros.core.session.settings import Settings
+from torque_calib_ros.core.session.step_test import STEP_FORCE
 from torque_calib_ros.tools.arguments import (bandwidth, number, output_file, terminal_stages,
                                               writing)
 from torque_calib_ros.tools.bag import read_messages, session_records
@@ -50,7 +55,8 @@ URDF velocity limit, or 10 rad/s without one): nothing is differentiated across 
     causal filters with --causal), or v: and a: columns as given;
   - motion with gaps, or two recordings joined: a new segment after each gap or jump.
 --causal and --bag run the estimator node's own pipeline (its fault monitor included)
-with its default parameters; a withheld or dropped sample gives a row of NaN.
+with its default parameters (--estimator: its estimator parameter); a withheld or dropped
+sample gives a row of NaN. They say each output's delay for a contact step.
 """
 
 
@@ -105,6 +111,12 @@ def add_parser(commands):
                    help='differentiate as the estimator node does, looking back only (with '
                    'its delay); by default a recording is filtered forward and backward, '
                    'with no delay')
+    p.add_argument('--estimator', choices=ESTIMATORS, default=None,
+                   help="with --causal, or a bag without a session: the node's estimator "
+                   f'parameter (default {INVERSE_DYNAMICS}; core/estimation/momentum.py)')
+    p.add_argument('--estimator-bandwidth', type=bandwidth, default=None, metavar='HZ',
+                   help="the consistent and observer estimators' filter bandwidth "
+                   f'(default {DEFAULT_ESTIMATOR_BANDWIDTH:g})')
     p.set_defaults(run=run)
 
 
@@ -116,8 +128,40 @@ def long_input(args):
         return False
 
 
+def estimator_settings(args):
+    """Return (given, the node's Settings) with --estimator and --estimator-bandwidth."""
+    given = args.estimator is not None or args.estimator_bandwidth is not None
+    if given and not (args.causal or args.bag):
+        raise InputError("--estimator and --estimator-bandwidth are the estimator node's: "
+                         'give --causal too (the default estimate filters forward and '
+                         'backward, with no delay to trade)')
+    settings = Settings()
+    return given, replace(settings, stream=replace(
+        settings.stream, estimator=args.estimator or settings.stream.estimator,
+        estimator_bandwidth=args.estimator_bandwidth or settings.stream.estimator_bandwidth))
+
+
+def step_lines(pipeline):
+    """Say each output's response to a contact step at the replayed stream's rate."""
+    try:
+        interval, responses = pipeline.step_response(pipeline.steps.interval())
+    except InputError as e:
+        return [f'no step test: {e}']
+    s = pipeline.settings.stream
+    what = (s.estimator if s.estimator == INVERSE_DYNAMICS
+            else f'{s.estimator} at {s.estimator_bandwidth:g} Hz')
+    lines = []
+    for name, r in responses.items():
+        filters = (what if name == 'ee_wrench' else f'{what}, then first-order at '
+                   f'{pipeline.settings.contact.filter_cutoff:g} Hz')
+        lines.append(f'{name} ({filters}), a {STEP_FORCE:g} N contact step at the '
+                     f"stream's {1.0 / interval:.4g} Hz: {r.text()}")
+    return lines
+
+
 def run(args, out):
     stage = (terminal_stages('estimate') if long_input(args) else None) or (lambda text: None)
+    chosen, settings = estimator_settings(args)
     cal = read_calibration(args.calibration)
     robot = Robot.from_file(args.urdf, gravity=cal.gravity, locked_joints=cal.locked_joints)
     dynamics = 'static' if args.dynamics == 'static' else 'full'
@@ -136,7 +180,8 @@ def run(args, out):
     samples = None
     if args.bag:
         stage(f"replaying {args.bag} through the node's pipeline")
-        table, notes, estimator = replay_bag(args, robot, cal, estimator, bandwidth)
+        table, notes, estimator = replay_bag(args, robot, cal, estimator, bandwidth,
+                                             settings, chosen)
     else:
         stage(f'reading {args.samples}')
         samples = read_samples(args.samples, robot.joint_names, estimator.sensor_names,
@@ -144,15 +189,17 @@ def run(args, out):
         check_limits(args.samples, samples, robot)
         stage(f'{len(samples)} rows: the joint motion, then the wrench of each')
         if causal:
-            stream = pipeline_of(estimator, cal, robot, bandwidth, not args.keep_faulty)
+            stream = pipeline_of(estimator, cal, robot, bandwidth, not args.keep_faulty,
+                                 settings)
             replay = replay_samples(stream, samples)
-            table = replay.table()
+            table = replay.table(filtered=True)
             segmentation = segment_rows(SegmentRule.of(robot), samples.stamp,
                                         samples.positions, samples.velocities)
             source = motion_source(samples, dynamics, estimator.loads.has_inertia,
                                    segmentation)
-            notes = [motion_text(source, samples, bandwidth, zero_phase=False),
-                     f'stamps and positions: {segmentation.text()}'] + replay.lines()
+            notes = ([motion_text(source, samples, bandwidth, zero_phase=False),
+                      f'stamps and positions: {segmentation.text()}'] + replay.lines()
+                     + step_lines(stream))
         else:
             motion = joint_motion_of(samples, dynamics, bandwidth, SegmentRule.of(robot),
                                      estimator.loads.has_inertia)
@@ -173,7 +220,7 @@ def run(args, out):
         out.write(line + '\n')
     head = ['stamp', *WRENCH_COLUMNS, 'cond', *(f'std_{c}' for c in WRENCH_COLUMNS)]
     formats = ['%r'] + ['%.12g'] * 6 + ['%.4g'] + ['%.3g'] * 6
-    if table.shape[1] > len(head):   # a bag: what ee_wrench_filtered showed beside
+    if table.shape[1] > len(head):   # the node's: what ee_wrench_filtered showed beside
         head += [f'filtered_{c}' for c in WRENCH_COLUMNS]
         formats += ['%.12g'] * 6
     # Twelve digits: the file holds the node's wrench to 1e-9 N (estimate --bag).
@@ -227,7 +274,7 @@ def check_limits(path, samples, robot):
                              f'q:{robot.joint_names[k]}: {e}') from None
 
 
-def replay_bag(args, robot, cal, estimator, bandwidth):
+def replay_bag(args, robot, cal, estimator, bandwidth, settings, chosen):
     """
     Replay a bag as the node: -> (table with the filtered wrench, notes, the estimator).
 
@@ -238,13 +285,17 @@ def replay_bag(args, robot, cal, estimator, bandwidth):
     messages = read_messages(args.bag, robot.joint_names, estimator.sensor_names,
                              args.joint_states_topic, args.gauges_topic, args.gauge_type)[0]
     records = session_records(args.bag, args.session_topic)
+    if records and chosen:
+        raise InputError(f"{args.bag}: the node's session is recorded, and its estimator with "
+                         'it: --estimator and --estimator-bandwidth would not replay the node')
     if records:
         pipeline, notes = session_pipeline(robot, cal, args.calibration, records,
                                            not args.keep_faulty, args.max_condition)
         estimator = pipeline.estimator
         bandwidth = pipeline.settings.stream.bandwidth
     else:
-        pipeline = pipeline_of(estimator, cal, robot, bandwidth, not args.keep_faulty)
+        pipeline = pipeline_of(estimator, cal, robot, bandwidth, not args.keep_faulty,
+                               settings)
         notes = [f'{args.bag}: no estimator session recorded (~/session): replayed with the '
                  "node's default parameters, no zero or payload"]
     replay = replay_messages(pipeline, messages, records)
@@ -252,4 +303,4 @@ def replay_bag(args, robot, cal, estimator, bandwidth):
     notes.append(f'{args.bag}: {segments.segment + 1} joint stream segments, '
                  f'{segments.jumps} position jumps, {segments.gaps} time gaps; '
                  f'dynamics {estimator.dynamics}, causal filters at {bandwidth:g} Hz')
-    return replay.table(filtered=True), notes + replay.lines(), estimator
+    return replay.table(filtered=True), notes + replay.lines() + step_lines(pipeline), estimator
