@@ -29,7 +29,9 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), '..'))
 
+from torque_calib_ros.core.contact.lowpass import LowPass  # noqa: E402
 from torque_calib_ros.core.estimation.estimation import WrenchEstimator  # noqa: E402
+from torque_calib_ros.core.estimation.estimation_many import force_rms  # noqa: E402
 from torque_calib_ros.core.estimation.momentum import (ESTIMATORS,  # noqa: E402
                                                        INVERSE_DYNAMICS)
 from torque_calib_ros.core.files.calibration_file import read_calibration  # noqa: E402
@@ -76,10 +78,10 @@ def split_run(path, share, folder):
 
 
 def phantom(forces, good):
-    """-> (RMS of |F|, RMS per axis) [N] of the rows kept."""
+    """-> (RMS of |F|, RMS per axis) [N] of the rows kept: |F| RMS is sqrt(3) x force_rms."""
     f = forces[good]
-    f = f[np.isfinite(f).all(axis=1)]
-    return math.sqrt(np.mean(np.sum(f * f, axis=1))), math.sqrt(np.mean(f * f))
+    per_axis = force_rms(f[np.isfinite(f).all(axis=1)])
+    return math.sqrt(3.0) * per_axis, per_axis
 
 
 def main():
@@ -143,6 +145,15 @@ def trade_off(args, fit_rows, judge_rows, folder):
     zero_phase = phantom(offline.wrench[:, :3], offline.condition < args.max_condition)
     print(f'\nzero phase (offline `estimate`, accelerations at {DEFAULT_BANDWIDTH:g} Hz forward '
           f'and backward): {zero_phase[0]:.2f} N ({zero_phase[1]:.2f})')
+    # What no causal estimator can beat at a filter's delay: the offline estimate (it looks
+    # ahead) through the same output filter.
+    for cutoff in sorted({c[2] for c in args.configs}):
+        low_pass = LowPass(cutoff, float('inf'))
+        filtered = np.array([low_pass.update(t, w).copy()
+                             for t, w in zip(samples.stamp, offline.wrench)])
+        floor = phantom(filtered[:, :3], offline.condition < args.max_condition)
+        print(f'zero phase through the {cutoff:g} Hz output filter: {floor[0]:.2f} N '
+              f'({floor[1]:.2f})')
     print(f'\n{len(samples)} rows judged ({np.sum(good)} with condition under '
           f'{args.max_condition:g}); step tests at {1.0 / interval:.4g} Hz, every output '
           f'read the step within {100 * max(abs(g - 1.0) for g in gains):.3f} % in steady '

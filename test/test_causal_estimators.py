@@ -182,6 +182,18 @@ def test_consistent_filtering_of_a_fast_move_reaches_the_zero_phase_floor(arm):
     assert lagging > 1.5 * floor
 
 
+def test_with_positions_only_the_momentum_forms_lag_one_stage_not_two(arm):
+    t, q, _, z, _ = fast_move(arm)
+    settle = t > 0.3
+    # Without driver velocities both take the velocity stage's (8 ms at 40 Hz); inverse
+    # dynamics differentiates it again (16 ms): about twice the error (1.99 N against 1.03 N
+    # on this move, 0.0066 N with the true velocities).
+    phantom = {kind: force_rms(feed(pipeline(arm, kind), t, q, None, z)[0][settle, :3])
+               for kind in ESTIMATORS}
+    for kind in (CONSISTENT, OBSERVER):
+        assert phantom[kind] < 0.6 * phantom[INVERSE_DYNAMICS]
+
+
 def test_the_deadband_takes_its_width_off_each_component(arm):
     robot, truth, _, _ = arm
     t, q, v, z, _ = fast_move(arm, seconds=0.5)
