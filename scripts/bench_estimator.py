@@ -187,7 +187,7 @@ def run(kind, rate, seconds, files, folder, parameters=()):
         ready = 'wrench ON the tool'
     log_path = os.path.join(folder, f'{kind}_{rate:g}.log')
     context = Context()
-    rclpy.init(context=context)
+    rclpy.init(args=[], context=context)   # not this script's arguments
     node = Node('bench_receiver', context=context)
     received = []
     node.create_subscription(WrenchStamped, 'ee_wrench',

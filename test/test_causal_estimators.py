@@ -27,7 +27,7 @@ from torque_calib_ros.core.model.robot import Robot
 from torque_calib_ros.core.session.changes import record_of, record_pairs
 from torque_calib_ros.core.session.rehearsal import dummy_pose
 from torque_calib_ros.core.session.settings import Settings
-from torque_calib_ros.core.session.step_test import STEP_FORCE
+from torque_calib_ros.core.session.step_test import filter_step_test, STEP_FORCE, step_test
 from torque_calib_ros.sim import motion
 from torque_calib_ros.sim.truth import table1_sensors, TruthArm
 from torque_calib_ros.tools.replay import pipeline_of
@@ -97,6 +97,18 @@ def test_the_step_test_gives_each_filter_its_delay_and_reads_the_step(arm, kind)
         k = 2.0 * math.pi * CUTOFF
         assert filtered.delay == pytest.approx(FIRST[0] / k - dt, abs=3e-4)
     assert filtered.delay > raw.delay + 0.005
+
+
+@pytest.mark.parametrize('widths', [(0.0,) * 6, (0.5, 2.0, 0.1, 0.0, 0.05, 0.0)])
+@pytest.mark.parametrize('kind', ESTIMATORS)
+def test_the_fast_step_test_is_the_whole_pipelines(arm, kind, widths):
+    for dt in (1e-3, 5e-3):
+        pipe = pipeline(arm, kind, widths=widths)
+        fast, reference = filter_step_test(pipe, dt), step_test(pipe, dt)
+        for name, r in reference.items():
+            assert fast[name].delay == pytest.approx(r.delay, abs=1e-9)
+            assert fast[name].rise == pytest.approx(r.rise, abs=1e-9)
+            assert fast[name].gain == pytest.approx(r.gain, abs=1e-9)
 
 
 @pytest.mark.parametrize('kind', ESTIMATORS)

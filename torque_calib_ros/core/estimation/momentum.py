@@ -50,23 +50,25 @@ def check_estimator(name, bandwidth):
     return name, float(bandwidth)
 
 
-def momentum_terms(estimator, positions, readings, payload=None, velocities=None):
+def momentum_terms(estimator, system, positions, velocities=None, accelerations=None,
+                   payload=None):
     """
-    One sample's rows in momentum form: -> (system, rest, p).
+    One sample's rows in momentum form: -> (rest, p), each (m,).
 
-    estimator: core.estimation.estimation.WrenchEstimator. system: its LinearSystem at the
-    joint velocities with no acceleration (y = y0); p = B(q) v, what a joint acceleration v
-    would take out of the rows; rest = y0 + (dB/dt) v, dB/dt differenced along the
-    velocities. Still (or dynamics static): p = 0 and rest = y0.
+    estimator: core.estimation.estimation.WrenchEstimator; system: its LinearSystem of the
+    sample at these joint velocities and accelerations (None: still), y = y0 - B qdd.
+    p = B(q) v, what a joint acceleration v would take out of the rows; rest = y0 +
+    (dB/dt) v, dB/dt differenced along the velocities. Still (or dynamics static): p = 0
+    and rest = y.
     """
-    system = estimator.linear_system(positions, readings, payload, velocities, None)
-    v = estimator.check_motion(velocities, 'velocities')
-    if estimator.dynamics != 'full' or v is None:
-        return system, system.y, np.zeros(len(system.y))
-    q = estimator.check_inputs(positions, readings)[0]
+    if estimator.dynamics != 'full' or velocities is None:
+        return system.y, np.zeros(len(system.y))
+    q, v = np.asarray(positions, dtype=float), np.asarray(velocities, dtype=float)
+    y0 = system.y if accelerations is None else system.y + _momentum(estimator, q, np.asarray(
+        accelerations, dtype=float), payload)
     p = _momentum(estimator, q, v, payload)
     change = (_momentum(estimator, q + DIFFERENCE_STEP * v, v, payload) - p) / DIFFERENCE_STEP
-    return system, system.y + change, p
+    return y0 + change, p
 
 
 def _momentum(e, q, v, payload):

@@ -166,8 +166,10 @@ class StreamEstimate:
         try:
             # The fault monitor judges the sample as measured, whatever the estimator: its
             # noise, residual and jump checks are of the gauges' own readings.
-            system = self.estimator.linear_system(positions, readings, payload, *motion(state))
-            filtered = None if self.momentum is None else self._filtered(paired, payload)
+            joints = motion(state)
+            system = self.estimator.linear_system(positions, readings, payload, *joints)
+            filtered = (None if self.momentum is None
+                        else self._filtered(paired, system, joints, payload))
         except InputError as e:
             return Output(DROPPED, stamp, arrival, tag,
                           error=MessageError('rejected by the estimator', str(e)))
@@ -189,16 +191,16 @@ class StreamEstimate:
         return Output(PUBLISHED, stamp, arrival, tag, estimate, fault,
                       positions=positions, readings=readings)
 
-    def _filtered(self, paired, payload):
+    def _filtered(self, paired, system, joints, payload):
         """
         Return a momentum form's LinearSystem of one sample: its rows H[y] (momentum.py).
 
-        The filters start over with each segment of the joint stream and after a gap in the
-        samples longer than the inputs' staleness.
+        system: the sample's (inverse dynamics) at its joint motion `joints` (velocities,
+        accelerations). The filters start over with each segment of the joint stream and
+        after a gap in the samples longer than the inputs' staleness.
         """
         state, t = paired.state, paired.time
-        system, rest, p = momentum_terms(self.estimator, state.positions, paired.readings,
-                                         payload, motion(state)[0])
+        rest, p = momentum_terms(self.estimator, system, state.positions, *joints, payload)
         last = self._momentum_at
         if (last is None or last[0] != state.segment
                 or t - last[1] > self.pairing.stale_timeout):

@@ -1,21 +1,29 @@
 """
 What each published output costs in time: its response to a contact step, measured.
 
-A throwaway copy of a pipeline (the same estimator, settings and code) is fed a still arm
-whose gauges read no contact, then a STEP_FORCE N force on the tool, put into the readings
-through the sensors' rows (J^T for joint torque sensors), at the sample interval of the
-stream the figures are for. Each output's response along the force gives its 50 % delay,
-its 10-90 % rise time and its steady-state gain. The estimator node puts them on
-/diagnostics and `estimate --causal` in its printout; the trade-off they buy is in
-docs/dynamics.md.
+The reference (step_test): a throwaway copy of a pipeline (the same estimator, settings and
+code) is fed a still arm whose gauges read no contact, then a STEP_FORCE N force on the
+tool, put into the readings through the sensors' rows (J^T for joint torque sensors), at
+the sample interval of the stream the figures are for. Each output's response along the
+force gives its 50 % delay, its 10-90 % rise time and its steady-state gain.
+
+What the node and `estimate` run (filter_step_test): at a still pose every row sees the
+same filter and the solve is linear, so the published wrench is the step's own wrench
+times the estimator filter's response to a unit step; the same filter classes
+(MomentumFilter, LowPass, the deadband) fed that step give the same figures in a
+hundredth of the time, so the node can measure again at its stream's rate without holding
+up its samples (test/test_causal_estimators.py checks it against the reference). The
+trade-off they buy is in docs/dynamics.md.
 """
 from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
+from torque_calib_ros.core.contact.features import deadband
+from torque_calib_ros.core.contact.lowpass import LowPass
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.estimation.momentum import INVERSE_DYNAMICS
+from torque_calib_ros.core.estimation.momentum import INVERSE_DYNAMICS, MomentumFilter
 from torque_calib_ros.core.estimation.stream import PUBLISHED
 from torque_calib_ros.core.session.rehearsal import dummy_pose
 
@@ -39,8 +47,8 @@ STEP_RETEST = 0.1
 class StepResponse:
     """One output's response to the contact step."""
 
-    delay: float     # s, from the step's first sample to 50 % (interpolated, never before)
-    rise: float      # s, from 10 % to 90 %
+    delay: float     # s, from the step's first sample to 50 % of the steady state
+    rise: float      # s, from 10 % to 90 % of it (interpolated, never before the step)
     gain: float      # the steady state over the step
 
     def text(self):
@@ -78,7 +86,8 @@ class StepMeter:
         last = self._tested
         if (last is None or last[1] != pipeline.settings
                 or abs(interval - last[0]) > STEP_RETEST * last[0]):
-            self._tested = (interval, pipeline.settings, step_test(pipeline, interval))
+            self._tested = (interval, pipeline.settings,
+                            filter_step_test(pipeline, interval))
         return self._tested[0], self._tested[2]
 
 
@@ -89,22 +98,59 @@ def time_constants(settings):
     return tau + 1.0 / (2.0 * np.pi * settings.contact.filter_cutoff)
 
 
+def hold_samples(settings, dt):
+    """Return how many samples the step is held for at interval dt [s] (checked)."""
+    if not (np.isfinite(dt) and dt > 0):
+        raise InputError(f'a step test needs a positive sample interval, got {dt}')
+    return int(min(MAX_SAMPLES, max(50, np.ceil(HOLD_TIME_CONSTANTS * time_constants(settings)
+                                                / dt))))
+
+
+def filter_step_test(pipeline, dt):
+    """
+    step_test's figures from the pipeline's filters alone: -> {output: StepResponse}.
+
+    The step's wrench as the estimator publishes it, times each filter's unit-step response
+    (the module: the fast form, the same numbers to rounding).
+    """
+    settings, estimator = pipeline.settings, pipeline.estimator
+    hold = hold_samples(settings, dt)
+    s = settings.stream
+    pose = dummy_pose(estimator)
+    quiet, step = step_readings(estimator, pose)
+    wrench = estimator.solve(estimator.linear_system(pose, step)).wrench
+    momentum = (None if s.estimator == INVERSE_DYNAMICS
+                else MomentumFilter(s.estimator, s.estimator_bandwidth))
+    low_pass = LowPass(settings.contact.filter_cutoff, float('inf'))
+    widths = settings.contact.filter_deadband
+    unit, nothing = np.ones(1), np.zeros(1)
+    times, forces = [], {name: [] for name in OUTPUTS}
+    for k in range(SETTLE_SAMPLES + hold):
+        t = k * dt
+        u = nothing if k < SETTLE_SAMPLES else unit
+        r = u[0] if momentum is None else momentum.step(t, u, nothing)[0][0]
+        published = wrench * r
+        times.append(t)
+        forces['ee_wrench'].append(published[:3])
+        forces['ee_wrench_filtered'].append(deadband(low_pass.update(t, published),
+                                                     widths)[:3])
+    return _responses(times, forces, SETTLE_SAMPLES * dt)
+
+
 def step_test(pipeline, dt):
     """
     Measure each output's step response at sample interval dt [s]: -> {output: StepResponse}.
 
     pipeline: the core.session.pipeline.Pipeline whose estimator and settings are measured;
-    nothing of it changes (its copy has its own filters and monitor).
+    nothing of it changes (its copy has its own filters and monitor). The reference of
+    filter_step_test.
     """
     from torque_calib_ros.core.session.pipeline import Pipeline   # it calls this module
-    if not (np.isfinite(dt) and dt > 0):
-        raise InputError(f'a step test needs a positive sample interval, got {dt}')
+    hold = hold_samples(pipeline.settings, dt)
     copy = Pipeline(pipeline.estimator, pipeline.calibration, pipeline.rule, pipeline.settings)
     estimator = copy.estimator
     pose = dummy_pose(estimator)
     quiet, step = step_readings(estimator, pose)
-    hold = int(min(MAX_SAMPLES, max(50, np.ceil(HOLD_TIME_CONSTANTS
-                                                * time_constants(copy.settings) / dt))))
     still = np.zeros(len(pose))
     times, forces = [], {name: [] for name in OUTPUTS}
     for k in range(SETTLE_SAMPLES + hold):
@@ -117,10 +163,13 @@ def step_test(pipeline, dt):
         times.append(t)
         forces['ee_wrench'].append(out.estimate.wrench[:3].copy())
         forces['ee_wrench_filtered'].append(out.filtered[:3].copy())
-    # Along the force as published (its axes are the outputs' own, the same for both).
+    return _responses(times, forces, SETTLE_SAMPLES * dt)
+
+
+def _responses(times, forces, t0):
+    """Each output's StepResponse along the force as published (the outputs' own axes)."""
     final = forces['ee_wrench'][-1]
     along = final / np.linalg.norm(final)
-    t0 = SETTLE_SAMPLES * dt
     return {name: _response(np.array(times), np.array(values) @ along / STEP_FORCE, t0)
             for name, values in forces.items()}
 
@@ -141,8 +190,16 @@ def step_readings(estimator, pose):
 
 
 def _response(t, r, t0):
-    """Return the StepResponse of response r (fractions of the step) at times t, the step at t0."""
-    def crossing(level):
+    """
+    Return the StepResponse of response r (fractions of the step) at times t, step at t0.
+
+    The levels are of the steady state (what the output settles at, less a deadband): the
+    gain says how far that is from the step.
+    """
+    final = float(r[-1])
+
+    def crossing(share):
+        level = share * final
         k = int(np.argmax(r >= level)) if np.any(r >= level) else None
         if k is None:
             return float('nan')
@@ -151,4 +208,4 @@ def _response(t, r, t0):
         # Linear between the samples around it, but not before the step's first sample.
         f = (level - r[k - 1]) / (r[k] - r[k - 1])
         return max(t0, float(t[k - 1] + f * (t[k] - t[k - 1])))
-    return StepResponse(crossing(0.5) - t0, crossing(0.9) - crossing(0.1), float(r[-1]))
+    return StepResponse(crossing(0.5) - t0, crossing(0.9) - crossing(0.1), final)
