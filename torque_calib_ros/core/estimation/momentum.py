@@ -122,7 +122,7 @@ class MomentumFilter:
 
     def step(self, t, rest, p):
         """
-        -> (H[y], sH[p]) at time t from rest = y0 + (dB/dt) v and p = B v (rows).
+        -> H[y] at time t from rest = y0 + (dB/dt) v and p = B v (rows): H[rest] - sH[p].
 
         A sample whose time does not advance leaves the filters as they were.
         """
@@ -140,10 +140,7 @@ class MomentumFilter:
             else:
                 first_order_step(s[0], s[2], rest, dt, self.w)
                 first_order_step(s[3], s[5], p, dt, self.w)
-        rate = self.momentum_rate(p)
-        return self._state[0] - rate, rate
-
-    def momentum_rate(self, p):
-        """Return sH[p]: the filtered rate of the momentum rows, H[B qdd + (dB/dt) v]."""
         s = self._state
-        return s[4].copy() if self.kind == CONSISTENT else self.w * (p - s[3])
+        # sH[p]: the second-order stage's own derivative; K (p - H[p]) at first order.
+        rate = s[4] if self.kind == CONSISTENT else self.w * (p - s[3])
+        return s[0] - rate

@@ -206,7 +206,7 @@ class StreamEstimate:
                 or t - last[1] > self.pairing.stale_timeout):
             self.momentum.restart()
         self._momentum_at = (state.segment, t)
-        return replace(system, y=self.momentum.step(t, rest, p)[0])
+        return replace(system, y=self.momentum.step(t, rest, p))
 
     def velocity_source(self):
         """Where the joint velocities came from since the last call (for diagnostics)."""

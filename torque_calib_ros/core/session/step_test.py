@@ -128,7 +128,7 @@ def filter_step_test(pipeline, dt):
     for k in range(SETTLE_SAMPLES + hold):
         t = k * dt
         u = nothing if k < SETTLE_SAMPLES else unit
-        r = u[0] if momentum is None else momentum.step(t, u, nothing)[0][0]
+        r = u[0] if momentum is None else momentum.step(t, u, nothing)[0]
         published = wrench * r
         times.append(t)
         forces['ee_wrench'].append(published[:3])
