@@ -7,7 +7,8 @@ derivative (core.model.joint_motion), run on every joint state as it arrives
 (core.estimation.stream, in core.session.pipeline).
 """
 from torque_calib_ros.core.errors import InputError
-from torque_calib_ros.core.estimation.momentum import (DEFAULT_ESTIMATOR_BANDWIDTH, ESTIMATORS,
+from torque_calib_ros.core.estimation.momentum import (check_estimator,
+                                                       DEFAULT_ESTIMATOR_BANDWIDTH, ESTIMATORS,
                                                        INVERSE_DYNAMICS)
 from torque_calib_ros.core.estimation.sample_checks import DYNAMICS
 from torque_calib_ros.core.model.joint_motion import CAUSAL_BANDWIDTH
@@ -47,9 +48,7 @@ def check_dynamics(p):
     if p['dynamics'] not in DYNAMICS:
         raise InputError(f'dynamics must be one of {", ".join(DYNAMICS)}, '
                          f'got {p["dynamics"]!r}')
-    if p['estimator'] not in ESTIMATORS:
-        raise InputError(f'estimator must be one of {", ".join(ESTIMATORS)}, '
-                         f'got {p["estimator"]!r}')
+    check_estimator(p['estimator'], p['estimator_bandwidth'])
 
 
 def step_status(pipeline):

@@ -95,7 +95,7 @@ class Pipeline:
         while due and (due[0].after is None or t > due[0].after):
             self._apply(due.popleft().state)
         out = self.stream.compute(paired, self.contact.payload)
-        self.steps.sample(t)
+        self.steps.sample(t, self.last_time)
         self.last_time = t
         if out.modelled:
             self.contact.modelled(out.arrival, out.positions, out.readings)

@@ -50,11 +50,23 @@ def dummy_pose(estimator):
 
 def agreeing(estimator, positions, rng):
     """Gauge readings of no external wrench at a still pose, with the calibration's noise."""
-    # The rows are affine in the readings: two systems give each usable gauge's reading.
+    z = readings_of(estimator, positions)
+    z[estimator.usable] += rng.normal(0.0, 1.0, len(estimator.usable)) * estimator.gauge_noise
+    return z
+
+
+def readings_of(estimator, positions, wrench=None):
+    """
+    Return the gauge readings of a still pose whose rows say `wrench` (None: no contact).
+
+    wrench: F as the rows take it (base axes at the ee). The rows are affine in the
+    readings: two systems give each usable gauge's reading.
+    """
     e = estimator
     z = np.zeros(len(e.sensor_names))
-    zero = e.linear_system(positions, z).y
+    zero = e.linear_system(positions, z)
     z[e.usable] = 1.0
-    scale = e.linear_system(positions, z).y - zero
-    z[e.usable] = -zero / scale + rng.normal(0.0, 1.0, len(zero)) * e.gauge_noise
+    scale = e.linear_system(positions, z).y - zero.y
+    z[e.usable] = (-zero.y / scale if wrench is None
+                   else (zero.a @ np.asarray(wrench, dtype=float) - zero.y) / scale)
     return z

@@ -25,7 +25,8 @@ from torque_calib_ros.core.contact.lowpass import LowPass
 from torque_calib_ros.core.errors import InputError
 from torque_calib_ros.core.estimation.momentum import INVERSE_DYNAMICS, MomentumFilter
 from torque_calib_ros.core.estimation.stream import PUBLISHED
-from torque_calib_ros.core.session.rehearsal import dummy_pose
+from torque_calib_ros.core.model.joint_motion import derivative_delay
+from torque_calib_ros.core.session.rehearsal import dummy_pose, readings_of
 
 STEP_FORCE = 10.0   # N
 # The samples before the step: every filter at rest and the fault monitor's noise warm.
@@ -61,14 +62,12 @@ class StepMeter:
 
     def __init__(self):
         self._intervals = deque(maxlen=INTERVALS_KEPT)   # between the last samples
-        self._last = None     # the last sample's time
         self._tested = None   # (interval, settings, {output: StepResponse})
 
-    def sample(self, t):
-        """Count one sample computed at time t [s]."""
-        if self._last is not None and t > self._last:
-            self._intervals.append(t - self._last)
-        self._last = t
+    def sample(self, t, last):
+        """Count one sample computed at time t [s], the one before it at `last` (or None)."""
+        if last is not None and t > last:
+            self._intervals.append(t - last)
 
     def interval(self):
         """Return the median interval of the last samples [s], None before two."""
@@ -94,7 +93,8 @@ class StepMeter:
 def time_constants(settings):
     """Return the outputs' summed time constants [s]: how long the step must be held."""
     s = settings.stream
-    tau = 0.0 if s.estimator == INVERSE_DYNAMICS else 2.0 / (2.0 * np.pi * s.estimator_bandwidth)
+    # The momentum forms' stage: the joint-motion filter's shape, its low-frequency delay.
+    tau = 0.0 if s.estimator == INVERSE_DYNAMICS else derivative_delay(s.estimator_bandwidth)
     return tau + 1.0 / (2.0 * np.pi * settings.contact.filter_cutoff)
 
 
@@ -117,7 +117,7 @@ def filter_step_test(pipeline, dt):
     hold = hold_samples(settings, dt)
     s = settings.stream
     pose = dummy_pose(estimator)
-    quiet, step = step_readings(estimator, pose)
+    step = step_readings(estimator, pose)[1]
     wrench = estimator.solve(estimator.linear_system(pose, step)).wrench
     momentum = (None if s.estimator == INVERSE_DYNAMICS
                 else MomentumFilter(s.estimator, s.estimator_bandwidth))
@@ -176,17 +176,9 @@ def _responses(times, forces, t0):
 
 def step_readings(estimator, pose):
     """-> (readings of no contact, of STEP_FORCE N along base x on the tool)."""
-    e = estimator
-    z = np.zeros(len(e.sensor_names))
-    zero = e.linear_system(pose, z)
-    z[e.usable] = 1.0
-    scale = e.linear_system(pose, z).y - zero.y
-    force = np.zeros(zero.a.shape[1])
+    force = np.zeros(estimator.unknowns)
     force[0] = STEP_FORCE
-    quiet, step = np.zeros(len(z)), np.zeros(len(z))
-    quiet[e.usable] = -zero.y / scale
-    step[e.usable] = (zero.a @ force - zero.y) / scale
-    return quiet, step
+    return readings_of(estimator, pose), readings_of(estimator, pose, force)
 
 
 def _response(t, r, t0):
